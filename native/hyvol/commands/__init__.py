@@ -1,0 +1,1 @@
+"""Subcommands of the `hyvol` CLI, one module each."""

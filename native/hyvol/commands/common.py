@@ -1,0 +1,46 @@
+"""Arguments that several subcommands share: how to name a volume and a TF."""
+from __future__ import annotations
+
+from ..errors import VolumeError
+
+
+def add_volume_args(p):
+    p.add_argument("volume", metavar="VOLUME",
+                   help="a .raw, .npy or .vdb file, or gen:KIND[:N] for a generated volume (e.g. gen:nbody:256)")
+    p.add_argument("--dims", help="raw dims nx,ny,nz (default: from the file name)")
+    p.add_argument("--dtype", help="raw voxel type: uint8, uint16, int16, float32, float64")
+    p.add_argument("--spacing", help="voxel spacing sx,sy,sz (default 1,1,1 or the VDB's)")
+    p.add_argument("--grid", help="VDB grid name (default: the first float grid)")
+
+
+def add_tf_arg(p, required=False):
+    p.add_argument("--tf", metavar="TF.json", required=required,
+                   help="transfer function JSON, or preset:NAME (default: the preset that suits the volume)")
+
+
+def _triple(text, what, cast):
+    try:
+        vals = tuple(cast(x) for x in text.replace("x", ",").split(","))
+    except ValueError:
+        raise VolumeError(f"{what} must be three numbers like 1,1,1, got {text!r}") from None
+    if len(vals) != 3:
+        raise VolumeError(f"{what} must be three numbers like 1,1,1, got {text!r}")
+    return vals
+
+
+def load_volume(args):
+    from .. import io
+    dims = _triple(args.dims, "--dims", int) if getattr(args, "dims", None) else None
+    spacing = _triple(args.spacing, "--spacing", float) if getattr(args, "spacing", None) else None
+    return io.load(args.volume, dims=dims, dtype=getattr(args, "dtype", None), spacing=spacing,
+                   grid=getattr(args, "grid", None))
+
+
+def load_tf(args, volume):
+    from .. import tf as tfmod
+    spec = getattr(args, "tf", None)
+    if not spec:
+        return tfmod.default_for(volume)
+    if spec.startswith("preset:"):
+        return tfmod.preset(spec.split(":", 1)[1], volume)
+    return tfmod.TransferFunction.load(spec)

@@ -1,0 +1,120 @@
+"""The one volume type every part of hyvol passes around (DESIGN.md §2)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import VolumeError
+
+#: Voxel types a volume may hold, by the names used in raw file names and the CLI.
+DTYPES = {
+    "uint8": np.uint8,
+    "uint16": np.uint16,
+    "int16": np.int16,
+    "float32": np.float32,
+    "float64": np.float64,
+}
+
+
+@dataclass(eq=False)
+class Volume:
+    """A scalar volume in volume space.
+
+    ``data`` has shape ``(nz, ny, nx)``, C order, x fastest. Voxel ``(i, j, k)`` covers
+    ``[i, i+1] x [j, j+1] x [k, k+1]`` times ``spacing``; its value sits at the centre.
+    ``origin`` is where volume space's corner sits in the source's world (a VDB's index
+    offset times its voxel size); the add-on places the object there.
+    """
+
+    data: np.ndarray
+    spacing: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    source: str = ""
+    name: str = ""
+    _range: tuple[float, float] | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        data = self.data
+        if not isinstance(data, np.ndarray):
+            raise VolumeError(f"volume data must be a numpy array, not {type(data).__name__}")
+        if data.ndim != 3:
+            raise VolumeError(f"volume data must be 3-D (nz, ny, nx), got shape {data.shape}")
+        if min(data.shape) <= 0:
+            raise VolumeError(f"volume dims must be positive, got {dims_str(data.shape[::-1])}")
+        if data.dtype.name not in DTYPES:
+            raise VolumeError(
+                f"unsupported voxel type {data.dtype.name} (use one of {', '.join(DTYPES)})")
+        if not data.flags.c_contiguous:
+            # The native core and the renderers read x-fastest memory; one copy here
+            # keeps every later stage copy-free.
+            self.data = np.ascontiguousarray(data)
+        sp = tuple(float(s) for s in self.spacing)
+        if len(sp) != 3 or not all(np.isfinite(s) and s > 0 for s in sp):
+            raise VolumeError(f"spacing must be three positive numbers, got {self.spacing}")
+        self.spacing = sp
+        self.origin = tuple(float(o) for o in self.origin)
+        if self._range is None and self.data.dtype.kind == "f":
+            self._check_finite()
+
+    def _check_finite(self):
+        # Policy: NaN and inf are rejected on load (one clear error) rather than being
+        # classified somehow; a TF cannot give them a meaning that interpolation keeps.
+        bad = _count_nonfinite(self.data)
+        if bad:
+            raise VolumeError(f"volume holds {bad} NaN or infinite values (hyvol accepts finite data only)")
+
+    @property
+    def dims(self) -> tuple[int, int, int]:
+        """``(nx, ny, nz)``."""
+        nz, ny, nx = self.data.shape
+        return (nx, ny, nz)
+
+    @property
+    def dtype(self) -> str:
+        return self.data.dtype.name
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.data.nbytes)
+
+    @property
+    def extent(self) -> tuple[float, float, float]:
+        """Size of the volume box in volume space."""
+        return tuple(n * s for n, s in zip(self.dims, self.spacing))
+
+    @property
+    def value_range(self) -> tuple[float, float]:
+        """``(min, max)`` of the voxel values, computed once."""
+        if self._range is None:
+            lo, hi = _minmax(self.data)
+            self._range = (float(lo), float(hi))
+        return self._range
+
+    def __repr__(self):
+        return (f"Volume({self.name or 'unnamed'}, dims={dims_str(self.dims)}, {self.dtype}, "
+                f"spacing={self.spacing})")
+
+
+def dims_str(dims) -> str:
+    return "x".join(str(int(d)) for d in dims)
+
+
+def _slabs(data: np.ndarray, voxels: int = 1 << 24):
+    """Views of consecutive z-slabs, so reductions over huge volumes stay in cache-sized pieces."""
+    per = max(1, voxels // max(1, data.shape[1] * data.shape[2]))
+    for z in range(0, data.shape[0], per):
+        yield data[z:z + per]
+
+
+def _minmax(data: np.ndarray):
+    lo, hi = None, None
+    for s in _slabs(data):
+        a, b = s.min(), s.max()
+        lo = a if lo is None else min(lo, a)
+        hi = b if hi is None else max(hi, b)
+    return lo, hi
+
+
+def _count_nonfinite(data: np.ndarray) -> int:
+    return int(sum(int(np.count_nonzero(~np.isfinite(s))) for s in _slabs(data)))

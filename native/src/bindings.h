@@ -1,0 +1,7 @@
+// One binding topic per source file: each exports its part of hyvol._core.
+#pragma once
+#include <nanobind/nanobind.h>
+
+namespace hyvol {
+void export_runtime(nanobind::module_ &m);
+}  // namespace hyvol

@@ -1,0 +1,6 @@
+#include "bindings.h"
+
+NB_MODULE(_core, m) {
+    m.doc() = "hyvol's native core: classification, partial SVTs, k-d trees and grids";
+    hyvol::export_runtime(m);
+}

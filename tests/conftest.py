@@ -1,0 +1,28 @@
+import os
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+DATA = ROOT.parent / "shared" / "data"
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "gpu: needs a CUDA device (skipped where there is none)")
+    config.addinivalue_line("markers", "bpy: runs Blender as a module in a subprocess")
+
+
+@pytest.fixture(scope="session")
+def data_dir():
+    if not DATA.is_dir():
+        pytest.skip("../shared/data is not beside this checkout")
+    return DATA
+
+
+def run_cli(*args, timeout=600):
+    """Run `python -m hyvol ARGS` in a subprocess: exit code, stdout, stderr."""
+    p = subprocess.run([sys.executable, "-m", "hyvol", *map(str, args)], capture_output=True,
+                       text=True, timeout=timeout, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    return p.returncode, p.stdout, p.stderr
