@@ -26,6 +26,10 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q tests; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests ran" >&2; exit 1; fi; exit $$rc
 
+# The extension zip (wheels + add-on) is built and validated with Blender's own builder.
+extension: setup
+	$(PY) tools/build_extension.py
+
 bench: setup
 	$(PY) -m hyvol bench cpu
 

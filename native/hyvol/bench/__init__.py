@@ -1,0 +1,1 @@
+"""Benchmark suites of `hyvol bench`; shared helpers live in _common.py."""
