@@ -1,0 +1,156 @@
+"""Loading volumes: raw files, .npy arrays, OpenVDB grids and generated volumes.
+
+``load(path)`` picks the reader by suffix (``.raw``, ``.npy``, ``.vdb``) or by the
+``gen:KIND[:N[:SEED]]`` form (see ``hyvol.generate``). Raw and .npy files are
+memory-mapped read-only: nothing is copied on load, and no input file is ever written.
+"""
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+
+from .errors import VolumeError
+from .volume import DTYPES, Volume, dims_str
+
+#: ``NAME_XxYxZ_TYPE.raw``, e.g. ``bonsai_256x256x256_uint8.raw``.
+RAW_NAME = re.compile(r"^(?P<name>.*?)_(?P<dims>\d+x\d+x\d+)_(?P<type>[a-z0-9]+)\.raw$", re.IGNORECASE)
+SUFFIXES = (".raw", ".npy", ".vdb")
+
+
+def load(path, dims=None, dtype=None, spacing=None, grid=None) -> Volume:
+    """A Volume from a file or a generated-volume name.
+
+    ``dims`` ``(nx, ny, nz)`` and ``dtype`` apply to raw files (they override the name),
+    ``grid`` to VDB files; ``spacing`` ``(sx, sy, sz)`` overrides any file's spacing.
+    """
+    text = os.fspath(path)
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    if text.startswith("gen:"):
+        _only(text, "generated volumes", dims=dims, dtype=dtype, grid=grid)
+        return _generated(text, spacing)
+    _check_readable(text)
+    suffix = os.path.splitext(text)[1].lower()
+    if suffix not in SUFFIXES:
+        raise VolumeError(f"unknown volume file type {suffix or '(no suffix)'!r} of {text} "
+                          f"(use .raw, .npy, .vdb or gen:KIND[:N])")
+    if suffix == ".raw":
+        _only(text, "raw files", grid=grid)
+        return load_raw(text, dims=dims, dtype=dtype, spacing=spacing)
+    if suffix == ".npy":
+        _only(text, ".npy files", dims=dims, dtype=dtype, grid=grid)
+        return load_npy(text, spacing=spacing)
+    _only(text, "VDB files", dims=dims, dtype=dtype)
+    from . import vdb
+    return vdb.load(text, grid=grid, spacing=spacing)
+
+
+def _only(text, what, **given):
+    extra = [k for k, v in given.items() if v is not None]
+    if extra:
+        raise VolumeError(f"{', '.join('--' + k for k in extra)} do not apply to {what} ({text})")
+
+
+def _check_readable(path):
+    if not os.path.exists(path):
+        raise VolumeError(f"volume file not found: {path}")
+    if os.path.isdir(path):
+        raise VolumeError(f"{path} is a directory, not a volume file")
+    if not os.path.isfile(path):
+        raise VolumeError(f"{path} is not a regular file")
+    try:
+        with open(path, "rb"):
+            pass
+    except OSError as e:
+        raise VolumeError(f"cannot read {path}: {e.strerror or e}") from None
+
+
+def _check_dims(dims, path) -> tuple[int, int, int]:
+    try:
+        d = tuple(int(x) for x in dims)
+    except (TypeError, ValueError):
+        raise VolumeError(f"dims of {path} must be three integers nx, ny, nz, got {dims!r}") from None
+    if len(d) != 3:
+        raise VolumeError(f"dims of {path} must be three integers nx, ny, nz, got {dims!r}")
+    if min(d) <= 0:
+        raise VolumeError(f"dims of {path} must be positive, got {dims_str(d)}")
+    return d
+
+
+def _check_dtype(name, path) -> np.dtype:
+    key = str(name).lower()
+    if key not in DTYPES:
+        raise VolumeError(f"unknown voxel type {name!r} for {path} (use one of {', '.join(DTYPES)})")
+    return np.dtype(DTYPES[key]).newbyteorder("<")
+
+
+def parse_raw_name(path):
+    """``(name, (nx, ny, nz), type name)`` from ``NAME_XxYxZ_TYPE.raw``, or None."""
+    m = RAW_NAME.match(os.path.basename(path))
+    if not m:
+        return None
+    return m["name"], tuple(int(x) for x in m["dims"].lower().split("x")), m["type"].lower()
+
+
+def load_raw(path, dims=None, dtype=None, spacing=None) -> Volume:
+    """A raw little-endian file, memory-mapped read-only; explicit dims/dtype beat the name."""
+    parsed = parse_raw_name(path)
+    name = parsed[0] if parsed else os.path.splitext(os.path.basename(path))[0]
+    if dims is None or dtype is None:
+        if parsed is None:
+            missing = " and ".join(w for w, v in (("dims", dims), ("type", dtype)) if v is None)
+            raise VolumeError(f"cannot tell the {missing} of {path}: name it NAME_XxYxZ_TYPE.raw "
+                              f"or pass --dims nx,ny,nz --dtype TYPE")
+        dims = parsed[1] if dims is None else dims
+        dtype = parsed[2] if dtype is None else dtype
+    d = _check_dims(dims, path)
+    dt = _check_dtype(dtype, path)
+    need = d[0] * d[1] * d[2] * dt.itemsize
+    have = os.path.getsize(path)
+    if have != need:
+        raise VolumeError(f"raw file {path} has {have} bytes but {dims_str(d)} {dt.name} needs {need} bytes")
+    data = np.memmap(path, dtype=dt, mode="r", shape=(d[2], d[1], d[0]))
+    return Volume(data, spacing=spacing or (1.0, 1.0, 1.0), source=str(path), name=name)
+
+
+def load_npy(path, spacing=None) -> Volume:
+    """A 3-D ``(nz, ny, nx)`` .npy array, memory-mapped read-only."""
+    try:
+        data = np.load(path, mmap_mode="r", allow_pickle=False)
+    except (ValueError, OSError, EOFError) as e:
+        raise VolumeError(f"{path} is not a readable .npy array: {str(e).splitlines()[0] if str(e) else e}") from None
+    if not isinstance(data, np.ndarray) or data.ndim != 3:
+        shape = getattr(data, "shape", None)
+        raise VolumeError(f"{path} must hold a 3-D array (nz, ny, nx), got shape {shape}")
+    if data.dtype.name not in DTYPES:
+        raise VolumeError(f"{path} holds {data.dtype.name} voxels (use one of {', '.join(DTYPES)})")
+    name = os.path.splitext(os.path.basename(path))[0]
+    return Volume(data, spacing=spacing or (1.0, 1.0, 1.0), source=str(path), name=name)
+
+
+def parse_gen(text):
+    """``(kind, n, seed)`` of ``gen:KIND[:N[:SEED]]`` (N default 256, SEED default 0)."""
+    parts = text.split(":")[1:]
+    if not 1 <= len(parts) <= 3 or not parts[0]:
+        raise VolumeError(f"generated volume names look like gen:KIND[:N[:SEED]], got {text!r}")
+    try:
+        n = int(parts[1]) if len(parts) > 1 else 256
+        seed = int(parts[2]) if len(parts) > 2 else 0
+    except ValueError:
+        raise VolumeError(f"size and seed of {text!r} must be integers") from None
+    if n <= 0:
+        raise VolumeError(f"size of {text!r} must be positive, got {n}")
+    if seed < 0:
+        raise VolumeError(f"seed of {text!r} must be 0 or more, got {seed}")
+    return parts[0], n, seed
+
+
+def _generated(text, spacing) -> Volume:
+    from . import generate
+    kind, n, seed = parse_gen(text)
+    vol = generate.by_name(kind, n, seed)
+    if spacing is not None:
+        vol = Volume(vol.data, spacing=spacing, origin=vol.origin, source=vol.source, name=vol.name)
+    return vol

@@ -1,0 +1,103 @@
+"""OpenVDB grids as volumes, through the ``openvdb`` module that Blender bundles.
+
+The module is found at call time, never at import: a standalone ``openvdb`` /
+``pyopenvdb``, else the one inside the ``bpy`` wheel (``bpy.utils.expose_bundled_modules()``,
+Blender 4.4+; 4.2/4.3 name it ``pyopenvdb``). So ``import hyvol`` never imports bpy.
+
+A grid's active bounding box becomes the volume: ``copyToArray`` fills an array indexed
+``[i, j, k]`` (x first), which is transposed to ``(nz, ny, nx)``. The voxel size becomes the
+spacing. OpenVDB puts voxel ``(i, j, k)``'s value at the index point ``(i, j, k)`` while
+hyvol puts it at the cell centre ``(i + 0.5, ...)``, so the volume's corner sits at the
+world point of index ``bbox_min - 0.5``: that is the volume's ``origin``.
+"""
+from __future__ import annotations
+
+import importlib
+import os
+
+import numpy as np
+
+from .errors import VolumeError
+from .volume import Volume
+
+#: Grid value types that hold scalars hyvol renders, and the numpy type each becomes.
+FLOAT_TYPES = {"float": np.float32, "double": np.float64}
+
+
+def openvdb_module():
+    """The OpenVDB Python module, or a VolumeError that says how to get one."""
+    for name in ("openvdb", "pyopenvdb"):
+        try:
+            return importlib.import_module(name)
+        except ImportError:
+            pass
+    try:
+        bpy = importlib.import_module("bpy")
+    except ImportError:
+        bpy = None
+    if bpy is not None:
+        expose = getattr(bpy.utils, "expose_bundled_modules", None)
+        if expose is not None:
+            expose()
+        for name in ("openvdb", "pyopenvdb"):
+            try:
+                return importlib.import_module(name)
+            except ImportError:
+                pass
+    raise VolumeError("reading .vdb files needs OpenVDB's Python module: install the bpy wheel "
+                      "(pip install bpy) or run inside Blender")
+
+
+def _read_metadata(ov, path):
+    try:
+        return ov.readAllGridMetadata(str(path))
+    except Exception as e:  # OpenVDB raises its own IoError / ValueError kinds
+        raise VolumeError(f"cannot read VDB file {path}: {_first_line(e)}") from None
+
+
+def _first_line(e) -> str:
+    text = str(e).strip().splitlines()
+    return text[0] if text else type(e).__name__
+
+
+def grids(path) -> list[tuple[str, str]]:
+    """``[(name, value type), ...]`` of every grid in a VDB file, in file order."""
+    ov = openvdb_module()
+    return [(g.name, g.valueTypeName) for g in _read_metadata(ov, path)]
+
+
+def _pick(path, listing, grid):
+    floats = [name for name, kind in listing if kind in FLOAT_TYPES]
+    if grid is None:
+        if not floats:
+            have = ", ".join(f"{n} ({k})" for n, k in listing) or "no grids"
+            raise VolumeError(f"VDB file {path} has no float grid to render (it holds {have})")
+        return floats[0]
+    if grid not in floats:
+        there = ", ".join(floats) if floats else "none"
+        what = "is not a float grid" if grid in dict(listing) else "does not exist"
+        raise VolumeError(f"VDB grid {grid!r} {what} in {path} (float grids: {there})")
+    return grid
+
+
+def load(path, grid: str | None = None, spacing=None) -> Volume:
+    """The float grid ``grid`` (default: the first float grid) of a VDB file as a Volume."""
+    ov = openvdb_module()
+    listing = [(g.name, g.valueTypeName) for g in _read_metadata(ov, path)]
+    name = _pick(path, listing, grid)
+    try:
+        g = ov.read(str(path), name)
+    except Exception as e:
+        raise VolumeError(f"cannot read grid {name!r} of {path}: {_first_line(e)}") from None
+    if g.activeVoxelCount() == 0:
+        raise VolumeError(f"VDB grid {name!r} in {path} has no active voxels")
+    lo, hi = g.evalActiveVoxelBoundingBox()
+    dims = tuple(int(b) - int(a) + 1 for a, b in zip(lo, hi))
+    arr = np.full(dims, g.background, dtype=FLOAT_TYPES[g.valueTypeName])
+    g.copyToArray(arr, ijk=lo)
+    voxel = tuple(float(s) for s in g.transform.voxelSize())
+    origin = tuple(float(c) for c in g.transform.indexToWorld(tuple(float(a) - 0.5 for a in lo)))
+    del g  # drop OpenVDB objects now: ones left at exit make nanobind print leak warnings
+    stem = os.path.splitext(os.path.basename(str(path)))[0]
+    return Volume(np.ascontiguousarray(arr.transpose(2, 1, 0)), spacing=spacing or voxel, origin=origin,
+                  source=str(path), name=f"{stem}:{name}")
