@@ -4,4 +4,5 @@
 
 namespace hyvol {
 void export_runtime(nanobind::module_ &m);
+void export_generate(nanobind::module_ &m);
 }  // namespace hyvol
