@@ -4,5 +4,10 @@
 
 namespace hyvol {
 void export_runtime(nanobind::module_ &m);
+void export_classify(nanobind::module_ &m);
+void export_svt(nanobind::module_ &m);
+void export_kdtree(nanobind::module_ &m);
+void export_grid(nanobind::module_ &m);
+void export_leaf_order(nanobind::module_ &m);
 void export_generate(nanobind::module_ &m);
 }  // namespace hyvol

@@ -1,0 +1,274 @@
+"""The spatial index: ``hyvol.build(volume, tf, method) -> Index`` (DESIGN.md §6, docs/INDEX.md).
+
+The fields are the renderers' contract (docs/ARCHITECTURE.md, "Index contract"). Each method
+builds only what it renders with:
+
+=============  ==========================================================
+``naive``      nothing
+``grid``       ``cell_minmax`` + ``range_tree``
+``kd-shallow`` k-d tree (leaves >= 10 % of the root's volume)
+``kd-deep``    k-d tree (leaves >= 8^3 voxel cells)
+``hybrid-mm``  shallow tree + ``cell_minmax`` + ``range_tree``
+``hybrid-pc``  shallow tree + ``cell_occupied`` (from the partial SVTs)
+=============  ==========================================================
+
+Fields a method does not build are ``None`` (the grids) or empty arrays (``leaves``,
+``nodes``). The native core (``hyvol._core``) does the work; this module orchestrates it and
+keeps no copy of the volume.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from .errors import MethodError, TransferFunctionError, VolumeError
+from .tf import TransferFunction
+from .volume import Volume
+
+METHODS = ("naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
+CELL = 16                   # voxels per grid cell edge
+SHALLOW_FRACTION = 0.10     # shallow leaves hold >= 10 % of the root's volume
+DEEP_MIN_VOLUME = 8 ** 3    # deep leaves hold >= 8^3 voxel cells
+FLOAT_BINS = 1 << 16        # value bins of the float classification (conservative)
+
+_TREE = {"kd-shallow": "shallow", "kd-deep": "deep", "hybrid-mm": "shallow", "hybrid-pc": "shallow"}
+_MINMAX = ("grid", "hybrid-mm")
+
+
+@dataclass(frozen=True)
+class KdOptions:
+    """How the plane sweep looks for splits (docs/INDEX.md has the measurements behind the defaults)."""
+    raster: int = 4         # candidate planes at multiples of this many voxels
+    max_bins: int = 64      # top levels: coarser raster so no axis has more slabs than this (0: off)
+    all_axes: bool = True   # sweep x, y and z (else the node's longest axis only)
+
+
+def check_method(method: str) -> str:
+    if method == "auto":
+        raise MethodError("method 'auto' is not available yet (choose from " + ", ".join(METHODS) + ")")
+    if method not in METHODS:
+        raise MethodError(f"unknown method {method!r} (choose from {', '.join(METHODS)})")
+    return method
+
+
+def _as_volume(volume) -> Volume:
+    if isinstance(volume, Volume):
+        return volume
+    if isinstance(volume, np.ndarray):
+        return Volume(volume)
+    raise VolumeError(f"expected a hyvol Volume or a numpy array, not {type(volume).__name__}")
+
+
+def _as_tf(tf) -> TransferFunction:
+    if not isinstance(tf, TransferFunction):
+        raise TransferFunctionError(f"expected a hyvol TransferFunction, not {type(tf).__name__}")
+    return tf
+
+
+def classifier(volume, tf) -> "_core.Classifier":
+    """The native O(1) value-range test for this volume's voxel type under ``tf``."""
+    volume, tf = _as_volume(volume), _as_tf(tf)
+    lo, hi = volume.value_range if volume.data.dtype.kind == "f" else (0.0, 0.0)
+    return _core.Classifier(np.ascontiguousarray(tf.alpha, dtype=np.float32), tf.range[0], tf.range[1],
+                            volume.dtype, lo, hi, FLOAT_BINS)
+
+
+def voxel_cell_mask(volume, tf) -> np.ndarray:
+    """bool ``(nz, ny, nx)``: the voxel cells the index calls non-empty (exact for 8/16-bit types).
+
+    Meant for small volumes (tests, the renderers' oracle): it allocates a full mask.
+    """
+    volume = _as_volume(volume)
+    return _core.voxel_cell_mask(volume.data, classifier(volume, tf)).view(bool)
+
+
+# ----- range tree (docs/ARCHITECTURE.md) ------------------------------------------------------
+def range_tree(alpha) -> np.ndarray:
+    """Wald's iterative range tree over TF alphas: float32 ``(2P - 1)``."""
+    return _core.range_tree(np.ascontiguousarray(alpha, dtype=np.float32))
+
+
+def range_tree_max(tree: np.ndarray, i0, i1) -> np.ndarray:
+    """Max over entries ``[i0, i1]`` (inclusive, arrays allowed): O(log N) walk up the levels."""
+    tree = np.asarray(tree)
+    lo = np.array(i0, dtype=np.int64, ndmin=1, copy=True)
+    hi = np.array(i1, dtype=np.int64, ndmin=1, copy=True)
+    lo, hi = np.broadcast_arrays(lo, hi)
+    lo, hi = lo.copy(), hi.copy()
+    out = np.zeros(lo.shape, dtype=np.float32)
+    live = lo <= hi                                # a finished query must not wake up when halved
+    off, width = 0, (tree.size + 1) // 2
+    while width >= 1 and np.any(live):
+        take = live & (lo % 2 == 1)                # a right child: its parent reaches too far left
+        out[take] = np.maximum(out[take], tree[off + lo[take]])
+        lo[take] += 1
+        take = live & (lo <= hi) & (hi % 2 == 0)   # a left child: its parent reaches too far right
+        out[take] = np.maximum(out[take], tree[off + hi[take]])
+        hi[take] -= 1
+        live &= lo <= hi
+        off, width = off + width, width // 2
+        lo, hi = lo // 2, hi // 2
+    return out.reshape(np.shape(np.broadcast_arrays(np.asarray(i0), np.asarray(i1))[0]))
+
+
+def grid_cells_empty(cell_minmax: np.ndarray, tree: np.ndarray, tf: TransferFunction) -> np.ndarray:
+    """bool ``(gz, gy, gx)``: cells whose value range has zero alpha by the range-tree rule."""
+    n = tf.n
+    i0 = np.clip(np.floor(tf.entry_coord(cell_minmax[..., 0])), 0, n - 1).astype(np.int64)
+    i1 = np.clip(np.ceil(tf.entry_coord(cell_minmax[..., 1])), 0, n - 1).astype(np.int64)
+    return range_tree_max(tree, i0.ravel(), i1.ravel()).reshape(i0.shape) == 0
+
+
+# ----- the index ------------------------------------------------------------------------------
+def _ms(t0: float) -> float:
+    return (time.perf_counter() - t0) * 1e3
+
+
+class Index:
+    """A built spatial index; see the module docstring and docs/ARCHITECTURE.md for the fields."""
+
+    def __init__(self, volume, tf, method: str, kd: KdOptions | None = None):
+        t0 = time.perf_counter()
+        self.method = check_method(method)
+        self.volume = _as_volume(volume)
+        self.kd = kd or KdOptions()
+        self.tf = _as_tf(tf)
+        self.leaves = np.zeros((0, 6), dtype=np.int32)
+        self.nodes = np.zeros((0, 8), dtype=np.int32)
+        self.cell_minmax = None
+        self.range_tree = None
+        self.cell_occupied = None
+        self._classifier = None
+        self._row_to_leaf = np.zeros(0, dtype=np.int32)
+        self._times = dict.fromkeys(("classify_ms", "svt_ms", "sweep_ms", "grid_ms", "range_tree_ms"), 0.0)
+        self._occupancy = None
+        self._height = 0
+        self._svt = {}
+        if self.method in _MINMAX:
+            t = time.perf_counter()
+            self.cell_minmax = _core.cell_minmax(self.volume.data, CELL)
+            self._times["grid_ms"] = _ms(t)
+        self._apply_tf(self.tf, force=True)
+        self._finish_stats(build_ms=_ms(t0))
+
+    # ----- TF-dependent parts -------------------------------------------------------------
+    def _apply_tf(self, tf: TransferFunction, force: bool) -> None:
+        times = self._times
+        if self.method in _MINMAX:
+            t = time.perf_counter()
+            self.range_tree = range_tree(tf.alpha)
+            times["range_tree_ms"] = _ms(t)
+        if self.method not in _TREE:
+            return
+        t = time.perf_counter()
+        cls = classifier(self.volume, tf)
+        # A TF edit that turns no value range from empty to non-empty or back (a colour or
+        # opacity-scale edit) leaves the occupancy, and so the tree and bits, as they are.
+        if not force and self._classifier is not None and cls.same_occupancy(self._classifier):
+            for k in ("classify_ms", "svt_ms", "sweep_ms"):
+                times[k] = 0.0
+            times["classify_ms"] = _ms(t)
+            if self.method == "hybrid-pc":
+                times["grid_ms"] = 0.0
+            return
+        self._classifier = cls
+        bricks = _core.BrickSet(self.volume.data, cls)
+        times["classify_ms"], times["svt_ms"] = bricks.classify_ms, bricks.svt_ms
+        self._occupancy = bricks.total / self.volume.data.size
+        self._svt = {"svt_bytes": int(bricks.table_bytes), "bricks": int(bricks.bricks),
+                     "mixed_bricks": int(bricks.mixed_bricks), "full_bricks": int(bricks.full_bricks)}
+        if _TREE[self.method] == "shallow":
+            fraction, min_volume = SHALLOW_FRACTION, 1
+        else:
+            fraction, min_volume = 0.0, DEEP_MIN_VOLUME
+        nodes, height, sweep_ms = _core.build_kdtree(bricks, fraction, min_volume, self.kd.raster,
+                                                     self.kd.max_bins, self.kd.all_axes)
+        times["sweep_ms"] = sweep_ms
+        self.nodes, self._height = nodes, height
+        rows = _core.leaf_rows(nodes)
+        self.leaves = np.ascontiguousarray(nodes[rows, :6]) if rows.size else np.zeros((0, 6), dtype=np.int32)
+        self._row_to_leaf = np.full(len(nodes), -1, dtype=np.int32)
+        self._row_to_leaf[rows] = np.arange(rows.size, dtype=np.int32)
+        if self.method == "hybrid-pc":
+            t = time.perf_counter()
+            self.cell_occupied = _core.cell_occupied(bricks, CELL)
+            times["grid_ms"] = _ms(t)
+
+    def update_tf(self, tf: TransferFunction) -> "Index":
+        """Re-derive what depends on the TF, nothing else; the result equals a fresh build."""
+        t0 = time.perf_counter()
+        self.tf = _as_tf(tf)
+        if self.method in _MINMAX:
+            self._times["grid_ms"] = 0.0       # the min-max grid depends on the volume only
+        self._apply_tf(self.tf, force=False)
+        self._finish_stats(build_ms=self.stats["build_ms"], update_ms=_ms(t0))
+        return self
+
+    # ----- queries ------------------------------------------------------------------------
+    def sorted_leaf_order(self, eye) -> np.ndarray:
+        """Indices into ``leaves``, front to back for ``eye`` (volume space)."""
+        if len(self.nodes) == 0:
+            return np.zeros(0, dtype=np.int32)
+        e = np.asarray(eye, dtype=np.float64).reshape(3) / np.asarray(self.volume.spacing)
+        return self._row_to_leaf[_core.sorted_leaf_rows(self.nodes, tuple(float(x) for x in e))]
+
+    def sorted_leaves(self, eye) -> np.ndarray:
+        """``leaves`` front to back for ``eye`` (volume space): int32 ``(L, 6)``."""
+        return np.ascontiguousarray(self.leaves[self.sorted_leaf_order(eye)])
+
+    def cells_empty(self) -> np.ndarray | None:
+        """bool ``(gz, gy, gx)``: the grid cells the renderers skip under the current TF."""
+        if self.cell_occupied is not None:
+            return self.cell_occupied == 0
+        if self.cell_minmax is not None:
+            return grid_cells_empty(self.cell_minmax, self.range_tree, self.tf)
+        return None
+
+    @property
+    def index_bytes(self) -> int:
+        parts = (self.leaves, self.nodes, self.cell_minmax, self.range_tree, self.cell_occupied)
+        return int(sum(p.nbytes for p in parts if p is not None and p.size))
+
+    def _finish_stats(self, build_ms: float, update_ms: float | None = None) -> None:
+        n_cells = self.volume.data.size
+        leaf_cells = int(np.prod((self.leaves[:, 3:] - self.leaves[:, :3]).astype(np.int64), axis=1).sum())
+        empty = self.cells_empty()
+        self.stats = {
+            "method": self.method,
+            "build_ms": build_ms,
+            "leaves": int(len(self.leaves)),
+            "nodes": int(len(self.nodes)),
+            "height_tree": int(self._height),
+            "index_bytes": self.index_bytes,
+            **{k: float(v) for k, v in self._times.items()},
+            "leaf_fraction": leaf_cells / n_cells if self.method in _TREE else None,
+            "empty_cell_fraction": float(empty.mean()) if empty is not None else None,
+            "occupancy": self._occupancy,
+            "volume_bytes": int(self.volume.nbytes),
+            "threads": int(_core.omp_max_threads()),
+            **self._svt,
+        }
+        if update_ms is not None:
+            self.stats["update_ms"] = update_ms
+
+    def __repr__(self):
+        return (f"Index({self.method}, {self.volume!r}, leaves={len(self.leaves)}, nodes={len(self.nodes)}, "
+                f"{self.index_bytes} bytes)")
+
+
+def build(volume, tf, method: str, kd: KdOptions | None = None) -> Index:
+    """Build the spatial index ``method`` needs for ``volume`` under ``tf``."""
+    check_method(method)
+    return Index(volume, tf, method, kd=kd)
+
+
+def default_eye(volume) -> tuple[float, float, float]:
+    """The eye `hyvol build --leaves` sorts for: in front of the volume as Blender's front view
+    sees it (looking along +y), two box diagonals away from the centre."""
+    ext = np.asarray(_as_volume(volume).extent, dtype=np.float64)
+    eye = ext / 2
+    eye[1] -= 2.0 * float(np.linalg.norm(ext))
+    return tuple(float(x) for x in eye)

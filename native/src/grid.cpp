@@ -1,0 +1,114 @@
+// The 16^3-voxel grids: per-cell value ranges (min-max grid, with the one-voxel apron that
+// trilinear samples near a cell face read), Wald's iterative range tree over the TF alphas, and
+// the pre-classified occupancy bits derived from the partial SVTs.
+#include "bindings.h"
+#include "ndarray_out.h"
+#include "svt.h"
+#include "volume_view.h"
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace nb = nanobind;
+
+namespace hyvol {
+namespace {
+
+// float32 bounds that still contain the exact value (float64 data must not be rounded inwards).
+inline float down(double v) { float f = float(v); return double(f) > v ? std::nextafter(f, -INFINITY) : f; }
+inline float up(double v) { float f = float(v); return double(f) < v ? std::nextafter(f, INFINITY) : f; }
+
+template <class T>
+void minmax_cells(const T *data, const int n[3], int cell, const int g[3], float *out) {
+    const int rows = g[1] * g[2];
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int r = 0; r < rows; ++r) {
+        const int cy = r % g[1], cz = r / g[1];
+        // Samples in cell c interpolate voxels [c*cell - 1, (c+1)*cell] (clamped).
+        const int y0 = std::max(0, cy * cell - 1), y1 = std::min(n[1] - 1, (cy + 1) * cell);
+        const int z0 = std::max(0, cz * cell - 1), z1 = std::min(n[2] - 1, (cz + 1) * cell);
+        std::vector<T> lo(n[0]), hi(n[0]);
+        std::fill(lo.begin(), lo.end(), std::numeric_limits<T>::max());
+        std::fill(hi.begin(), hi.end(), std::numeric_limits<T>::lowest());
+        for (int z = z0; z <= z1; ++z)
+            for (int y = y0; y <= y1; ++y) {
+                const T *row = data + (size_t(z) * n[1] + y) * n[0];
+                for (int x = 0; x < n[0]; ++x) { lo[x] = std::min(lo[x], row[x]); hi[x] = std::max(hi[x], row[x]); }
+            }
+        for (int cx = 0; cx < g[0]; ++cx) {
+            const int x0 = std::max(0, cx * cell - 1), x1 = std::min(n[0] - 1, (cx + 1) * cell);
+            T a = lo[x0], b = hi[x0];
+            for (int x = x0 + 1; x <= x1; ++x) { a = std::min(a, lo[x]); b = std::max(b, hi[x]); }
+            float *o = out + (size_t(r) * g[0] + cx) * 2;
+            o[0] = down(double(a));
+            o[1] = up(double(b));
+        }
+    }
+}
+
+}  // namespace
+
+void export_grid(nb::module_ &m) {
+    m.def("cell_minmax",
+          [](VolumeArray vol, int cell) {
+              if (cell < 1) throw std::invalid_argument("cell size must be positive");
+              VoxelType t = voxel_type(vol);
+              VolumeView v = view_of(vol);
+              int g[3];
+              for (int a = 0; a < 3; ++a) g[a] = (v.n[a] + cell - 1) / cell;
+              std::vector<float> out(size_t(g[0]) * g[1] * g[2] * 2);
+              {
+                  nb::gil_scoped_release release;
+                  with_voxels(t, v.data, [&](auto *p) { minmax_cells(p, v.n, cell, g, out.data()); });
+              }
+              return to_numpy(std::move(out), {size_t(g[2]), size_t(g[1]), size_t(g[0]), 2});
+          },
+          nb::arg("volume"), nb::arg("cell") = 16,
+          "float32 (gz, gy, gx, 2): per cell the min and max value its samples can interpolate.");
+
+    m.def("range_tree",
+          [](nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu> alpha) {
+              const size_t n = alpha.shape(0);
+              size_t p = 1;
+              while (p < n) p <<= 1;
+              // Level 0 holds the entries padded with zeros; each next level the pairwise maxima.
+              std::vector<float> t(2 * p - 1, 0.0f);
+              std::copy(alpha.data(), alpha.data() + n, t.begin());
+              size_t src = 0, dst = p;
+              for (size_t w = p; w > 1; w >>= 1) {
+                  for (size_t i = 0; i < w / 2; ++i) t[dst + i] = std::max(t[src + 2 * i], t[src + 2 * i + 1]);
+                  src = dst;
+                  dst += w / 2;
+              }
+              size_t len = t.size();
+              return to_numpy(std::move(t), {len});
+          },
+          nb::arg("alpha"), "Wald's iterative range tree: float32 (2P - 1).");
+
+    m.def("cell_occupied",
+          [](const BrickSet &bs, int cell) {
+              if (cell < 1) throw std::invalid_argument("cell size must be positive");
+              const int *n = bs.dims();
+              int g[3];
+              for (int a = 0; a < 3; ++a) g[a] = (n[a] + cell - 1) / cell;
+              std::vector<uint8_t> out(size_t(g[0]) * g[1] * g[2], 0);
+              {
+                  nb::gil_scoped_release release;
+                  if (bs.total() > 0) {
+#pragma omp parallel for schedule(dynamic, 16)
+                      for (int r = 0; r < g[1] * g[2]; ++r)
+                          for (int cx = 0; cx < g[0]; ++cx) {
+                              Box b;
+                              b.lo[0] = cx * cell; b.lo[1] = (r % g[1]) * cell; b.lo[2] = (r / g[1]) * cell;
+                              for (int a = 0; a < 3; ++a) b.hi[a] = b.lo[a] + cell;
+                              out[size_t(r) * g[0] + cx] = bs.count(b) > 0;
+                          }
+                  }
+              }
+              return to_numpy(std::move(out), {size_t(g[2]), size_t(g[1]), size_t(g[0])});
+          },
+          nb::arg("bricks"), nb::arg("cell") = 16,
+          "uint8 (gz, gy, gx): 1 where the cell holds a non-empty voxel cell (from the SVTs).");
+}
+
+}  // namespace hyvol

@@ -1,0 +1,395 @@
+#include "svt.h"
+#include "bindings.h"
+#include "ndarray_out.h"
+#include <algorithm>
+#include <array>
+#include <nanobind/stl/array.h>
+#include <chrono>
+#include <limits>
+#include <omp.h>
+
+namespace nb = nanobind;
+
+namespace hyvol {
+namespace {
+
+constexpr int C = kBrick;      // voxel cells per brick edge
+constexpr int D = kBrick + 1;  // dual cells a brick's cells touch
+constexpr int A = kBrick + 2;  // voxels those dual cells read (the one-voxel apron)
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+template <class K>
+struct Scratch {
+    std::vector<K> mn, mx;
+    std::vector<uint8_t> d;
+    Scratch() : mn(A * A * A), mx(A * A * A), d(A * A * A) {}
+};
+
+// Classifies one brick: occ (C^3, x fastest) gets 1 for every non-empty voxel cell. Returns the
+// count and the cells' tight box (global). A voxel cell is non-empty iff one of its 8 dual cells
+// is, so the work is: keys of the apron, separable min/max (dual-cell ranges), the O(1) range
+// test, and a separable OR back onto the voxel cells.
+template <class T, class K, class KeyF>
+int64_t classify_brick(const T *data, const int n[3], const int b[3], KeyF key, const Classifier &c,
+                       Scratch<K> &s, uint8_t *occ, Box &tight) {
+    int xs[A];
+    for (int i = 0; i < A; ++i) xs[i] = std::clamp(b[0] * C - 1 + i, 0, n[0] - 1);
+    K kmin = std::numeric_limits<K>::max(), kmax = 0;
+    for (int z = 0; z < A; ++z) {
+        const size_t gz = size_t(std::clamp(b[2] * C - 1 + z, 0, n[2] - 1));
+        for (int y = 0; y < A; ++y) {
+            const size_t gy = size_t(std::clamp(b[1] * C - 1 + y, 0, n[1] - 1));
+            const T *row = data + (gz * n[1] + gy) * n[0];
+            K *dst = &s.mn[(z * A + y) * A];
+            for (int x = 0; x < A; ++x) {
+                K k = key(row[xs[x]]);
+                dst[x] = k;
+                kmin = std::min(kmin, k);
+                kmax = std::max(kmax, k);
+            }
+        }
+    }
+    tight = Box::empty();
+    if (!c.range_nonempty(kmin, kmax)) return 0;  // the whole apron's range is empty
+    K *mn = s.mn.data(), *mx = s.mx.data();
+    std::copy(s.mn.begin(), s.mn.end(), s.mx.begin());
+    // In-place passes: each writes index i from i and i + stride, read before they change.
+    for (int r = 0; r < A * A; ++r)
+        for (int x = 0; x < D; ++x) {
+            int i = r * A + x;
+            mn[i] = std::min(mn[i], mn[i + 1]);
+            mx[i] = std::max(mx[i], mx[i + 1]);
+        }
+    for (int z = 0; z < A; ++z)
+        for (int y = 0; y < D; ++y)
+            for (int x = 0; x < D; ++x) {
+                int i = (z * A + y) * A + x;
+                mn[i] = std::min(mn[i], mn[i + A]);
+                mx[i] = std::max(mx[i], mx[i + A]);
+            }
+    for (int z = 0; z < D; ++z)
+        for (int y = 0; y < D; ++y)
+            for (int x = 0; x < D; ++x) {
+                int i = (z * A + y) * A + x;
+                mn[i] = std::min(mn[i], mn[i + A * A]);
+                mx[i] = std::max(mx[i], mx[i + A * A]);
+            }
+    const int32_t *fnz = c.first_nz();
+    const int mult = c.mult();
+    uint8_t *d = s.d.data();
+    for (int z = 0; z < D; ++z)
+        for (int y = 0; y < D; ++y)
+            for (int x = 0; x < D; ++x) {
+                int i = (z * A + y) * A + x;
+                d[i] = fnz[mn[i]] <= int(mx[i]) * mult;
+            }
+    for (int z = 0; z < D; ++z)
+        for (int y = 0; y < D; ++y)
+            for (int x = 0; x < C; ++x) { int i = (z * A + y) * A + x; d[i] |= d[i + 1]; }
+    for (int z = 0; z < D; ++z)
+        for (int y = 0; y < C; ++y)
+            for (int x = 0; x < C; ++x) { int i = (z * A + y) * A + x; d[i] |= d[i + A]; }
+    const int lim[3] = {std::min(C, n[0] - b[0] * C), std::min(C, n[1] - b[1] * C), std::min(C, n[2] - b[2] * C)};
+    int64_t count = 0;
+    std::fill(occ, occ + C * C * C, uint8_t(0));
+    for (int z = 0; z < lim[2]; ++z)
+        for (int y = 0; y < lim[1]; ++y) {
+            const uint8_t *src = d + (z * A + y) * A;
+            uint8_t *dst = occ + (z * C + y) * C;
+            int first = -1, last = -1, rc = 0;
+            for (int x = 0; x < lim[0]; ++x) {
+                uint8_t v = src[x] | src[x + A * A];
+                dst[x] = v;
+                rc += v;
+                if (v) { if (first < 0) first = x; last = x; }
+            }
+            if (rc) {
+                count += rc;
+                Box r;
+                r.lo[0] = b[0] * C + first; r.hi[0] = b[0] * C + last + 1;
+                r.lo[1] = b[1] * C + y; r.hi[1] = r.lo[1] + 1;
+                r.lo[2] = b[2] * C + z; r.hi[2] = r.lo[2] + 1;
+                tight.unite(r);
+            }
+        }
+    return count;
+}
+
+void build_svt(const uint8_t *occ, uint16_t *s) {
+    for (int r = 0; r < C * C; ++r) {
+        uint16_t run = 0;
+        for (int x = 0; x < C; ++x) { run += occ[r * C + x]; s[r * C + x] = run; }
+    }
+    for (int z = 0; z < C; ++z)
+        for (int y = 1; y < C; ++y)
+            for (int x = 0; x < C; ++x) s[(z * C + y) * C + x] += s[(z * C + y - 1) * C + x];
+    for (int z = 1; z < C; ++z)
+        for (int i = 0; i < C * C; ++i) s[z * C * C + i] += s[(z - 1) * C * C + i];
+}
+
+// Runs f(brick index, brick coords, count, occ, tight) over every brick in parallel, with the
+// key function that suits the voxel type.
+template <class F>
+void for_each_brick(const VolumeView &vol, VoxelType type, const Classifier &c, const int bd[3], F &&f) {
+    const int nb_ = bd[0] * bd[1] * bd[2];
+    auto run = [&](auto *data, auto keyf, auto ktag) {
+        using K = decltype(ktag);
+#pragma omp parallel
+        {
+            Scratch<K> s;
+            std::vector<uint8_t> occ(C * C * C);
+#pragma omp for schedule(dynamic, 4)
+            for (int i = 0; i < nb_; ++i) {
+                int b[3] = {i % bd[0], (i / bd[0]) % bd[1], i / (bd[0] * bd[1])};
+                auto t0 = Clock::now();
+                Box tight;
+                int64_t count = classify_brick(data, vol.n, b, keyf, c, s, occ.data(), tight);
+                f(i, b, count, occ.data(), tight, ms_since(t0));
+            }
+        }
+    };
+    switch (type) {
+        case VoxelType::u8:
+            run(static_cast<const uint8_t *>(vol.data), [](uint8_t v) { return v; }, uint8_t());
+            break;
+        case VoxelType::u16:
+            run(static_cast<const uint16_t *>(vol.data), [](uint16_t v) { return v; }, uint16_t());
+            break;
+        case VoxelType::i16:
+            run(static_cast<const int16_t *>(vol.data), [](int16_t v) { return uint16_t(int(v) + 32768); }, uint16_t());
+            break;
+        case VoxelType::f32:
+            run(static_cast<const float *>(vol.data), [&c](float v) { return uint16_t(c.float_key(v)); }, uint16_t());
+            break;
+        default:
+            run(static_cast<const double *>(vol.data), [&c](double v) { return uint16_t(c.float_key(v)); }, uint16_t());
+            break;
+    }
+}
+
+}  // namespace
+
+BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c) {
+    for (int a = 0; a < 3; ++a) { n_[a] = vol.n[a]; bd_[a] = (vol.n[a] + C - 1) / C; }
+    const int nb_ = bd_[0] * bd_[1] * bd_[2];
+    state_.assign(nb_, kEmpty);
+    tight_.assign(nb_, Box::empty());
+    svt_.resize(nb_);
+    std::vector<int64_t> counts(nb_, 0);
+    const int threads = omp_get_max_threads();
+    std::vector<double> t_class(threads, 0.0), t_svt(threads, 0.0);
+    auto t0 = Clock::now();
+    if (!c.all_empty()) {
+        for_each_brick(vol, type, c, bd_, [&](int i, const int b[3], int64_t count, const uint8_t *occ,
+                                              const Box &tight, double ms) {
+            const int tid = omp_get_thread_num();
+            t_class[tid] += ms;
+            counts[i] = count;
+            tight_[i] = tight;
+            if (count == 0) return;
+            int64_t cells = int64_t(std::min(C, n_[0] - b[0] * C)) * std::min(C, n_[1] - b[1] * C) *
+                            std::min(C, n_[2] - b[2] * C);
+            if (count == cells) { state_[i] = kFull; return; }
+            auto t1 = Clock::now();
+            state_[i] = kMixed;
+            svt_[i].reset(new uint16_t[C * C * C]);
+            build_svt(occ, svt_[i].get());
+            t_svt[tid] += ms_since(t1);
+        });
+    }
+    times.wall_ms = ms_since(t0);
+    double tc = 0, ts = 0;
+    for (int t = 0; t < threads; ++t) { tc += t_class[t]; ts += t_svt[t]; }
+    // The pass is fused, so its wall time is split in proportion to the threads' time per phase.
+    times.classify_ms = tc + ts > 0 ? times.wall_ms * tc / (tc + ts) : times.wall_ms;
+    times.svt_ms = times.wall_ms - times.classify_ms;
+    for (auto k : counts) total_ += k;
+}
+
+BuildTimes BrickSet::mask(const VolumeView &vol, VoxelType type, const Classifier &c, uint8_t *out) {
+    int bd[3];
+    for (int a = 0; a < 3; ++a) bd[a] = (vol.n[a] + C - 1) / C;
+    auto t0 = Clock::now();
+    const size_t nx = vol.n[0], ny = vol.n[1];
+    for_each_brick(vol, type, c, bd, [&](int, const int b[3], int64_t count, const uint8_t *occ, const Box &,
+                                         double) {
+        if (count == 0) return;
+        for (int z = 0; z < C && b[2] * C + z < vol.n[2]; ++z)
+            for (int y = 0; y < C && b[1] * C + y < vol.n[1]; ++y) {
+                const int w = std::min(C, vol.n[0] - b[0] * C);
+                std::copy(occ + (z * C + y) * C, occ + (z * C + y) * C + w,
+                          out + (size_t(b[2] * C + z) * ny + (b[1] * C + y)) * nx + b[0] * C);
+            }
+    });
+    BuildTimes t;
+    t.wall_ms = t.classify_ms = ms_since(t0);
+    return t;
+}
+
+Box BrickSet::bounds() const {
+    Box r = Box::empty();
+    for (const auto &t : tight_) r.unite(t);
+    return r;
+}
+
+size_t BrickSet::table_bytes() const {
+    size_t bytes = state_.size() * (sizeof(uint8_t) + sizeof(Box) + sizeof(void *));
+    for (const auto &s : svt_)
+        if (s) bytes += sizeof(uint16_t) * C * C * C;
+    return bytes;
+}
+
+int BrickSet::mixed_bricks() const { return int(std::count(state_.begin(), state_.end(), uint8_t(kMixed))); }
+int BrickSet::full_bricks() const { return int(std::count(state_.begin(), state_.end(), uint8_t(kFull))); }
+
+int64_t BrickSet::count_in_brick(int b, const int lo[3], const int hi[3]) const {
+    const uint16_t *s = svt_[b].get();
+    auto at = [s](int x, int y, int z) -> int {
+        return (x < 0 || y < 0 || z < 0) ? 0 : int(s[(z * C + y) * C + x]);
+    };
+    const int x0 = lo[0] - 1, y0 = lo[1] - 1, z0 = lo[2] - 1, x1 = hi[0] - 1, y1 = hi[1] - 1, z1 = hi[2] - 1;
+    return at(x1, y1, z1) - at(x0, y1, z1) - at(x1, y0, z1) - at(x1, y1, z0) + at(x0, y0, z1) + at(x0, y1, z0) +
+           at(x1, y0, z0) - at(x0, y0, z0);
+}
+
+Box BrickSet::tight_in_brick(int b, const Box &r) const {
+    const int o[3] = {(b % bd_[0]) * C, ((b / bd_[0]) % bd_[1]) * C, (b / (bd_[0] * bd_[1])) * C};
+    int lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) { lo[a] = r.lo[a] - o[a]; hi[a] = r.hi[a] - o[a]; }
+    if (count_in_brick(b, lo, hi) == 0) return Box::empty();
+    // Halving searches for each face; each axis narrows the box the next one searches.
+    for (int a = 0; a < 3; ++a) {
+        int l = lo[a], h = hi[a] - 1;
+        while (l < h) {
+            int mid = (l + h) / 2;
+            int qlo[3] = {lo[0], lo[1], lo[2]}, qhi[3] = {hi[0], hi[1], hi[2]};
+            qhi[a] = mid + 1;
+            if (count_in_brick(b, qlo, qhi) > 0) h = mid; else l = mid + 1;
+        }
+        const int first = l;
+        l = first; h = hi[a] - 1;
+        while (l < h) {
+            int mid = (l + h + 1) / 2;
+            int qlo[3] = {lo[0], lo[1], lo[2]}, qhi[3] = {hi[0], hi[1], hi[2]};
+            qlo[a] = mid;
+            if (count_in_brick(b, qlo, qhi) > 0) l = mid; else h = mid - 1;
+        }
+        lo[a] = first;
+        hi[a] = l + 1;
+    }
+    Box out;
+    for (int a = 0; a < 3; ++a) { out.lo[a] = lo[a] + o[a]; out.hi[a] = hi[a] + o[a]; }
+    return out;
+}
+
+namespace {
+// Brick index ranges a (clipped, non-empty) box overlaps.
+inline void brick_range(const Box &q, int b0[3], int b1[3]) {
+    for (int a = 0; a < 3; ++a) { b0[a] = q.lo[a] / C; b1[a] = (q.hi[a] - 1) / C; }
+}
+inline bool same(const Box &a, const Box &b) {
+    for (int i = 0; i < 3; ++i)
+        if (a.lo[i] != b.lo[i] || a.hi[i] != b.hi[i]) return false;
+    return true;
+}
+}  // namespace
+
+int64_t BrickSet::count(const Box &q0) const {
+    Box vol;
+    for (int a = 0; a < 3; ++a) vol.hi[a] = n_[a];
+    Box q = q0.intersect(vol);
+    if (q.is_empty()) return 0;
+    int b0[3], b1[3];
+    brick_range(q, b0, b1);
+    int64_t total = 0;
+    for (int bz = b0[2]; bz <= b1[2]; ++bz)
+        for (int by = b0[1]; by <= b1[1]; ++by)
+            for (int bx = b0[0]; bx <= b1[0]; ++bx) {
+                int b = brick_index(bx, by, bz);
+                Box r = q.intersect(tight_[b]);
+                if (r.is_empty()) continue;
+                if (state_[b] == kFull) { total += r.volume(); continue; }
+                const int o[3] = {bx * C, by * C, bz * C};
+                int lo[3], hi[3];
+                for (int a = 0; a < 3; ++a) { lo[a] = r.lo[a] - o[a]; hi[a] = r.hi[a] - o[a]; }
+                total += count_in_brick(b, lo, hi);
+            }
+    return total;
+}
+
+Box BrickSet::tight(const Box &q0) const {
+    Box vol;
+    for (int a = 0; a < 3; ++a) vol.hi[a] = n_[a];
+    Box q = q0.intersect(vol), out = Box::empty();
+    if (q.is_empty()) return out;
+    int b0[3], b1[3];
+    brick_range(q, b0, b1);
+    for (int bz = b0[2]; bz <= b1[2]; ++bz)
+        for (int by = b0[1]; by <= b1[1]; ++by)
+            for (int bx = b0[0]; bx <= b1[0]; ++bx) {
+                int b = brick_index(bx, by, bz);
+                Box r = q.intersect(tight_[b]);
+                if (r.is_empty()) continue;
+                // A full brick's cells are all non-empty, and a box holding the brick's whole
+                // tight box needs no search.
+                if (state_[b] == kFull || same(r, tight_[b])) out.unite(r);
+                else out.unite(tight_in_brick(b, r));
+            }
+    return out;
+}
+
+namespace {
+Box box_from(const std::array<int, 6> &v) {
+    Box b;
+    for (int a = 0; a < 3; ++a) { b.lo[a] = v[a]; b.hi[a] = v[a + 3]; }
+    return b;
+}
+std::array<int, 6> to_array(const Box &b) {
+    if (b.is_empty()) return {0, 0, 0, 0, 0, 0};
+    return {b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2]};
+}
+}  // namespace
+
+void export_svt(nb::module_ &m) {
+    nb::class_<BrickSet>(m, "BrickSet", "Partial SVTs (32^3 bricks of 16-bit counts) of a volume under a TF.")
+        .def("__init__",
+             [](BrickSet *self, VolumeArray vol, const Classifier &c) {
+                 VoxelType t = voxel_type(vol);
+                 if (t != c.type()) throw std::invalid_argument("classifier was made for another voxel type");
+                 VolumeView v = view_of(vol);
+                 nb::gil_scoped_release release;
+                 new (self) BrickSet(v, t, c);
+             },
+             nb::arg("volume"), nb::arg("classifier"))
+        .def_prop_ro("dims", [](const BrickSet &b) { return std::array<int, 3>{b.dims()[0], b.dims()[1], b.dims()[2]}; })
+        .def_prop_ro("total", &BrickSet::total, "non-empty voxel cells")
+        .def_prop_ro("bricks", &BrickSet::bricks)
+        .def_prop_ro("mixed_bricks", &BrickSet::mixed_bricks)
+        .def_prop_ro("full_bricks", &BrickSet::full_bricks)
+        .def_prop_ro("table_bytes", &BrickSet::table_bytes)
+        .def_prop_ro("classify_ms", [](const BrickSet &b) { return b.times.classify_ms; })
+        .def_prop_ro("svt_ms", [](const BrickSet &b) { return b.times.svt_ms; })
+        .def("bounds", [](const BrickSet &b) { return to_array(b.bounds()); },
+             "tight box [x0,y0,z0,x1,y1,z1] of all non-empty cells (zeros if none)")
+        .def("count", [](const BrickSet &b, std::array<int, 6> q) { return b.count(box_from(q)); }, nb::arg("box"))
+        .def("tight", [](const BrickSet &b, std::array<int, 6> q) { return to_array(b.tight(box_from(q))); },
+             nb::arg("box"), "tight box of the non-empty cells in box (zeros if none)");
+
+    m.def("voxel_cell_mask",
+          [](VolumeArray vol, const Classifier &c) {
+              VoxelType t = voxel_type(vol);
+              if (t != c.type()) throw std::invalid_argument("classifier was made for another voxel type");
+              VolumeView v = view_of(vol);
+              std::vector<uint8_t> out(size_t(v.n[0]) * v.n[1] * v.n[2], 0);
+              {
+                  nb::gil_scoped_release release;
+                  if (!c.all_empty()) BrickSet::mask(v, t, c, out.data());
+              }
+              return to_numpy(std::move(out), {size_t(v.n[2]), size_t(v.n[1]), size_t(v.n[0])});
+          },
+          nb::arg("volume"), nb::arg("classifier"), "uint8 (nz, ny, nx): 1 for every non-empty voxel cell");
+}
+
+}  // namespace hyvol

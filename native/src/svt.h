@@ -1,0 +1,54 @@
+// Partial summed-volume tables: per 32^3 brick of voxel cells, the count of non-empty cells
+// (exact trilinear classification) as a 16-bit SVT, built in one fused pass that reads each
+// brick's voxels with a one-voxel apron. Empty and full bricks keep no table. Count and
+// tight-box queries over any box touch only the bricks the box overlaps.
+#pragma once
+#include "box.h"
+#include "classify.h"
+#include "volume_view.h"
+#include <memory>
+#include <vector>
+
+namespace hyvol {
+
+constexpr int kBrick = 32;
+
+enum BrickState : uint8_t { kEmpty = 0, kFull = 1, kMixed = 2 };
+
+struct BuildTimes {
+    double classify_ms = 0, svt_ms = 0, wall_ms = 0;
+};
+
+class BrickSet {
+public:
+    BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c);
+    BrickSet(const BrickSet &) = delete;
+    BrickSet &operator=(const BrickSet &) = delete;
+
+    const int *dims() const { return n_; }
+    int64_t total() const { return total_; }
+    Box bounds() const;                 // tight box of every non-empty cell (empty box if none)
+    int64_t count(const Box &q) const;  // non-empty cells in q
+    Box tight(const Box &q) const;      // tight box of the non-empty cells in q
+    size_t table_bytes() const;
+    int mixed_bricks() const;
+    int full_bricks() const;
+    int bricks() const { return int(state_.size()); }
+    BuildTimes times;
+
+    // Writes the voxel-cell occupancy of the whole volume (nz*ny*nx bytes), for tests and oracles.
+    static BuildTimes mask(const VolumeView &vol, VoxelType type, const Classifier &c, uint8_t *out);
+
+private:
+    int brick_index(int bx, int by, int bz) const { return (bz * bd_[1] + by) * bd_[0] + bx; }
+    int64_t count_in_brick(int b, const int lo[3], const int hi[3]) const;  // local coords
+    Box tight_in_brick(int b, const Box &r) const;                            // r global, inside brick
+
+    int n_[3], bd_[3];
+    int64_t total_ = 0;
+    std::vector<uint8_t> state_;
+    std::vector<Box> tight_;
+    std::vector<std::unique_ptr<uint16_t[]>> svt_;
+};
+
+}  // namespace hyvol

@@ -1,0 +1,102 @@
+"""Grids: the min-max grid with its apron, the range tree, the pre-classified bits."""
+import numpy as np
+import pytest
+
+import hyvol
+from hyvol import index
+from hyvol import tf as tfmod
+from hyvol.tf import TransferFunction, from_points
+from hyvol.volume import Volume
+from test_index_classify import STEP_TF, load
+from test_index_oracle import blobs, brute_mask, spike_tf
+
+
+def brute_minmax(data, cell=16):
+    nz, ny, nx = data.shape
+    g = [(n + cell - 1) // cell for n in (nz, ny, nx)]
+    out = np.zeros((*g, 2), np.float64)
+    for cz in range(g[0]):
+        for cy in range(g[1]):
+            for cx in range(g[2]):
+                sub = data[max(0, cz * cell - 1):(cz + 1) * cell + 1, max(0, cy * cell - 1):(cy + 1) * cell + 1,
+                           max(0, cx * cell - 1):(cx + 1) * cell + 1]
+                out[cz, cy, cx] = sub.min(), sub.max()
+    return out
+
+
+def cells_of(mask, cell=16):
+    """Which grid cells hold a non-empty voxel cell."""
+    nz, ny, nx = mask.shape
+    g = [(n + cell - 1) // cell for n in (nz, ny, nx)]
+    pad = np.zeros([gi * cell for gi in g], bool)
+    pad[:nz, :ny, :nx] = mask
+    return pad.reshape(g[0], cell, g[1], cell, g[2], cell).any(axis=(1, 3, 5))
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.int16, np.float32, np.float64])
+def test_cell_minmax_includes_the_apron(dtype):
+    data = blobs((37, 50, 33), dtype=dtype, seed=31, scale=150.0 if np.dtype(dtype).kind != "f" else 1.3)
+    if np.dtype(dtype).kind == "f":
+        data = data + np.asarray(1e-9, dtype) * np.arange(data.size, dtype=dtype).reshape(data.shape)
+    mm = index.build(Volume(data), from_points(STEP_TF, (0, 1)), "grid").cell_minmax
+    want = brute_minmax(data)
+    assert mm.dtype == np.float32 and mm.shape == want.shape
+    assert np.all(mm[..., 0] <= want[..., 0]) and np.all(mm[..., 1] >= want[..., 1])
+    assert np.allclose(mm, want, rtol=1e-6, atol=0)
+    if np.dtype(dtype).kind != "f":
+        assert np.array_equal(mm, want)
+
+
+def test_range_tree_equals_brute_force_max():
+    rng = np.random.default_rng(32)
+    for n in (2, 7, 256, 1000, 1024, 8192):
+        a = np.where(rng.random(n) < 0.3, rng.random(n), 0.0).astype(np.float32)
+        tree = index.range_tree(a)
+        p = 1 << (n - 1).bit_length()
+        assert tree.dtype == np.float32 and tree.shape == (2 * p - 1,)
+        assert np.array_equal(tree[:n], a) and not tree[n:p].any()
+        assert tree[-1] == a.max()
+        i0 = rng.integers(0, n, 500)
+        i1 = np.minimum(n - 1, i0 + rng.integers(0, max(1, n // 3), 500))
+        got = index.range_tree_max(tree, i0, i1)
+        want = np.array([a[l:h + 1].max() for l, h in zip(i0, i1)])
+        assert np.array_equal(got, want)
+        assert index.range_tree_max(tree, 0, n - 1) == a.max()
+
+
+def check_grids(vol, tf):
+    mask = brute_mask(vol.data, tf)
+    holds = cells_of(mask)
+    mm = hyvol.build(vol, tf, "hybrid-mm")
+    empty = mm.cells_empty()
+    assert not np.any(empty & holds), "min-max grid skips a cell with a non-empty voxel cell"
+    # an empty cell's whole value range has zero alpha (what the renderer relies on)
+    assert np.all(tf.max_alpha(mm.cell_minmax[empty][:, 0], mm.cell_minmax[empty][:, 1]) == 0)
+    pc = hyvol.build(vol, tf, "hybrid-pc")
+    assert pc.cell_occupied.dtype == np.uint8
+    assert np.array_equal(pc.cell_occupied.astype(bool), holds)
+    assert pc.stats["empty_cell_fraction"] == pytest.approx(1 - holds.mean())
+    assert mm.stats["empty_cell_fraction"] == pytest.approx(empty.mean())
+    return mm, pc
+
+
+@pytest.mark.parametrize("name", ["bonsai", "aneurism"])
+def test_grids_on_real_data(data_dir, name):
+    vol = load(data_dir, name)
+    mm, pc = check_grids(vol, tfmod.default_for(vol))
+    # pre-classification is never coarser than the min-max test
+    assert pc.stats["empty_cell_fraction"] >= mm.stats["empty_cell_fraction"] > 0.3
+
+
+def test_grids_on_generated_and_spike_volumes():
+    check_grids(Volume(blobs((70, 45, 37), seed=33)), from_points(STEP_TF, (0, 255)))
+    spike = np.full((40, 40, 40), 127, np.uint8)
+    spike[15:17, 31:33, 0] = 128
+    check_grids(Volume(spike), spike_tf())
+
+
+def test_grid_with_8192_entry_tf():
+    data = blobs((33, 34, 35), dtype=np.uint16, seed=34, scale=60000.0)
+    tf = from_points(STEP_TF, (0.0, 60000.0), n=8192)
+    mm, pc = check_grids(Volume(data), tf)
+    assert mm.range_tree.shape == (2 * 8192 - 1,)
