@@ -1,0 +1,187 @@
+"""HyVol's Python API for scripted scenes; the operators (``bpy.ops.hyvol.*``) call these.
+
+From a script, with the extension installed from the user repository::
+
+    from bl_ext.user_default.hyvol import api
+    obj = api.add_volume("gen:nbody:128")                 # or a .raw/.vdb/.npy path
+    api.set_tf_preset(obj, "sparse-simulation")
+    api.build_index(obj, "hybrid-pc")                     # optional: F12 builds on demand
+    api.look_at(bpy.context.scene.camera, obj)
+    bpy.context.scene.render.engine = "HYVOL"
+    bpy.ops.render.render(write_still=True)
+
+Every function raises a ``hyvol.HyvolError`` subclass with a one-line message on bad
+input and leaves the scene as it was.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+import bpy
+import mathutils
+import hyvol
+
+from . import cache, leaves, scene as hscene, tframp
+
+
+def _kind(source: str) -> str:
+    if source.startswith("gen:"):
+        return "GENERATED"
+    ext = os.path.splitext(source)[1].lower()
+    return {".raw": "RAW", ".vdb": "VDB", ".npy": "NPY"}.get(ext, "RAW")
+
+
+def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=None,
+               parent=None, context=None) -> bpy.types.Object:
+    """Load a volume and add it to the scene as a hyvol volume object (made active).
+
+    ``source`` is a .raw, .vdb or .npy path or ``gen:KIND[:N[:SEED]]``. The volume is read
+    before anything in the scene changes, so a bad file leaves the scene untouched. The
+    object's world matrix maps volume space into the scene; a VDB's index origin becomes
+    its location (relative to ``parent`` when given).
+    """
+    context = context or bpy.context
+    source = str(source)
+    kind = _kind(source)
+    path = source if kind == "GENERATED" else bpy.path.abspath(source)
+    if kind == "VDB" and not grid:
+        grid = first_float_grid(path)
+    vol = hyvol.load(path, dims=dims, dtype=dtype, spacing=spacing, grid=grid)
+    obj = _new_volume_object(context, name or vol.name or "HyVol", vol, parent)
+    s = obj.hyvol
+    s.is_volume, s.kind, s.source = True, kind, source
+    s.dims, s.dtype, s.spacing = vol.dims, vol.dtype, vol.spacing
+    s.grid = grid or ""
+    cache.CACHE.volume(hscene._key(obj), lambda: vol)
+    s.tf_range = hyvol.tf.value_range_for(vol)
+    tframp.set_preset(obj, hyvol.tf.preset_for(vol))
+    return obj
+
+
+def first_float_grid(path) -> str:
+    """The name of the first float grid of a VDB file (the one loaded by default)."""
+    floats = float_grids(path)
+    if not floats:
+        have = ", ".join(f"{n} ({k})" for n, k in hyvol.vdb.grids(path)) or "no grids"
+        raise hyvol.errors.VolumeError(f"VDB file {path} has no float grid to render (it holds {have})")
+    return floats[0]
+
+
+def float_grids(path) -> list[str]:
+    return [n for n, k in hyvol.vdb.grids(path) if k in hyvol.vdb.FLOAT_TYPES]
+
+
+def _new_volume_object(context, name, vol, parent):
+    mesh = leaves.wire_mesh(name, [[0, 0, 0, *vol.dims]], vol.spacing)
+    obj = bpy.data.objects.new(name, mesh)
+    context.collection.objects.link(obj)
+    obj.display_type = "WIRE"
+    if parent is not None:
+        obj.parent = parent
+        obj.matrix_parent_inverse.identity()
+    obj.location = vol.origin
+    for o in context.view_layer.objects.selected:
+        o.select_set(False)
+    context.view_layer.objects.active = obj
+    obj.select_set(True)
+    return obj
+
+
+def from_volume_object(vobj, grid=None, context=None) -> bpy.types.Object:
+    """A hyvol volume for a Blender Volume object's .vdb, parented to it so it follows it."""
+    if vobj is None or vobj.type != "VOLUME":
+        raise hyvol.errors.VolumeError("select a Blender Volume object (one that shows a .vdb file)")
+    vdata = vobj.data
+    if vdata.is_sequence:
+        raise hyvol.errors.VolumeError(f"{vobj.name} plays a VDB sequence; hyvol renders single files")
+    path = bpy.path.abspath(vdata.filepath, library=vdata.library)
+    if not path:
+        raise hyvol.errors.VolumeError(f"{vobj.name} has no .vdb file")
+    return add_volume(path, grid=grid, name=f"{vobj.name} hyvol", parent=vobj, context=context)
+
+
+def set_tf_preset(obj, name: str, value_range=None) -> None:
+    _check(obj)
+    tframp.set_preset(obj, name, value_range)
+
+
+def set_tf(obj, tf: hyvol.TransferFunction) -> float:
+    """Show ``tf`` in the object's ramp; returns the ramp's largest deviation (0 when exact)."""
+    _check(obj)
+    return tframp.set_tf(obj, tf)
+
+
+def get_tf(obj) -> hyvol.TransferFunction:
+    _check(obj)
+    return tframp.to_tf(obj)
+
+
+def build_index(obj, method=None, progress=None):
+    """Build (or bring up to date) the object's index; its stats are stored on the object."""
+    _check(obj)
+    if method is not None:
+        if method not in hyvol.METHODS:
+            raise hyvol.errors.MethodError(f"unknown method {method!r} (choose from {', '.join(hyvol.METHODS)})")
+        obj.hyvol.method = method
+    if obj.hyvol.method == "naive":
+        raise hyvol.errors.MethodError("method naive skips nothing and has no index to build")
+    if progress:
+        progress(0.1)
+    vol = hscene.volume(obj)
+    if progress:
+        progress(0.3)
+    tf = tframp.to_tf(obj)
+    idx = hscene.index(obj, tf)
+    if progress:
+        progress(1.0)
+    stats = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in dict(idx.stats).items()}
+    stats.setdefault("method", idx.method)
+    stats["volume"] = vol.name
+    obj.hyvol.stats = json.dumps(stats)
+    return idx
+
+
+def show_leaves(obj) -> bpy.types.Object:
+    """The index's leaf boxes as one wireframe mesh object parented to ``obj``."""
+    _check(obj)
+    idx = hscene.cached_index(obj) if hscene.index_is_current(obj) else build_index(obj)
+    return leaves.show(obj, np.asarray(idx.leaves), hscene.volume(obj).spacing)
+
+
+def export_stats(obj, filepath) -> dict:
+    _check(obj)
+    if not obj.hyvol.stats:
+        build_index(obj)
+    stats = json.loads(obj.hyvol.stats)
+    try:
+        with open(filepath, "w") as f:
+            json.dump(stats, f, indent=1)
+    except OSError as e:
+        raise hyvol.errors.HyvolError(f"cannot write stats to {filepath}: {e.strerror or e}") from None
+    return stats
+
+
+def look_at(cam_obj, target, distance=None, direction=(1.0, -0.8, 0.6)) -> None:
+    """Point ``cam_obj`` at a hyvol volume's centre from ``direction`` (scene units)."""
+    _check(target)
+    m = target.matrix_world
+    ext = mathutils.Vector(hscene.volume(target).extent)
+    centre = m @ (0.5 * ext)
+    radius = 0.5 * (m.to_3x3() @ ext).length
+    d = mathutils.Vector(direction).normalized()
+    if distance is None:
+        fov = cam_obj.data.angle if cam_obj.data.type == "PERSP" else math.radians(40)
+        distance = radius / math.sin(0.5 * fov) * 1.05
+    cam_obj.location = centre + d * distance
+    cam_obj.rotation_euler = (-d).to_track_quat("-Z", "Y").to_euler()
+    if cam_obj.data.type == "ORTHO":
+        cam_obj.data.ortho_scale = 2.1 * radius
+
+
+def _check(obj):
+    if not hscene.is_volume(obj):
+        name = getattr(obj, "name", None)
+        raise hyvol.errors.VolumeError(f"{name!r} is not a HyVol volume object" if name else "no HyVol volume object")

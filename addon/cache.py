@@ -1,0 +1,109 @@
+"""The engine-side data cache: loaded volumes and their indexes (no bpy here).
+
+A .blend keeps only where a volume came from and its settings; the voxels and the index
+live here, keyed by that description (and the file's size and modification time, so an
+edited file reloads). A reopened scene finds the cache empty and reloads on first use.
+Least recently used entries are dropped once the cache holds more than ``max_bytes``.
+"""
+from __future__ import annotations
+
+import os
+from collections import OrderedDict
+
+
+class _Entry:
+    __slots__ = ("volume", "indexes", "renderers")
+
+    def __init__(self, volume):
+        self.volume = volume
+        self.indexes = {}     # method -> Index
+        self.renderers = {}   # (method, backend, filter) -> Renderer (device state kept across frames)
+
+    @property
+    def nbytes(self) -> int:
+        n = int(self.volume.nbytes)
+        for idx in self.indexes.values():
+            n += int(getattr(idx, "stats", {}).get("index_bytes", 0) or 0)
+        return n
+
+
+class DataCache:
+    def __init__(self, max_bytes: int = 4 << 30):
+        self.max_bytes = int(max_bytes)
+        self._entries: OrderedDict = OrderedDict()
+
+    def volume(self, key, load):
+        """The volume cached under ``key``, loaded with ``load()`` on a miss."""
+        entry = self._entries.get(key)
+        if entry is None:
+            entry = _Entry(load())
+            self._entries[key] = entry
+        self._entries.move_to_end(key)
+        self._evict(keep=key)
+        return entry.volume
+
+    def index(self, key, tf, method: str, build):
+        """The index of the volume under ``key`` for ``method``, brought up to date with ``tf``.
+
+        ``build()`` makes a new one on a miss; a cached index whose TF differs is updated
+        in place with ``update_tf`` (the engine's cheap path for TF edits).
+        """
+        entry = self._entries[key]
+        idx = entry.indexes.get(method)
+        if idx is None:
+            idx = build()
+            entry.indexes[method] = idx
+        elif idx.tf.fingerprint() != tf.fingerprint():
+            idx.update_tf(tf)
+        self._entries.move_to_end(key)
+        self._evict(keep=key)
+        return idx
+
+    def renderer(self, key, tf, method: str, backend: str, filter: str, make):
+        """A renderer of the volume under ``key`` kept across frames, its TF set to ``tf``.
+
+        ``make(index)`` builds one around the cached index of ``method``; a TF change only
+        uploads what changed (``Renderer.set_tf``).
+        """
+        entry = self._entries[key]
+        rkey = (method, backend, filter)
+        r = entry.renderers.get(rkey)
+        if r is None or (entry.indexes.get(method) is not None and r.index is not entry.indexes[method]):
+            r = entry.renderers[rkey] = make()
+        elif r.tf.fingerprint() != tf.fingerprint():
+            r.set_tf(tf)
+        return r
+
+    def peek_index(self, key, method: str):
+        entry = self._entries.get(key)
+        return entry.indexes.get(method) if entry else None
+
+    def forget(self, key) -> None:
+        self._entries.pop(key, None)
+
+    def clear(self) -> None:
+        self._entries.clear()
+
+    def __len__(self):
+        return len(self._entries)
+
+    def _evict(self, keep):
+        total = sum(e.nbytes for e in self._entries.values())
+        for key in list(self._entries):
+            if total <= self.max_bytes:
+                break
+            if key == keep:
+                continue
+            total -= self._entries.pop(key).nbytes
+
+
+def file_stamp(path: str) -> tuple:
+    """What tells a changed file apart: size and modification time (``()`` for no file)."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return ()
+    return (st.st_size, st.st_mtime_ns)
+
+
+CACHE = DataCache()

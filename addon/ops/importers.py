@@ -1,0 +1,128 @@
+"""Operators that bring volumes into the scene: raw, VDB, a Blender Volume object, generated."""
+import os
+
+import bpy
+import hyvol
+from bpy_extras.io_utils import ImportHelper
+
+from .. import api
+from ..props import DTYPE_ITEMS
+from ._report import guarded
+
+
+def _finish(op, obj):
+    if obj is None:
+        return {"CANCELLED"}
+    nx, ny, nz = obj.hyvol.dims
+    op.report({"INFO"}, f"HyVol: added {obj.name} ({nx}x{ny}x{nz} {obj.hyvol.dtype})")
+    return {"FINISHED"}
+
+
+class HYVOL_OT_import_raw(bpy.types.Operator, ImportHelper):
+    """Import a raw voxel file as a HyVol volume (dims and type from NAME_XxYxZ_TYPE.raw)"""
+    bl_idname = "hyvol.import_raw"
+    bl_label = "Import Raw Volume"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".raw"
+    filter_glob: bpy.props.StringProperty(default="*.raw", options={"HIDDEN"})
+    dims: bpy.props.IntVectorProperty(name="Dims", size=3, min=1, default=(256, 256, 256))
+    dtype: bpy.props.EnumProperty(name="Type", items=DTYPE_ITEMS, default="uint8")
+    spacing: bpy.props.FloatVectorProperty(name="Spacing", size=3, min=1e-9, default=(1.0, 1.0, 1.0),
+                                           precision=4)
+    use_name: bpy.props.BoolProperty(
+        name="Dims and Type from Name", default=True,
+        description="Take dims and type from a NAME_XxYxZ_TYPE.raw file name when it has that form")
+
+    def check(self, context):
+        # Prefill from the name as the user picks files; the fields stay editable.
+        parsed = hyvol.io.parse_raw_name(self.filepath)
+        if self.use_name and parsed is not None:
+            _, dims, dtype = parsed
+            changed = tuple(self.dims) != dims or self.dtype != dtype
+            self.dims = dims
+            if dtype in dict((t[0], t) for t in DTYPE_ITEMS):
+                self.dtype = dtype
+            return changed
+        return False
+
+    def execute(self, context):
+        parsed = hyvol.io.parse_raw_name(self.filepath) if self.use_name else None
+        given = self.properties
+        # An explicitly set field beats the name; the name beats the defaults.
+        dims = tuple(self.dims) if (given.is_property_set("dims") or parsed is None) else None
+        dtype = self.dtype if (given.is_property_set("dtype") or parsed is None) else None
+        obj = guarded(self, lambda: api.add_volume(self.filepath, dims=dims, dtype=dtype,
+                                                   spacing=tuple(self.spacing), context=context))
+        return _finish(self, obj)
+
+
+_GRID_ITEMS = {}   # path -> enum items; Blender needs the item strings kept alive
+_NO_GRID = "NONE"
+
+
+def _grid_items(self, context):
+    path = bpy.path.abspath(self.filepath)
+    stamp = (path, os.path.getmtime(path)) if os.path.isfile(path) else (path, None)
+    if stamp not in _GRID_ITEMS:
+        try:
+            floats = api.float_grids(path) if stamp[1] is not None else []
+        except hyvol.HyvolError:
+            floats = []
+        _GRID_ITEMS[stamp] = [(g, g, f"float grid {g!r}") for g in floats] or [
+            (_NO_GRID, "No Float Grids", "this file holds no float grid hyvol can render")]
+    return _GRID_ITEMS[stamp]
+
+
+class HYVOL_OT_import_vdb(bpy.types.Operator, ImportHelper):
+    """Import a float grid of an OpenVDB file as a HyVol volume"""
+    bl_idname = "hyvol.import_vdb"
+    bl_label = "Import OpenVDB Volume"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".vdb"
+    filter_glob: bpy.props.StringProperty(default="*.vdb", options={"HIDDEN"})
+    grid: bpy.props.EnumProperty(name="Grid", items=_grid_items,
+                                 description="The float grid to read (the file's float grids)")
+
+    def execute(self, context):
+        grid = None if self.grid == _NO_GRID else self.grid
+        obj = guarded(self, lambda: api.add_volume(self.filepath, grid=grid, context=context))
+        return _finish(self, obj)
+
+
+class HYVOL_OT_from_volume_object(bpy.types.Operator):
+    """Render the active Blender Volume object's .vdb with HyVol (adds a HyVol volume that follows it)"""
+    bl_idname = "hyvol.from_volume_object"
+    bl_label = "HyVol from Volume Object"
+    bl_options = {"REGISTER", "UNDO"}
+
+    grid: bpy.props.StringProperty(name="Grid", description="The float grid to read (empty: the first one)")
+
+    def execute(self, context):
+        obj = guarded(self, lambda: api.from_volume_object(context.active_object, self.grid or None, context))
+        return _finish(self, obj)
+
+
+class HYVOL_OT_add_generated(bpy.types.Operator):
+    """Add a generated volume (the benchmark scenes of hyvol.generate)"""
+    bl_idname = "hyvol.add_generated"
+    bl_label = "Add Generated Volume"
+    bl_options = {"REGISTER", "UNDO"}
+
+    kind: bpy.props.EnumProperty(name="Kind", items=[
+        ("nbody", "N-Body", "Sparse galaxies and filaments"),
+        ("clusters-grow", "Clusters (growing)", "Clusters of growing size"),
+        ("clusters-many", "Clusters (many)", "Many small clusters"),
+        ("sphere-shell", "Sphere Shell", "A hollow sphere"),
+        ("box", "Box", "A solid box"),
+        ("holes", "Holes", "A block with holes")], default="nbody")
+    size: bpy.props.IntProperty(name="Size", default=128, min=8, soft_max=1024, description="Voxels per side")
+    seed: bpy.props.IntProperty(name="Seed", default=0, min=0)
+
+    def execute(self, context):
+        obj = guarded(self, lambda: api.add_volume(f"gen:{self.kind}:{self.size}:{self.seed}", context=context))
+        return _finish(self, obj)
+
+
+CLASSES = (HYVOL_OT_import_raw, HYVOL_OT_import_vdb, HYVOL_OT_from_volume_object, HYVOL_OT_add_generated)

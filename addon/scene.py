@@ -1,0 +1,115 @@
+"""Blender data to engine objects: a hyvol volume object's Volume, TF, Index and device.
+
+An object is a hyvol volume when ``obj.hyvol.is_volume`` is set; its mesh is the volume
+box in volume space and its world matrix places volume space in the scene.
+"""
+from __future__ import annotations
+
+import bpy
+import hyvol
+
+from . import cache, preferences, tframp
+
+
+def is_volume(obj) -> bool:
+    return obj is not None and getattr(obj, "hyvol", None) is not None and obj.hyvol.is_volume
+
+
+def source_path(obj) -> str:
+    s = obj.hyvol
+    if s.kind == "GENERATED":
+        return s.source
+    return bpy.path.abspath(s.source, library=obj.library)
+
+
+def _key(obj) -> tuple:
+    s = obj.hyvol
+    path = source_path(obj)
+    if s.kind == "RAW":
+        return ("RAW", path, cache.file_stamp(path), tuple(s.dims), s.dtype, tuple(round(x, 9) for x in s.spacing))
+    if s.kind == "VDB":
+        return ("VDB", path, cache.file_stamp(path), s.grid)
+    return (s.kind, path, cache.file_stamp(path), tuple(round(x, 9) for x in s.spacing))
+
+
+def load_settings(obj) -> dict:
+    """The arguments of ``hyvol.load`` that reproduce this object's volume."""
+    s = obj.hyvol
+    if s.kind == "RAW":
+        return dict(dims=tuple(s.dims), dtype=s.dtype, spacing=tuple(s.spacing))
+    if s.kind == "VDB":
+        return dict(grid=s.grid or None)
+    return dict(spacing=tuple(s.spacing))
+
+
+def volume(obj) -> hyvol.Volume:
+    """The object's volume from the cache, read from its source on the first use after a (re)load."""
+    obj = getattr(obj, "original", obj)
+    return cache.CACHE.volume(_key(obj), lambda: hyvol.load(source_path(obj), **load_settings(obj)))
+
+
+def transfer_function(obj) -> hyvol.TransferFunction:
+    return tframp.to_tf(getattr(obj, "original", obj))
+
+
+def index(obj, tf=None, build=None):
+    """The object's index for its method, built or brought up to date with ``tf``."""
+    obj = getattr(obj, "original", obj)
+    vol = volume(obj)
+    tf = tf or transfer_function(obj)
+    method = obj.hyvol.method
+    return cache.CACHE.index(_key(obj), tf, method, build or (lambda: hyvol.build(vol, tf, method)))
+
+
+def resolved_backend(scene) -> str:
+    """``cuda`` or ``cpu``: what ``auto`` means on this machine, decided once per call."""
+    b = backend(scene)
+    if b == "auto":
+        from hyvol.render import cuda_status
+        b = "cuda" if cuda_status()[0] else "cpu"
+    return b
+
+
+def renderer(obj, tf, backend: str):
+    """The object's renderer on ``backend`` (cuda or cpu), its index and TF up to date.
+
+    The CPU engine filters in software only, so the object's filter applies on CUDA.
+    """
+    obj = getattr(obj, "original", obj)
+    method = obj.hyvol.method
+    # naive skips nothing and needs no index; auto renders with the method its index chose.
+    src = volume(obj) if method == "naive" else index(obj, tf)
+    filt = obj.hyvol.filter if backend == "cuda" else "sw"
+    return cache.CACHE.renderer(_key(obj), tf, method, backend, filt,
+                                lambda: hyvol.Renderer(src, tf, getattr(src, "method", method), backend, filt))
+
+
+def cached_index(obj):
+    obj = getattr(obj, "original", obj)
+    return cache.CACHE.peek_index(_key(obj), obj.hyvol.method)
+
+
+def index_is_current(obj) -> bool:
+    """Whether the cached index matches the ramp as it is now (False when there is none)."""
+    idx = cached_index(obj)
+    if idx is None:
+        return False
+    try:
+        return idx.tf.fingerprint() == transfer_function(obj).fingerprint()
+    except hyvol.HyvolError:
+        return False
+
+
+def backend(scene) -> str:
+    """The scene's device as the engine's backend name (auto, cuda, cpu)."""
+    dev = scene.hyvol.device
+    if dev == "PREFS":
+        prefs = preferences.get()
+        dev = prefs.device if prefs is not None else "AUTO"
+    return dev.lower()
+
+
+def render_volumes(depsgraph) -> list:
+    """The evaluated hyvol volume objects the render shows."""
+    return [inst.object for inst in depsgraph.object_instances
+            if not inst.is_instance and is_volume(inst.object.original) and inst.show_self]

@@ -1,0 +1,85 @@
+"""Shared by the check scripts: enable the installed extension, record results, compare scenes.
+
+Each script runs in its own bpy process (see tests/addon/conftest.py) and writes what it
+measured as JSON to $HYVOL_TEST_OUT; the pytest side asserts on it.
+"""
+import atexit
+import importlib
+import json
+import os
+import pathlib
+import sys
+
+import bpy
+
+ADDON = os.environ["HYVOL_ADDON"]
+WORK = pathlib.Path(os.environ["HYVOL_TEST_WORK"])
+DATA = pathlib.Path(os.environ["HYVOL_DATA"])
+ROOT = pathlib.Path(os.environ["HYVOL_ROOT"])
+RESULT: dict = {}
+
+
+def _write():
+    pathlib.Path(os.environ["HYVOL_TEST_OUT"]).write_text(json.dumps(RESULT, indent=1, default=str))
+
+
+atexit.register(_write)
+
+
+def enable():
+    """Enable the installed extension (installed once per session) and return its package."""
+    import addon_utils
+    addon_utils.enable(ADDON, default_set=True, handle_error=_raise)
+    return importlib.import_module(ADDON)
+
+
+def _raise(e):
+    raise e
+
+
+def sub(name):
+    return importlib.import_module(f"{ADDON}.{name}")
+
+
+def new_scene():
+    """An empty file with the add-on still enabled."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    return bpy.context.scene
+
+
+def error_of(fn):
+    """The error report an operator call raised, or None when it raised none."""
+    try:
+        fn()
+    except RuntimeError as e:
+        return str(e).strip()
+    return None
+
+
+def snapshot():
+    """What an operator that fails must leave unchanged."""
+    d = bpy.data
+    return {
+        "objects": sorted(o.name for o in d.objects),
+        "meshes": len(d.meshes), "textures": len(d.textures), "images": len(d.images),
+        "matrices": {o.name: [list(r) for r in o.matrix_world] for o in d.objects},
+        "hyvol": {o.name: [o.hyvol.is_volume, o.hyvol.source, o.hyvol.stats] for o in d.objects},
+    }
+
+
+def add_camera(scene, location=(0, -3, 0), rotation=(1.5708, 0, 0), lens=50.0):
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    cam.location, cam.rotation_euler = location, rotation
+    cam.data.lens = lens
+    scene.camera = cam
+    return cam
+
+
+def exr_settings(scene, path, multilayer=False):
+    s = scene.render.image_settings
+    s.file_format = "OPEN_EXR_MULTILAYER" if multilayer else "OPEN_EXR"
+    s.color_depth = "32"
+    s.exr_codec = "ZIP"
+    s.color_mode = "RGBA"
+    scene.render.filepath = str(path)

@@ -1,0 +1,33 @@
+"""The extension zip: built by Blender's builder, installed and enabled the way a user does."""
+import pathlib
+import zipfile
+
+import pytest
+
+
+def test_zip_holds_addon_manifest_and_wheels(extension_zip):
+    names = set(zipfile.ZipFile(extension_zip).namelist())
+    assert "blender_manifest.toml" in names and "__init__.py" in names and "engine.py" in names
+    wheels = sorted(n for n in names if n.startswith("wheels/"))
+    assert [w.split("/")[1].split("-")[0] for w in wheels] == ["hyvol", "warp_lang"]
+    # Blender bundles its own numpy; a second one would conflict with it.
+    assert not any("numpy" in n for n in wheels)
+    assert "hyvol-0.1.0-cp311-cp311-linux_x86_64.whl" in {w.split("/")[1] for w in wheels}
+
+
+def test_install_enable_uses_bundled_engine(blender):
+    r = blender.install_result
+    assert r["install_op"] == ["FINISHED"]
+    assert r["enabled"] == ["bl_ext.user_default.hyvol"]
+    ext = pathlib.Path(r["user_dir"])
+    # The engine and Warp come from the extension's wheels, not from the checkout.
+    assert pathlib.Path(r["hyvol_file"]).is_relative_to(ext)
+    assert pathlib.Path(r["warp_file"]).is_relative_to(ext)
+    assert r["numpy"].startswith("1.26")
+
+
+def test_register_unregister_twice(blender):
+    states = blender.install_result["states"]
+    on = {"operator": True, "engine": True, "panel": True, "props": True}
+    off = {k: False for k in on}
+    assert states == [on, off, on, off, on]
