@@ -49,7 +49,7 @@ def _similarity(matrix_world) -> tuple[np.ndarray, float]:
     if not det > 0:
         raise CameraError("the volume object's world matrix is mirrored or degenerate (negative or zero scale)")
     s = det ** (1.0 / 3.0)
-    if not np.allclose(a.T @ a, (s * s) * np.eye(3), rtol=1e-5, atol=1e-9 * s * s):
+    if not np.allclose(a.T @ a, (s * s) * np.eye(3), rtol=0.0, atol=1e-5 * s * s):
         raise CameraError("the volume object must have a uniform scale and no shear to be rendered "
                           "(apply the scale to the volume's spacing instead)")
     return np.linalg.inv(m), s

@@ -1,0 +1,148 @@
+"""F12 renders of a generated volume through the HYVOL engine, written as linear EXR.
+
+Writes, for the pytest side to compare with ``hyvol render``: the TF and camera JSON of
+each shot, its EXR (and a multilayer EXR with the samples pass); checks the viewport's
+pixel path, a TF edit, the world background, animation frames, a missing camera and
+cancellation; saves the .blend for the reopen check.
+"""
+import json
+import math
+
+import bpy
+import mathutils
+import numpy as np
+
+import _boot
+
+_boot.enable()
+api, hcam, engine, frame, hscene = (_boot.sub(n) for n in ("api", "camera", "engine", "frame", "scene"))
+W = _boot.WORK
+R = _boot.RESULT
+bpy.utils.expose_bundled_modules()
+import OpenImageIO as oiio  # noqa: E402  (Blender's own EXR reader, independent of the engine)
+
+
+def read_exr(path):
+    """``{channel name: (H, W) float32}`` with row 0 on top."""
+    inp = oiio.ImageInput.open(str(path))
+    spec = inp.spec()
+    data = inp.read_image(0, 0, 0, spec.nchannels, "float")
+    inp.close()
+    return {name: np.asarray(data[..., i], np.float32) for i, name in enumerate(spec.channelnames)}
+
+
+def rgba_of(ch, prefix=""):
+    return np.stack([ch[f"{prefix}{c}"] for c in "RGBA"], axis=-1)
+
+
+def shot(name, multilayer=False):
+    """Render the scene camera to EXR; save the TF and camera the render used."""
+    scene = bpy.context.scene
+    path = W / f"{name}.exr"
+    _boot.exr_settings(scene, path, multilayer)
+    bpy.ops.render.render(write_still=True)
+    obj = bpy.data.objects["Vol"]
+    api.get_tf(obj).save(W / f"{name}_tf.json")
+    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    hcam.scene_camera(scene, scene.camera, ev.matrix_world).save(W / f"{name}_cam.json")
+    R.setdefault("shots", []).append(name)
+    return read_exr(path)
+
+
+scene = _boot.new_scene()
+scene.render.engine = "HYVOL"
+scene.hyvol.device = "CPU"
+bpy.ops.hyvol.add_generated(kind="nbody", size=48, seed=2)
+vol = bpy.context.active_object
+vol.name = "Vol"
+vol.hyvol.method = "hybrid-pc"
+vol.hyvol.tf_range = (0.0, 60.0)      # this small nbody volume peaks near 58
+vol.matrix_world = (mathutils.Matrix.Translation((0.3, 0.2, -0.4)) @ mathutils.Euler((0.2, 0.1, 0.5)).to_matrix().to_4x4()
+                    @ mathutils.Matrix.Scale(1.0 / 48, 4))
+bpy.context.view_layer.update()
+cam = _boot.add_camera(scene)
+api.look_at(cam, vol, direction=(0.8, -1.0, 0.5))
+r = scene.render
+r.resolution_x, r.resolution_y, r.resolution_percentage = 60, 40, 100
+r.film_transparent = True
+R["source"] = vol.hyvol.source
+
+# 1. perspective, transparent film: Combined and the samples pass (multilayer EXR).
+ch = shot("persp", multilayer=True)
+R["persp_channels"] = sorted(ch)
+np.save(W / "persp_rgba.npy", rgba_of(ch, "ViewLayer.Combined."))
+np.save(W / "persp_samples.npy", ch[f"ViewLayer.{engine.SAMPLES_PASS}.X"])
+
+# 2. the viewport pixel path with the camera's own matrices equals the F12 pixels.
+dg = bpy.context.evaluated_depsgraph_get()
+proj = cam.calc_matrix_camera(dg, x=60, y=40)
+vp = engine.viewport_pixels(dg, cam.matrix_world.inverted(), proj, True, 60, 40)
+R["viewport_vs_f12"] = float(np.abs(vp - np.load(W / "persp_rgba.npy")).max())
+
+# 3. lens shift, orthographic, resolution % and a cropped border.
+cam.data.shift_x, cam.data.shift_y = 0.08, -0.05
+cam.data.type = "ORTHO"
+cam.data.ortho_scale = 1.3
+r.resolution_percentage = 150
+r.use_border, r.use_crop_to_border = True, True
+r.border_min_x, r.border_max_x, r.border_min_y, r.border_max_y = 0.2, 0.9, 0.1, 0.7
+ch = shot("ortho_border")
+np.save(W / "ortho_border_rgba.npy", rgba_of(ch))
+r.use_border = False
+cam.data.type = "PERSP"
+cam.data.shift_x = cam.data.shift_y = 0.0
+r.resolution_percentage = 100
+
+# 4. a TF edit makes the cached index stale; the next render uses the new TF.
+hscene.index(vol)
+R["current_before_edit"] = hscene.index_is_current(vol)
+ramp = vol.hyvol.tf_texture.color_ramp
+el = ramp.elements.new(0.3)
+el.color = (1.0, 0.1, 0.1, 0.6)
+R["current_after_edit"] = hscene.index_is_current(vol)
+ch = shot("tf_edit")
+np.save(W / "tf_edit_rgba.npy", rgba_of(ch))
+R["current_after_render"] = hscene.index_is_current(vol)
+
+# 5. an opaque world background.
+r.film_transparent = False
+scene.world = bpy.data.worlds.new("World")
+scene.world.use_nodes = False
+scene.world.color = (0.05, 0.1, 0.2)
+ch = shot("world")
+np.save(W / "world_rgba.npy", rgba_of(ch))
+r.film_transparent = True
+
+# 6. save for the reopen check (another process, so the cache starts empty).
+bpy.ops.wm.save_as_mainfile(filepath=str(W / "scene.blend"))
+
+# 7. animation: the camera moves between two frames; each frame is written.
+cam.keyframe_insert("location", frame=1)
+cam.location = cam.location + mathutils.Vector((0.3, 0.0, 0.1))
+cam.keyframe_insert("location", frame=2)
+scene.frame_start, scene.frame_end = 1, 2
+scene.render.image_settings.file_format = "OPEN_EXR"
+scene.render.filepath = str(W / "anim_")
+bpy.ops.render.render(animation=True)
+frames = sorted(W.glob("anim_*.exr"))
+R["anim_files"] = [f.name for f in frames]
+if len(frames) == 2:
+    a, b = (rgba_of(read_exr(f)) for f in frames)
+    R["anim_diff"] = float(np.abs(a - b).max())
+    R["anim_alpha"] = float(a[..., 3].max())
+
+# 8. cancellation is honoured between bands.
+try:
+    frame.render([vol], lambda m: hcam.scene_camera(scene, cam, m), np.zeros(3), "cpu", bands=True,
+                 cancelled=lambda: True)
+    R["cancelled"] = False
+except frame.Cancelled:
+    R["cancelled"] = True
+
+# 9. no camera: the render stops with an error naming it and writes nothing.
+scene.camera = None
+before = _boot.snapshot()
+scene.render.filepath = str(W / "nocam.exr")
+R["no_camera_error"] = _boot.error_of(lambda: bpy.ops.render.render(write_still=True))
+R["no_camera_file"] = (W / "nocam.exr").exists()
+R["no_camera_unchanged"] = _boot.snapshot() == before

@@ -1,0 +1,102 @@
+"""The HYVOL engine's F12 render equals `hyvol render` for the same camera and TF.
+
+Compared on linear float data (32-bit EXR read with OpenImageIO), never on view-transformed
+PNGs. The engine runs inside Blender from the installed extension; the reference is the
+engine's command line in this checkout.
+"""
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+TOL = 1e-4
+
+
+@pytest.fixture(scope="module")
+def shots(blender):
+    return blender.run("render_checks.py", timeout=600)
+
+
+def hyvol_render(shots, name, tmp_path):
+    work = shots["_work"]
+    out, counts = tmp_path / f"{name}.npy", tmp_path / f"{name}_counts.npy"
+    p = subprocess.run([sys.executable, "-m", "hyvol", "render", shots["source"], "--tf", work / f"{name}_tf.json",
+                        "--camera", work / f"{name}_cam.json", "--method", "hybrid-pc", "--backend", "cpu",
+                        "--out", out, "--counts", counts],
+                       capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    assert p.returncode == 0, p.stderr
+    return np.load(out), np.load(counts, allow_pickle=False)
+
+
+def test_f12_equals_hyvol_render(shots, tmp_path):
+    ref, _ = hyvol_render(shots, "persp", tmp_path)
+    got = np.load(shots["_work"] / "persp_rgba.npy")
+    assert got.shape == ref.shape == (40, 60, 4)
+    assert ref[..., 3].max() > 0.3, "the shot must show the volume"
+    assert np.abs(got - ref).max() <= TOL
+
+
+def test_samples_pass_holds_the_sample_counts(shots, tmp_path):
+    _, counts = hyvol_render(shots, "persp", tmp_path)
+    got = np.load(shots["_work"] / "persp_samples.npy")
+    samples = counts["samples"] if counts.dtype.names else counts
+    assert got.shape == samples.shape[-2:]
+    assert np.array_equal(got, samples.astype(np.float32))
+    assert got.max() > 0
+
+
+def test_shift_orthographic_percentage_and_border(shots, tmp_path):
+    ref, _ = hyvol_render(shots, "ortho_border", tmp_path)
+    got = np.load(shots["_work"] / "ortho_border_rgba.npy")
+    # 150 % of 60x40 is 90x60; the border keeps x 18..81, rows 60-42=18 .. 60-6=54.
+    assert got.shape == ref.shape == (36, 63, 4)
+    assert ref[..., 3].max() > 0.3
+    assert np.abs(got - ref).max() <= TOL
+
+
+def test_tf_edit_marks_index_stale_and_renders_new_tf(shots, tmp_path):
+    assert shots["current_before_edit"] is True
+    assert shots["current_after_edit"] is False
+    assert shots["current_after_render"] is True
+    ref, _ = hyvol_render(shots, "tf_edit", tmp_path)
+    got = np.load(shots["_work"] / "tf_edit_rgba.npy")
+    assert np.abs(got - ref).max() <= TOL
+    before = np.load(shots["_work"] / "persp_rgba.npy")
+    assert np.abs(got - before).max() > 1e-2, "the edit must change the picture"
+
+
+def test_world_background_under_the_volume(shots, tmp_path):
+    ref, _ = hyvol_render(shots, "world", tmp_path)
+    got = np.load(shots["_work"] / "world_rgba.npy")
+    want = ref.copy()
+    want[..., :3] += (1 - ref[..., 3:4]) * np.array([0.05, 0.1, 0.2], np.float32)
+    want[..., 3] = 1
+    assert np.abs(got - want).max() <= TOL
+
+
+def test_viewport_pixel_path_equals_f12(shots):
+    assert shots["viewport_vs_f12"] <= TOL
+
+
+def test_animation_and_cancellation(shots):
+    assert shots["anim_files"] == ["anim_0001.exr", "anim_0002.exr"]
+    assert shots["anim_alpha"] > 0.3 and shots["anim_diff"] > 1e-3
+    assert shots["cancelled"] is True
+
+
+def test_missing_camera_is_an_error_and_writes_nothing(shots):
+    assert shots["no_camera_error"] and "camera" in shots["no_camera_error"].lower()
+    assert shots["no_camera_file"] is False
+    assert shots["no_camera_unchanged"] is True
+
+
+def test_save_reopen_rerender(blender, shots):
+    res = blender.run("reopen_checks.py", shots["_work"] / "scene.blend", timeout=300)
+    assert res["cache_entries_after_open"] == 0          # nothing of the voxels is in the .blend
+    assert res["cache_entries_after_render"] == 1        # reloaded from its source on demand
+    assert res["ramp_elements"] >= 5                     # the edited ramp survived
+    got = np.load(res["_work"] / "reopen_rgba.npy")
+    want = np.load(shots["_work"] / "tf_edit_rgba.npy")
+    assert np.abs(got - want).max() == 0.0
