@@ -23,6 +23,7 @@ import numpy as np
 import bpy
 import mathutils
 import hyvol
+from hyvol import vdb
 
 from . import cache, leaves, scene as hscene, tframp
 
@@ -65,13 +66,13 @@ def first_float_grid(path) -> str:
     """The name of the first float grid of a VDB file (the one loaded by default)."""
     floats = float_grids(path)
     if not floats:
-        have = ", ".join(f"{n} ({k})" for n, k in hyvol.vdb.grids(path)) or "no grids"
+        have = ", ".join(f"{n} ({k})" for n, k in vdb.grids(path)) or "no grids"
         raise hyvol.errors.VolumeError(f"VDB file {path} has no float grid to render (it holds {have})")
     return floats[0]
 
 
 def float_grids(path) -> list[str]:
-    return [n for n, k in hyvol.vdb.grids(path) if k in hyvol.vdb.FLOAT_TYPES]
+    return [n for n, k in vdb.grids(path) if k in vdb.FLOAT_TYPES]
 
 
 def _new_volume_object(context, name, vol, parent):

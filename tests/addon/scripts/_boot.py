@@ -58,6 +58,7 @@ def error_of(fn):
 
 def snapshot():
     """What an operator that fails must leave unchanged."""
+    bpy.context.view_layer.update()   # evaluated matrices, so only real changes differ
     d = bpy.data
     return {
         "objects": sorted(o.name for o in d.objects),
