@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from hyvol import index
+from hyvol import generate, index
 from hyvol import tf as tfmod
 from hyvol.tf import TransferFunction, from_points
 from hyvol.volume import Volume
@@ -101,3 +101,12 @@ def test_one_voxel_volume():
     for v, want in ((230, True), (10, False)):
         data = np.full((1, 1, 1), v, np.uint8)
         assert index.voxel_cell_mask(Volume(data), tf).tolist() == [[[want]]]
+
+
+@pytest.mark.parametrize("kind,n", [("nbody", 128), ("holes", 64), ("clusters-grow", 96), ("sphere-shell", 50)])
+def test_mask_equals_brute_force_on_generated_volumes(kind, n):
+    vol = generate.by_name(kind, n)
+    tf = tfmod.default_for(vol)
+    want = brute_mask(vol.data, tf)
+    assert want.any() and not want.all()
+    assert np.array_equal(index.voxel_cell_mask(vol, tf), want)

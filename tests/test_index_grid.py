@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import hyvol
-from hyvol import index
+from hyvol import generate, index
 from hyvol import tf as tfmod
 from hyvol.tf import TransferFunction, from_points
 from hyvol.volume import Volume
@@ -89,6 +89,8 @@ def test_grids_on_real_data(data_dir, name):
 
 
 def test_grids_on_generated_and_spike_volumes():
+    for vol in (generate.nbody(100), generate.holes(64)):
+        check_grids(vol, tfmod.default_for(vol))
     check_grids(Volume(blobs((70, 45, 37), seed=33)), from_points(STEP_TF, (0, 255)))
     spike = np.full((40, 40, 40), 127, np.uint8)
     spike[15:17, 31:33, 0] = 128

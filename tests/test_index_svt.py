@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from hyvol import _core, index
+from hyvol import _core, generate, index
 from hyvol import tf as tfmod
 from hyvol.tf import from_points
 from hyvol.volume import Volume
@@ -57,6 +57,12 @@ def test_queries_on_real_data(data_dir, name):
 def test_queries_on_generated_volumes(shape):
     data = blobs(shape, seed=11)
     check_queries(Volume(data), from_points(STEP_TF, (0, 255)), 400, seed=2)
+
+
+@pytest.mark.parametrize("kind", ["nbody", "holes"])
+def test_queries_on_hyvol_generate_volumes(kind):
+    vol = generate.by_name(kind, 80)
+    check_queries(vol, tfmod.default_for(vol), 300, seed=4)
 
 
 def test_full_and_empty_bricks_need_no_table():

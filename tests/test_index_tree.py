@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import hyvol
+from hyvol import generate
 from hyvol import tf as tfmod
 from hyvol.tf import from_points
 from hyvol.volume import Volume
@@ -17,6 +18,8 @@ def volumes(data_dir):
     for name in ("bonsai", "aneurism"):
         vol = load(data_dir, name)
         out.append((name, vol, tfmod.default_for(vol)))
+    for vol in (generate.nbody(96), generate.holes(64), generate.sphere_shell(40), generate.clusters_many(64)):
+        out.append((f"{vol.name}-{vol.dims[0]}", vol, tfmod.default_for(vol)))
     out.append(("blobs", Volume(blobs((70, 45, 37), seed=21)), from_points(STEP_TF, (0, 255))))
     spike = np.full((48, 40, 36), 127, np.uint8)
     spike[3:9, 0:4, 30:36] = 128                      # touches three faces of the volume
@@ -181,3 +184,11 @@ def test_sorted_leaves_with_anisotropic_spacing():
             for i, j in zip(hit[:-1], hit[1:]):
                 if tx[i] <= tn[j] + 1e-9:
                     assert pos[i] < pos[j]
+
+
+def test_generated_box_is_one_leaf_with_the_trilinear_apron():
+    vol = generate.box(64)                       # voxels [16, 48)^3 non-empty
+    for method in ("kd-shallow", "kd-deep", "hybrid-pc"):
+        ix = hyvol.build(vol, tfmod.default_for(vol), method)
+        # samples in the voxel cells next to the box interpolate its voxels: one cell of apron
+        assert ix.leaves.tolist() == [[15, 15, 15, 49, 49, 49]]

@@ -147,6 +147,7 @@ class Index:
         self._occupancy = None
         self._height = 0
         self._svt = {}
+        self._key_ranges = None
         if self.method in _MINMAX:
             t = time.perf_counter()
             self.cell_minmax = _core.cell_minmax(self.volume.data, CELL)
@@ -175,7 +176,10 @@ class Index:
                 times["grid_ms"] = 0.0
             return
         self._classifier = cls
-        bricks = _core.BrickSet(self.volume.data, cls)
+        # The bricks' value ranges depend on the volume only: kept from the first pass, they let
+        # a TF change skip every brick it leaves empty without reading its voxels.
+        bricks = _core.BrickSet(self.volume.data, cls, self._key_ranges)
+        self._key_ranges = bricks.key_ranges()
         times["classify_ms"], times["svt_ms"] = bricks.classify_ms, bricks.svt_ms
         self._occupancy = bricks.total / self.volume.data.size
         self._svt = {"svt_bytes": int(bricks.table_bytes), "bricks": int(bricks.bricks),

@@ -4,7 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <nanobind/stl/tuple.h>
-#include <omp.h>
+#include <utility>
 
 namespace nb = nanobind;
 
@@ -17,69 +17,68 @@ struct Split {
     Box left, right;
 };
 
-// The best plane of a node: for each axis, the tight box of every raster slab (SVT queries,
-// in parallel when `parallel`), then prefix and suffix unions give both tight boxes of every
-// plane in O(slabs). Only a plane that lowers the cost below the node's own volume counts.
-Split best_split(const BrickSet &bs, const Box &node, int64_t min_volume, const KdParams &p, bool parallel) {
-    Split best;
-    best.cost = node.volume();
-    int axes[3] = {0, 1, 2}, naxes = 3;
-    if (!p.all_axes) {
-        int a = 0;
-        for (int i = 1; i < 3; ++i)
-            if (node.extent(i) > node.extent(a)) a = i;
-        axes[0] = a;
-        naxes = 1;
-    }
+// One axis of one node: its slab boundaries (raster planes inside the node, plus the node's
+// faces) and where its slabs' tight boxes sit in the level's slab array.
+struct Sweep {
+    int node, axis;
+    size_t first;
     std::vector<int> bounds;
-    std::vector<Box> slab, prefix;
-    for (int ai = 0; ai < naxes; ++ai) {
-        const int a = axes[ai];
-        const int lo = node.lo[a], hi = node.hi[a], extent = hi - lo;
-        int r = std::max(1, p.raster);
-        // Binning: the top levels' nodes are large; a coarser raster bounds their slab count.
-        if (p.max_bins > 0)
-            while ((extent + r - 1) / r > p.max_bins) r *= 2;
-        const int first = (lo / r + 1) * r;
-        if (first >= hi) continue;
-        bounds.clear();
-        bounds.push_back(lo);
-        for (int x = first; x < hi; x += r) bounds.push_back(x);
-        bounds.push_back(hi);
-        const int m = int(bounds.size()) - 1;
-        slab.assign(m, Box::empty());
-        auto query = [&](int i) {
-            Box q = node;
-            q.lo[a] = bounds[i];
-            q.hi[a] = bounds[i + 1];
-            slab[i] = bs.tight(q);
-        };
-        if (parallel) {
-#pragma omp parallel for schedule(dynamic, 1)
-            for (int i = 0; i < m; ++i) query(i);
-        } else {
-            for (int i = 0; i < m; ++i) query(i);
-        }
-        prefix.assign(m, Box::empty());
-        Box run = Box::empty();
-        for (int i = 0; i < m; ++i) { run.unite(slab[i]); prefix[i] = run; }
-        Box right = Box::empty();
-        for (int j = m - 1; j >= 1; --j) {
-            right.unite(slab[j]);
-            const Box &left = prefix[j - 1];
-            if (left.is_empty() || right.is_empty()) continue;
-            int64_t vl = left.volume(), vr = right.volume();
-            if (vl < min_volume || vr < min_volume) continue;
-            // Ties keep the lower axis and, within an axis, the lower plane.
-            if (vl + vr < best.cost || (vl + vr == best.cost && best.axis == a)) {
-                best.axis = a;
-                best.cost = vl + vr;
-                best.left = left;
-                best.right = right;
-            }
+};
+
+int raster_for(int extent, const KdParams &p) {
+    int r = std::max(1, p.raster);
+    // Binning: the top levels' nodes are large; a coarser raster bounds their slab count.
+    if (p.max_bins > 0)
+        while ((extent + r - 1) / r > p.max_bins) r *= 2;
+    return r;
+}
+
+// The sweeps of a level's nodes (every axis, or each node's longest).
+std::vector<Sweep> plan(const std::vector<Box> &boxes, const KdParams &p, size_t &slabs) {
+    std::vector<Sweep> out;
+    slabs = 0;
+    for (int i = 0; i < int(boxes.size()); ++i) {
+        const Box &b = boxes[i];
+        int longest = 0;
+        for (int a = 1; a < 3; ++a)
+            if (b.extent(a) > b.extent(longest)) longest = a;
+        for (int a = 0; a < 3; ++a) {
+            if (!p.all_axes && a != longest) continue;
+            const int r = raster_for(b.extent(a), p), first = (b.lo[a] / r + 1) * r;
+            if (first >= b.hi[a]) continue;
+            Sweep s{i, a, slabs, {}};
+            s.bounds.push_back(b.lo[a]);
+            for (int x = first; x < b.hi[a]; x += r) s.bounds.push_back(x);
+            s.bounds.push_back(b.hi[a]);
+            slabs += s.bounds.size() - 1;
+            out.push_back(std::move(s));
         }
     }
-    return best;
+    return out;
+}
+
+// Prefix and suffix unions of one sweep's slab boxes give both tight boxes of every plane in
+// O(slabs). Only a plane that lowers the cost below the node's own volume counts; ties keep
+// the lower axis and, within an axis, the lower plane.
+void best_plane(const Sweep &s, const std::vector<Box> &slab, int64_t min_volume, Split &best) {
+    const int m = int(s.bounds.size()) - 1;
+    std::vector<Box> prefix(m);
+    Box run = Box::empty();
+    for (int i = 0; i < m; ++i) { run.unite(slab[s.first + i]); prefix[i] = run; }
+    Box right = Box::empty();
+    for (int j = m - 1; j >= 1; --j) {
+        right.unite(slab[s.first + j]);
+        const Box &left = prefix[j - 1];
+        if (left.is_empty() || right.is_empty()) continue;
+        const int64_t vl = left.volume(), vr = right.volume();
+        if (vl < min_volume || vr < min_volume) continue;
+        if (vl + vr < best.cost || (vl + vr == best.cost && best.axis == s.axis)) {
+            best.axis = s.axis;
+            best.cost = vl + vr;
+            best.left = left;
+            best.right = right;
+        }
+    }
 }
 
 }  // namespace
@@ -97,20 +96,33 @@ KdTree build_kdtree(const BrickSet &bs, const KdParams &p) {
     };
     std::vector<Node> nodes{{root}};
     std::vector<int> frontier{0};
-    const int threads = omp_get_max_threads();
+    std::vector<Box> boxes, slab;
     while (!frontier.empty()) {
         ++t.height;
-        const int nf = int(frontier.size());
-        std::vector<Split> splits(nf);
-        // Few nodes: parallel over each node's slabs; many: parallel over nodes.
-        if (nf >= 2 * threads) {
-#pragma omp parallel for schedule(dynamic, 1)
-            for (int i = 0; i < nf; ++i) splits[i] = best_split(bs, nodes[frontier[i]].box, min_volume, p, false);
-        } else {
-            for (int i = 0; i < nf; ++i) splits[i] = best_split(bs, nodes[frontier[i]].box, min_volume, p, true);
+        boxes.clear();
+        for (int i : frontier) boxes.push_back(nodes[i].box);
+        size_t total = 0;
+        std::vector<Sweep> sweeps = plan(boxes, p, total);
+        std::vector<std::pair<int, int>> where(total);  // slab -> (sweep, index in sweep)
+        for (int k = 0; k < int(sweeps.size()); ++k)
+            for (size_t j = 0; j + 1 < sweeps[k].bounds.size(); ++j) where[sweeps[k].first + j] = {k, int(j)};
+        slab.assign(total, Box::empty());
+        // One parallel loop per level over every slab of every node: the tight-box queries are
+        // the whole cost, and a single region keeps the threads' start-up off the per-node path.
+#pragma omp parallel for schedule(dynamic, 2) if (total >= 16)
+        for (long i = 0; i < long(total); ++i) {
+            const Sweep &s = sweeps[where[i].first];
+            Box q = boxes[s.node];
+            q.lo[s.axis] = s.bounds[where[i].second];
+            q.hi[s.axis] = s.bounds[where[i].second + 1];
+            slab[i] = bs.tight(q);
         }
+        t.slab_queries += int64_t(total);
+        std::vector<Split> splits(frontier.size());
+        for (size_t i = 0; i < frontier.size(); ++i) splits[i].cost = boxes[i].volume();
+        for (const auto &s : sweeps) best_plane(s, slab, min_volume, splits[s.node]);
         std::vector<int> next;
-        for (int i = 0; i < nf; ++i) {
+        for (size_t i = 0; i < frontier.size(); ++i) {
             if (splits[i].axis < 0) continue;
             const int c = int(nodes.size());
             nodes[frontier[i]].first_child = c;

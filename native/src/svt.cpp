@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <array>
 #include <nanobind/stl/array.h>
+#include <nanobind/stl/optional.h>
+#include <optional>
 #include <chrono>
 #include <limits>
 #include <omp.h>
@@ -31,11 +33,19 @@ struct Scratch {
 // count and the cells' tight box (global). A voxel cell is non-empty iff one of its 8 dual cells
 // is, so the work is: keys of the apron, separable min/max (dual-cell ranges), the O(1) range
 // test, and a separable OR back onto the voxel cells.
+//
+// `range` holds the keys' min and max over the apron: known from an earlier pass over the same
+// volume (then a brick whose range is empty under this TF is not read at all), or -1 and
+// filled in here.
 template <class T, class K, class KeyF>
 int64_t classify_brick(const T *data, const int n[3], const int b[3], KeyF key, const Classifier &c,
-                       Scratch<K> &s, uint8_t *occ, Box &tight) {
+                       Scratch<K> &s, uint8_t *occ, Box &tight, int32_t range[2]) {
+    tight = Box::empty();
+    if (range[0] >= 0 && !c.range_nonempty(range[0], range[1])) return 0;
     int xs[A];
-    for (int i = 0; i < A; ++i) xs[i] = std::clamp(b[0] * C - 1 + i, 0, n[0] - 1);
+    const int x0 = b[0] * C - 1;
+    const bool interior = x0 >= 0 && x0 + A <= n[0];
+    for (int i = 0; i < A; ++i) xs[i] = std::clamp(x0 + i, 0, n[0] - 1);
     K kmin = std::numeric_limits<K>::max(), kmax = 0;
     for (int z = 0; z < A; ++z) {
         const size_t gz = size_t(std::clamp(b[2] * C - 1 + z, 0, n[2] - 1));
@@ -43,15 +53,20 @@ int64_t classify_brick(const T *data, const int n[3], const int b[3], KeyF key, 
             const size_t gy = size_t(std::clamp(b[1] * C - 1 + y, 0, n[1] - 1));
             const T *row = data + (gz * n[1] + gy) * n[0];
             K *dst = &s.mn[(z * A + y) * A];
-            for (int x = 0; x < A; ++x) {
-                K k = key(row[xs[x]]);
-                dst[x] = k;
-                kmin = std::min(kmin, k);
-                kmax = std::max(kmax, k);
+            if (interior) {
+                const T *src = row + x0;
+                for (int x = 0; x < A; ++x) dst[x] = key(src[x]);
+            } else {
+                for (int x = 0; x < A; ++x) dst[x] = key(row[xs[x]]);
             }
+            K lo = dst[0], hi = dst[0];
+            for (int x = 1; x < A; ++x) { lo = std::min(lo, dst[x]); hi = std::max(hi, dst[x]); }
+            kmin = std::min(kmin, lo);
+            kmax = std::max(kmax, hi);
         }
     }
-    tight = Box::empty();
+    range[0] = kmin;
+    range[1] = kmax;
     if (!c.range_nonempty(kmin, kmax)) return 0;  // the whole apron's range is empty
     K *mn = s.mn.data(), *mx = s.mx.data();
     std::copy(s.mn.begin(), s.mn.end(), s.mx.begin());
@@ -76,43 +91,51 @@ int64_t classify_brick(const T *data, const int n[3], const int b[3], KeyF key, 
                 mn[i] = std::min(mn[i], mn[i + A * A]);
                 mx[i] = std::max(mx[i], mx[i + A * A]);
             }
-    const int32_t *fnz = c.first_nz();
+    // Local __restrict pointers: byte stores may alias anything, and without them the compiler
+    // reloads every pointer on every element.
+    const int32_t *__restrict fnz = c.first_nz();
     const int mult = c.mult();
-    uint8_t *d = s.d.data();
+    uint8_t *__restrict d = s.d.data();
+    const K *__restrict cmn = mn;
+    const K *__restrict cmx = mx;
     for (int z = 0; z < D; ++z)
-        for (int y = 0; y < D; ++y)
-            for (int x = 0; x < D; ++x) {
-                int i = (z * A + y) * A + x;
-                d[i] = fnz[mn[i]] <= int(mx[i]) * mult;
-            }
+        for (int y = 0; y < D; ++y) {
+            const int r = (z * A + y) * A;
+            for (int x = 0; x < D; ++x) d[r + x] = fnz[cmn[r + x]] <= int(cmx[r + x]) * mult;
+        }
     for (int z = 0; z < D; ++z)
-        for (int y = 0; y < D; ++y)
-            for (int x = 0; x < C; ++x) { int i = (z * A + y) * A + x; d[i] |= d[i + 1]; }
+        for (int y = 0; y < D; ++y) {
+            uint8_t *__restrict row = d + (z * A + y) * A;
+            for (int x = 0; x < C; ++x) row[x] |= row[x + 1];
+        }
     for (int z = 0; z < D; ++z)
-        for (int y = 0; y < C; ++y)
-            for (int x = 0; x < C; ++x) { int i = (z * A + y) * A + x; d[i] |= d[i + A]; }
+        for (int y = 0; y < C; ++y) {
+            uint8_t *__restrict row = d + (z * A + y) * A;
+            for (int x = 0; x < C; ++x) row[x] |= row[x + A];
+        }
     const int lim[3] = {std::min(C, n[0] - b[0] * C), std::min(C, n[1] - b[1] * C), std::min(C, n[2] - b[2] * C)};
     int64_t count = 0;
     std::fill(occ, occ + C * C * C, uint8_t(0));
     for (int z = 0; z < lim[2]; ++z)
         for (int y = 0; y < lim[1]; ++y) {
-            const uint8_t *src = d + (z * A + y) * A;
-            uint8_t *dst = occ + (z * C + y) * C;
-            int first = -1, last = -1, rc = 0;
+            const uint8_t *__restrict src = d + (z * A + y) * A;
+            uint8_t *__restrict dst = occ + (z * C + y) * C;
+            int rc = 0;
             for (int x = 0; x < lim[0]; ++x) {
-                uint8_t v = src[x] | src[x + A * A];
+                const uint8_t v = src[x] | src[x + A * A];
                 dst[x] = v;
                 rc += v;
-                if (v) { if (first < 0) first = x; last = x; }
             }
-            if (rc) {
-                count += rc;
-                Box r;
-                r.lo[0] = b[0] * C + first; r.hi[0] = b[0] * C + last + 1;
-                r.lo[1] = b[1] * C + y; r.hi[1] = r.lo[1] + 1;
-                r.lo[2] = b[2] * C + z; r.hi[2] = r.lo[2] + 1;
-                tight.unite(r);
-            }
+            if (!rc) continue;
+            count += rc;
+            int first = 0, last = lim[0] - 1;
+            while (!dst[first]) ++first;
+            while (!dst[last]) --last;
+            Box r;
+            r.lo[0] = b[0] * C + first; r.hi[0] = b[0] * C + last + 1;
+            r.lo[1] = b[1] * C + y; r.hi[1] = r.lo[1] + 1;
+            r.lo[2] = b[2] * C + z; r.hi[2] = r.lo[2] + 1;
+            tight.unite(r);
         }
     return count;
 }
@@ -132,7 +155,8 @@ void build_svt(const uint8_t *occ, uint16_t *s) {
 // Runs f(brick index, brick coords, count, occ, tight) over every brick in parallel, with the
 // key function that suits the voxel type.
 template <class F>
-void for_each_brick(const VolumeView &vol, VoxelType type, const Classifier &c, const int bd[3], F &&f) {
+void for_each_brick(const VolumeView &vol, VoxelType type, const Classifier &c, const int bd[3],
+                    int32_t *ranges, F &&f) {
     const int nb_ = bd[0] * bd[1] * bd[2];
     auto run = [&](auto *data, auto keyf, auto ktag) {
         using K = decltype(ktag);
@@ -145,7 +169,7 @@ void for_each_brick(const VolumeView &vol, VoxelType type, const Classifier &c, 
                 int b[3] = {i % bd[0], (i / bd[0]) % bd[1], i / (bd[0] * bd[1])};
                 auto t0 = Clock::now();
                 Box tight;
-                int64_t count = classify_brick(data, vol.n, b, keyf, c, s, occ.data(), tight);
+                int64_t count = classify_brick(data, vol.n, b, keyf, c, s, occ.data(), tight, ranges + 2 * i);
                 f(i, b, count, occ.data(), tight, ms_since(t0));
             }
         }
@@ -171,9 +195,11 @@ void for_each_brick(const VolumeView &vol, VoxelType type, const Classifier &c, 
 
 }  // namespace
 
-BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c) {
+BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, std::vector<int32_t> key_ranges) {
     for (int a = 0; a < 3; ++a) { n_[a] = vol.n[a]; bd_[a] = (vol.n[a] + C - 1) / C; }
     const int nb_ = bd_[0] * bd_[1] * bd_[2];
+    if (key_ranges.size() == size_t(2 * nb_)) key_ranges_ = std::move(key_ranges);
+    else key_ranges_.assign(2 * size_t(nb_), -1);
     state_.assign(nb_, kEmpty);
     tight_.assign(nb_, Box::empty());
     svt_.resize(nb_);
@@ -182,7 +208,7 @@ BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c) {
     std::vector<double> t_class(threads, 0.0), t_svt(threads, 0.0);
     auto t0 = Clock::now();
     if (!c.all_empty()) {
-        for_each_brick(vol, type, c, bd_, [&](int i, const int b[3], int64_t count, const uint8_t *occ,
+        for_each_brick(vol, type, c, bd_, key_ranges_.data(), [&](int i, const int b[3], int64_t count, const uint8_t *occ,
                                               const Box &tight, double ms) {
             const int tid = omp_get_thread_num();
             t_class[tid] += ms;
@@ -213,7 +239,8 @@ BuildTimes BrickSet::mask(const VolumeView &vol, VoxelType type, const Classifie
     for (int a = 0; a < 3; ++a) bd[a] = (vol.n[a] + C - 1) / C;
     auto t0 = Clock::now();
     const size_t nx = vol.n[0], ny = vol.n[1];
-    for_each_brick(vol, type, c, bd, [&](int, const int b[3], int64_t count, const uint8_t *occ, const Box &,
+    std::vector<int32_t> ranges(2 * size_t(bd[0]) * bd[1] * bd[2], -1);
+    for_each_brick(vol, type, c, bd, ranges.data(), [&](int, const int b[3], int64_t count, const uint8_t *occ, const Box &,
                                          double) {
         if (count == 0) return;
         for (int z = 0; z < C && b[2] * C + z < vol.n[2]; ++z)
@@ -355,14 +382,25 @@ std::array<int, 6> to_array(const Box &b) {
 void export_svt(nb::module_ &m) {
     nb::class_<BrickSet>(m, "BrickSet", "Partial SVTs (32^3 bricks of 16-bit counts) of a volume under a TF.")
         .def("__init__",
-             [](BrickSet *self, VolumeArray vol, const Classifier &c) {
+             [](BrickSet *self, VolumeArray vol, const Classifier &c,
+                std::optional<nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>> ranges) {
                  VoxelType t = voxel_type(vol);
                  if (t != c.type()) throw std::invalid_argument("classifier was made for another voxel type");
                  VolumeView v = view_of(vol);
+                 std::vector<int32_t> kr;
+                 if (ranges) kr.assign(ranges->data(), ranges->data() + ranges->size());
                  nb::gil_scoped_release release;
-                 new (self) BrickSet(v, t, c);
+                 new (self) BrickSet(v, t, c, std::move(kr));
              },
-             nb::arg("volume"), nb::arg("classifier"))
+             nb::arg("volume"), nb::arg("classifier"), nb::arg("key_ranges") = nb::none(),
+             "key_ranges: the key_ranges of an earlier BrickSet of the same volume (skips empty bricks unread)")
+        .def("key_ranges",
+                     [](const BrickSet &b) {
+                         std::vector<int32_t> r = b.key_ranges();
+                         size_t k = r.size() / 2;
+                         return to_numpy(std::move(r), {k, 2});
+                     },
+                     "int32 (bricks, 2): min and max value key over each brick's apron (-1: not read)")
         .def_prop_ro("dims", [](const BrickSet &b) { return std::array<int, 3>{b.dims()[0], b.dims()[1], b.dims()[2]}; })
         .def_prop_ro("total", &BrickSet::total, "non-empty voxel cells")
         .def_prop_ro("bricks", &BrickSet::bricks)

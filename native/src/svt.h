@@ -21,7 +21,9 @@ struct BuildTimes {
 
 class BrickSet {
 public:
-    BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c);
+    // key_ranges: per brick the min and max key over its apron from an earlier BrickSet of the
+    // same volume (skips bricks that are empty under this TF without reading them), or empty.
+    BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, std::vector<int32_t> key_ranges = {});
     BrickSet(const BrickSet &) = delete;
     BrickSet &operator=(const BrickSet &) = delete;
 
@@ -34,6 +36,7 @@ public:
     int mixed_bricks() const;
     int full_bricks() const;
     int bricks() const { return int(state_.size()); }
+    const std::vector<int32_t> &key_ranges() const { return key_ranges_; }
     BuildTimes times;
 
     // Writes the voxel-cell occupancy of the whole volume (nz*ny*nx bytes), for tests and oracles.
@@ -47,6 +50,7 @@ private:
     int n_[3], bd_[3];
     int64_t total_ = 0;
     std::vector<uint8_t> state_;
+    std::vector<int32_t> key_ranges_;
     std::vector<Box> tight_;
     std::vector<std::unique_ptr<uint16_t[]>> svt_;
 };
