@@ -22,6 +22,7 @@ $(VENV)/.engine-stamp: $(VENV)/.deps-stamp $(ENGINE_SOURCES)
 
 demo: setup
 	$(PY) -m hyvol.demo
+	$(PY) examples/nbody_scene.py -- --out build/demo/nbody_blender.png
 
 test: setup
 	$(PY) -m pytest -q tests; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests ran" >&2; exit 1; fi; exit $$rc

@@ -104,6 +104,12 @@ def from_volume_object(vobj, grid=None, context=None) -> bpy.types.Object:
     return add_volume(path, grid=grid, name=f"{vobj.name} hyvol", parent=vobj, context=context)
 
 
+def data_range(obj) -> tuple[float, float]:
+    """The smallest and largest voxel value of the object's volume."""
+    _check(obj)
+    return hscene.volume(obj).value_range
+
+
 def set_tf_preset(obj, name: str, value_range=None) -> None:
     _check(obj)
     tframp.set_preset(obj, name, value_range)
