@@ -1,0 +1,172 @@
+"""The benchmark scenes every suite shares: datasets by name, their TFs and cameras, the
+common command-line options, frame timing and the CSV rows (machine columns first)."""
+from __future__ import annotations
+
+import pathlib
+import re
+import statistics
+import time
+
+import numpy as np
+
+from ..errors import HyvolError, VolumeError
+from ._common import machine_fields, results_dir, write_csv
+
+RAW = {"aneurism": "aneurism_256x256x256_uint8.raw", "bonsai": "bonsai_256x256x256_uint8.raw"}
+# The GPU machine has no OpenVDB: there the smoke grid travels as an .npy copy of its voxels
+# (uniform spacing, so images match the .vdb's up to a scale of the whole scene).
+SMOKE = ("smoke.vdb", "smoke.npy")
+SKIPPING = ("grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
+METHODS = ("naive",) + SKIPPING
+
+
+def add_common(p, datasets: str, res: int | None = None, repeat: int = 3):
+    p.add_argument("--datasets", default=datasets,
+                   help="comma-separated: aneurism, bonsai, smoke, nbody-N, clusters-grow-N-SIZE, clusters-many-N-COUNT")
+    p.add_argument("--data", default=None, help="folder with the shared volumes (default: HYVOL_DATA or ../shared/data)")
+    p.add_argument("--results", default=None, help="results folder (default: bench/results)")
+    p.add_argument("--tag", default=None, help="host kind in the file names (default: from the machine)")
+    p.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    p.add_argument("--repeat", type=int, default=repeat, help="timed repetitions (median reported)")
+    if res is not None:
+        p.add_argument("--res", type=int, default=res, help="image width = height in pixels")
+        p.add_argument("--backend", default="auto", choices=("auto", "cuda", "cpu"))
+        p.add_argument("--filter", default="sw", choices=("sw", "hw"))
+
+
+def names(text: str) -> list[str]:
+    return [s.strip() for s in str(text).split(",") if s.strip()]
+
+
+def tag(args, fields) -> str:
+    from .io import _tag
+    return args.tag or _tag(fields)
+
+
+def data_dir(arg):
+    from .io import _data_dir
+    return _data_dir(arg)
+
+
+def load(name: str, data=None):
+    """The volume a dataset name stands for (see ``add_common``'s --datasets help)."""
+    from .. import generate, io
+    base = data_dir(data)
+    if name in RAW:
+        if base is None or not (base / RAW[name]).is_file():
+            raise VolumeError(f"dataset {name!r} needs {RAW[name]} in --data")
+        return io.load(base / RAW[name])
+    if name == "smoke":
+        for f in SMOKE:
+            if base is not None and (base / f).is_file():
+                try:
+                    vol = io.load(base / f)
+                except HyvolError:
+                    continue
+                return vol if f.endswith(".vdb") else _renamed(vol, "smoke")
+        raise VolumeError("dataset 'smoke' needs smoke.vdb (with OpenVDB) or smoke.npy in --data")
+    m = re.fullmatch(r"nbody-(\d+)", name)
+    if m:
+        return generate.nbody(int(m.group(1)))
+    m = re.fullmatch(r"clusters-grow-(\d+)-([0-9.]+)", name)
+    if m:
+        return generate.clusters_grow(int(m.group(1)), float(m.group(2)))
+    m = re.fullmatch(r"clusters-many-(\d+)-(\d+)", name)
+    if m:
+        return generate.clusters_many(int(m.group(1)), int(m.group(2)))
+    m = re.fullmatch(r"(sphere-shell|box|holes)-(\d+)", name)
+    if m:
+        return generate.by_name(m.group(1), int(m.group(2)))
+    raise VolumeError(f"unknown benchmark dataset {name!r}")
+
+
+def _renamed(vol, name):
+    from ..volume import Volume
+    return Volume(vol.data, spacing=vol.spacing, origin=vol.origin, source=vol.source, name=name)
+
+
+def tf_for(vol, kind: str = "default"):
+    """``default``: the TF that suits the volume; ``dense``: the same colours with alpha
+    raised so that no value is empty (nothing can be skipped)."""
+    from .. import tf as T
+    tf = T.default_for(vol)
+    if kind == "default":
+        return tf
+    if kind == "dense":
+        rgba = tf.rgba.astype(np.float64).copy()
+        rgba[:, 3] = np.maximum(rgba[:, 3], 0.01)
+        return T.TransferFunction(rgba, tf.range, name=tf.name + "-dense")
+    raise HyvolError(f"unknown TF kind {kind!r}")
+
+
+def tf_edit(tf, k: int):
+    """The ``k``-th TF of an editing session: the alpha curve slides one entry down (odd
+    ``k``) or back (even ``k``), so each edit moves the empty/non-empty threshold and the
+    index must re-classify (a colour-only edit would not)."""
+    from .. import tf as T
+    rgba = tf.rgba.astype(np.float64).copy()
+    if k % 2:
+        rgba[:-1, 3] = rgba[1:, 3]
+    return T.TransferFunction(rgba, tf.range, name=f"{tf.name}-edit{k}")
+
+
+def camera(vol, res: int, **kw):
+    from ..camera import Camera
+    return Camera.orbit(vol, width=res, height=res, **kw)
+
+
+def median_ms(fn, repeat: int) -> tuple[float, float, object]:
+    """(median ms, min ms, last result) of ``fn()`` over ``repeat`` calls."""
+    times, out = [], None
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times), min(times), out
+
+
+def frame_ms(renderer, cam, repeat: int, **kw) -> tuple[float, dict, object]:
+    """Median render_ms of ``repeat`` frames after one warm-up (kernel compilation, caches)."""
+    rgba, st, counts = renderer.render(cam, **kw)
+    times = []
+    for _ in range(max(1, repeat)):
+        rgba, st, counts = renderer.render(cam, **kw)
+        times.append(st["render_ms"])
+    return statistics.median(times), st, (rgba, counts)
+
+
+def describe(vol) -> dict:
+    nx, ny, nz = vol.dims
+    return {"dataset": vol.name, "dims": f"{nx}x{ny}x{nz}", "dtype": vol.dtype, "bytes": int(vol.nbytes)}
+
+
+def cam_text(cam) -> str:
+    e = ",".join(f"{x:.4g}" for x in cam.eye)
+    return f"{cam.projection} eye=({e}) {cam.width}x{cam.height}"
+
+
+def _round(v):
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return float(f"{v:.6g}")
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def write(args, suite: str, rows: list[dict], fields=None, stem: str | None = None) -> pathlib.Path:
+    """Write ``rows`` to ``<results>/<stem or suite>_<tag>.csv`` with the machine columns first."""
+    fields = fields or machine_fields()
+    out = results_dir(args.results)
+    full = [{**fields, "suite": suite, **{k: _round(v) for k, v in r.items()}} for r in rows]
+    path = out / f"{stem or suite}_{tag(args, fields)}.csv"
+    if path.exists():
+        path.unlink()            # a suite's CSV holds one run: the latest
+    write_csv(path, full)
+    print(f"wrote {path}", flush=True)
+    return path
+
+
+def png_path(args, suite: str, fields, stem: str | None = None) -> pathlib.Path:
+    return results_dir(args.results) / f"{stem or suite}_{tag(args, fields)}.png"
+
