@@ -148,6 +148,9 @@ def build_index(obj, method=None, progress=None):
     stats.setdefault("method", idx.method)
     stats["volume"] = vol.name
     obj.hyvol.stats = json.dumps(stats)
+    if obj.hyvol.leaves_object is not None and obj.hyvol.leaves_object.name in bpy.data.objects:
+        # Leaves already on show follow the rebuilt index.
+        leaves.show(obj, np.asarray(idx.leaves), vol.spacing)
     return idx
 
 
@@ -155,6 +158,8 @@ def show_leaves(obj) -> bpy.types.Object:
     """The index's leaf boxes as one wireframe mesh object parented to ``obj``."""
     _check(obj)
     idx = hscene.cached_index(obj) if hscene.index_is_current(obj) else build_index(obj)
+    if idx.method == "grid":
+        raise hyvol.errors.MethodError("method grid builds no k-d tree: there are no leaves to show")
     return leaves.show(obj, np.asarray(idx.leaves), hscene.volume(obj).spacing)
 
 

@@ -86,6 +86,15 @@ def test_animation_and_cancellation(shots):
     assert shots["cancelled"] is True
 
 
+def test_preferences_device_and_cache_size(shots):
+    assert shots["prefs_backend"] == "cpu"
+    assert shots["cache_max_bytes"] == 128 << 20
+
+
+def test_missing_volume_file_is_reported(shots):
+    assert shots["gone_error"] and "not found" in shots["gone_error"] and "tiny_16x16x16" in shots["gone_error"]
+
+
 def test_missing_camera_is_an_error_and_writes_nothing(shots):
     assert shots["no_camera_error"] and "camera" in shots["no_camera_error"].lower()
     assert shots["no_camera_file"] is False

@@ -139,7 +139,27 @@ try:
 except frame.Cancelled:
     R["cancelled"] = True
 
-# 9. no camera: the render stops with an error naming it and writes nothing.
+# 9. the preferences' device and cache size.
+prefs = bpy.context.preferences.addons[_boot.ADDON].preferences
+prefs.device, scene.hyvol.device = "CPU", "PREFS"
+R["prefs_backend"] = hscene.backend(scene)
+prefs.cache_mib = 128
+R["cache_max_bytes"] = _boot.sub("cache").CACHE.max_bytes
+prefs.cache_mib = 4096
+
+# 10. a volume whose file has gone: the render reports it (the .blend keeps only the path).
+tiny = W / "tiny_16x16x16_uint8.raw"
+tiny.write_bytes(np.arange(16 ** 3, dtype=np.uint8).tobytes())
+bpy.ops.hyvol.import_raw(filepath=str(tiny))
+vol.hide_render = True
+tiny.unlink()
+_boot.sub("cache").CACHE.clear()
+scene.render.filepath = str(W / "gone.exr")
+R["gone_error"] = _boot.error_of(lambda: bpy.ops.render.render(write_still=True))
+bpy.data.objects.remove(bpy.context.active_object)
+vol.hide_render = False
+
+# 11. no camera: the render stops with an error naming it and writes nothing.
 scene.camera = None
 before = _boot.snapshot()
 scene.render.filepath = str(W / "nocam.exr")
