@@ -12,17 +12,28 @@ import numpy as np
 
 def reference(vol, tf, cam, step: float = 0.125, stride: int = 1, chunk: int = 16384) -> np.ndarray:
     """Premultiplied RGBA float64 ``(ceil(H/stride), ceil(W/stride), 4)``."""
+    return _image(vol, tf, cam, step, stride, chunk, 2.0)[0]
+
+
+def oracle(vol, tf, cam, step: float = 1.0, ert: float = 0.99, stride: int = 1, chunk: int = 16384) -> np.ndarray:
+    """int64 per pixel: the lattice samples with classified alpha > 0 that a ray takes before
+    early termination (DESIGN.md §7's least number of samples any exact method can take)."""
+    return _image(vol, tf, cam, step, stride, chunk, ert if ert < 1.0 else 2.0)[1]
+
+
+def _image(vol, tf, cam, step, stride, chunk, ert):
     o, d = cam.rays(np.float64)
     o, d = o[::stride, ::stride], d[::stride, ::stride]
     shape = o.shape[:2]
     o, d = o.reshape(-1, 3), d.reshape(-1, 3)
     out = np.zeros((o.shape[0], 4))
+    cnt = np.zeros(o.shape[0], dtype=np.int64)
     for a in range(0, o.shape[0], chunk):
-        out[a:a + chunk] = _march(vol, tf, o[a:a + chunk], d[a:a + chunk], step)
-    return out.reshape(*shape, 4)
+        out[a:a + chunk], cnt[a:a + chunk] = _march(vol, tf, o[a:a + chunk], d[a:a + chunk], step, ert)
+    return out.reshape(*shape, 4), cnt.reshape(shape)
 
 
-def _march(vol, tf, o, d, step):
+def _march(vol, tf, o, d, step, ert):
     spacing = np.asarray(vol.spacing, dtype=np.float64)
     ext = np.asarray(vol.extent, dtype=np.float64)
     data = np.asarray(vol.data)
@@ -37,16 +48,18 @@ def _march(vol, tf, o, d, step):
     hit = tf_ > tn
     dt = step * float(spacing.min())
     rgba = np.zeros((o.shape[0], 4))
+    count = np.zeros(o.shape[0], dtype=np.int64)
     idx = np.flatnonzero(hit)
     if idx.size == 0:
-        return rgba
+        return rgba, count
     o, d, tn, tx = o[idx], d[idx], tn[idx], tf_[idx]
     C = np.zeros((idx.size, 3))
     A = np.zeros(idx.size)
+    N = np.zeros(idx.size, dtype=np.int64)
     kmax = int(np.ceil(((tx - tn) / dt).max())) + 1
     for k in range(kmax):
         t = tn + (k + 0.5) * dt
-        live = np.flatnonzero(t < tx)
+        live = np.flatnonzero((t < tx) & (A < ert))
         if live.size == 0:
             break
         p = o[live] + t[live, None] * d[live]
@@ -56,9 +69,11 @@ def _march(vol, tf, o, d, step):
         w = (1.0 - A[live]) * a
         C[live] += w[:, None] * c[:, :3]
         A[live] += w
+        N[live] += c[:, 3] > 0
     rgba[idx, :3] = C
     rgba[idx, 3] = A
-    return rgba
+    count[idx] = N
+    return rgba, count
 
 
 def _trilinear(data, q, n):

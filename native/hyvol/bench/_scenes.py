@@ -126,13 +126,30 @@ def median_ms(fn, repeat: int) -> tuple[float, float, object]:
 
 
 def frame_ms(renderer, cam, repeat: int, **kw) -> tuple[float, dict, object]:
-    """Median render_ms of ``repeat`` frames after one warm-up (kernel compilation, caches)."""
+    """Median render_ms of ``repeat`` frames after one warm-up (kernel compilation, caches);
+    the stats carry ``ms_min`` too (this host's cores are shared, so the minimum is the
+    steadier figure where the two differ)."""
     rgba, st, counts = renderer.render(cam, **kw)
     times = []
     for _ in range(max(1, repeat)):
         rgba, st, counts = renderer.render(cam, **kw)
         times.append(st["render_ms"])
+    st = dict(st, ms_min=min(times))
     return statistics.median(times), st, (rgba, counts)
+
+
+def resolve_backend(args) -> str:
+    """``auto`` becomes ``cuda`` or ``cpu`` once per run, so the fallback warns only once."""
+    if getattr(args, "backend", "auto") != "auto":
+        return args.backend
+    from ..render import cuda_status
+    ok, why = cuda_status()
+    if not ok:
+        print(f"no usable CUDA device ({why}): rendering on the CPU (Warp)", flush=True)
+    args.backend = "cuda" if ok else "cpu"
+    if args.backend == "cpu":
+        args.filter = "sw"
+    return args.backend
 
 
 def describe(vol) -> dict:

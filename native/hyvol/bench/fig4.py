@@ -1,42 +1,28 @@
-"""The paper's Fig. 4: construction time per method, broken down by phase — a full build
-and ``update_tf`` after a TF edit that moves the empty/non-empty threshold."""
+"""The paper's Fig. 4: construction time per method, broken down by phase — a full build,
+``update_tf`` after a TF edit that moves the empty/non-empty threshold, and after a
+colour-only edit. The rows are ``hyvol bench build``'s; this suite adds smoke.vdb and plots
+them per dataset as the paper's figure does."""
 from __future__ import annotations
 
 from . import _plots, _scenes
 from ._common import machine_fields
 
-PHASES = ("classify_ms", "svt_ms", "sweep_ms", "grid_ms", "range_tree_ms")
+from .build import PHASES
 
 
 def add_arguments(p):
     _scenes.add_common(p, "aneurism,bonsai,smoke,nbody-256,nbody-512", repeat=3)
 
 
-def rows_for(vol, tf, repeat: int) -> list[dict]:
-    from ..index import build
-    rows = []
-    for method in _scenes.SKIPPING:
-        best = None
-        for _ in range(max(1, repeat)):
-            ix = build(vol, tf, method)
-            if best is None or ix.stats["build_ms"] < best["build_ms"]:
-                best = dict(ix.stats)
-        rows.append(_row(vol, tf, method, "build", best, best["build_ms"]))
-        upd = None
-        for k in range(1, 2 * max(1, repeat) + 1):
-            ix.update_tf(_scenes.tf_edit(tf, k))
-            if upd is None or ix.stats["update_ms"] < upd["update_ms"]:
-                upd = dict(ix.stats)
-        rows.append(_row(vol, tf, method, "update_tf", upd, upd["update_ms"]))
-        print(f"  {vol.name:22s} {method:10s} build {best['build_ms']:9.1f} ms   update_tf {upd['update_ms']:9.2f} ms",
-              flush=True)
+def rows_for(name, vol, tf, repeat: int) -> list[dict]:
+    """``hyvol bench build``'s build / update_tf rows (median of ``repeat``) for one volume."""
+    from .. import _core
+    from .build import _times
+    rows = _times({"threads": _core.omp_max_threads()}, name, vol, tf, repeat)
+    for r in rows:
+        r["tf"] = tf.name
+        print(f"  {name:22s} {r['method']:10s} {r['case']:19s} {r['ms']:10.2f} ms", flush=True)
     return rows
-
-
-def _row(vol, tf, method, case, s, total):
-    return {**_scenes.describe(vol), "tf": tf.name, "method": method, "case": case, "total_ms": total,
-            **{k: s[k] for k in PHASES}, "leaves": s["leaves"], "occupancy": s["occupancy"],
-            "threads": s["threads"], "note": "min over repeats"}
 
 
 def run(args) -> int:
@@ -44,7 +30,7 @@ def run(args) -> int:
     rows = []
     for name in _scenes.names(args.datasets):
         vol = _scenes.load(name, args.data)
-        rows += rows_for(vol, _scenes.tf_for(vol), args.repeat)
+        rows += rows_for(name, vol, _scenes.tf_for(vol), args.repeat)
         del vol
     _scenes.write(args, "fig4", rows, fields)
     if not args.no_plot:
@@ -58,7 +44,7 @@ def _plot(rows, path, fields):
         return
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.4))
     for ax, case in zip(axes, ("build", "update_tf")):
-        sel = [r for r in rows if r["case"] == case]
+        sel = [r for r in rows if r["case"] == case and r["method"] != "naive"]
         labels = [f"{r['dataset']} {r['method']}" for r in sel]
         _plots.stacked_bars(ax, labels, {k[:-3]: [r[k] for r in sel] for k in PHASES}, ylabel="ms")
         ax.set_yscale("symlog", linthresh=1.0)

@@ -1,5 +1,6 @@
 """The paper's Table 1: per dataset, size, occupancy under its TF, shallow and deep k-d tree
-height, nodes, leaves and index bytes (and the build time, for the record).
+height, nodes, leaves and tree bytes (and the build time, for the record). The rows are
+``hyvol bench build``'s; this suite adds smoke.vdb and runs them on the datasets named.
 
 Occupancy is the fraction of voxel cells the index calls non-empty (the exact trilinear
 classification of docs/ARCHITECTURE.md), which is a little above the per-voxel fraction.
@@ -16,19 +17,16 @@ def add_arguments(p):
     _scenes.add_common(p, "aneurism,bonsai,smoke,nbody-256,nbody-512", repeat=1)
 
 
-def rows_for(vol, tf) -> list[dict]:
-    from ..index import build
-    rows = []
-    for method in TREES:
-        ix = build(vol, tf, method)
-        s = ix.stats
-        rows.append({**_scenes.describe(vol), "tf": tf.name, "method": method,
-                     "occupancy": s["occupancy"], "height_tree": s["height_tree"], "nodes": s["nodes"],
-                     "leaves": s["leaves"], "index_bytes": s["index_bytes"],
-                     "index_over_volume": s["index_bytes"] / vol.nbytes, "leaf_fraction": s["leaf_fraction"],
-                     "build_ms": s["build_ms"], "threads": s["threads"]})
-        print(f"  {vol.name:22s} {method:10s} occ {100 * s['occupancy']:7.3f} %  height {s['height_tree']:3d}  "
-              f"nodes {s['nodes']:7d}  {s['index_bytes'] / 1024:9.1f} KiB  {s['build_ms']:8.1f} ms", flush=True)
+def rows_for(name, vol, tf) -> list[dict]:
+    """``hyvol bench build``'s Table 1 rows for one volume, plus the whole index's bytes."""
+    from .. import _core
+    from .build import _table1
+    rows = _table1({"threads": _core.omp_max_threads()}, name, vol, tf)
+    for r in rows:
+        r["bytes"] = int(vol.nbytes)
+        r["node_bytes_over_volume"] = r["kb"] * 1024 / vol.nbytes
+        print(f"  {name:22s} {r['tree']:10s} occ {100 * r['occupancy']:7.3f} %  height {r['height']:3d}  "
+              f"nodes {r['nodes']:7d}  {r['kb']:9.1f} KiB  {r['build_ms']:8.1f} ms", flush=True)
     return rows
 
 
@@ -37,7 +35,7 @@ def run(args) -> int:
     rows = []
     for name in _scenes.names(args.datasets):
         vol = _scenes.load(name, args.data)
-        rows += rows_for(vol, _scenes.tf_for(vol))
+        rows += rows_for(name, vol, _scenes.tf_for(vol))
         del vol
     _scenes.write(args, "table1", rows, fields)
     if not args.no_plot:
@@ -50,9 +48,11 @@ def _plot(rows, path, fields):
     if plt is None:
         return
     sets = list(dict.fromkeys(r["dataset"] for r in rows))
+    key_of = {"height_tree": "height", "nodes": "nodes", "index_bytes": "kb"}
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
-    for ax, key, label in zip(axes, ("height_tree", "nodes", "index_bytes"), ("tree height", "nodes", "index bytes")):
-        series = {m: [next((r[key] for r in rows if r["dataset"] == d and r["method"] == m), None) for d in sets]
+    for ax, key, label in zip(axes, ("height_tree", "nodes", "index_bytes"), ("tree height", "nodes", "tree KiB")):
+        series = {m: [next((r[key_of[key]] for r in rows if r["dataset"] == d and r["tree"] == m), None)
+                      for d in sets]
                   for m in TREES}
         _plots.grouped_bars(ax, sets, series, log=key != "height_tree", ylabel=label)
     _plots.save(fig, path, fields, "Table 1: k-d trees per dataset")
