@@ -10,13 +10,13 @@ def cam(blender):
 def test_scene_camera_matches_blender_projection(cam):
     # perspective/orthographic x sensor fit x aspect x resolution % x lens shift x volume placement
     assert len(cam["errors"]) == 48
-    bad = {k: e for k, e in cam["errors"].items() if not e < 1e-6}
+    # Blender projects in float32 (mathutils): 1e-5 of the frame is under a thousandth of a pixel.
+    bad = {k: e for k, e in cam["errors"].items() if not e < 1e-5}
     assert not bad, bad
 
 
 def test_viewport_matrices_give_the_same_camera(cam):
-    # Blender hands the projection over as a float32 matrix: 1e-5 of the frame is a
-    # thousandth of a pixel here.
+    # The view and projection matrices are float32 as well.
     assert len(cam["view_errors"]) == 48
     bad = {k: e for k, e in cam["view_errors"].items() if not e < 1e-5}
     assert not bad, bad
