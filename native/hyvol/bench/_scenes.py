@@ -99,17 +99,6 @@ def tf_for(vol, kind: str = "default"):
     raise HyvolError(f"unknown TF kind {kind!r}")
 
 
-def tf_edit(tf, k: int):
-    """The ``k``-th TF of an editing session: the alpha curve slides one entry down (odd
-    ``k``) or back (even ``k``), so each edit moves the empty/non-empty threshold and the
-    index must re-classify (a colour-only edit would not)."""
-    from .. import tf as T
-    rgba = tf.rgba.astype(np.float64).copy()
-    if k % 2:
-        rgba[:-1, 3] = rgba[1:, 3]
-    return T.TransferFunction(rgba, tf.range, name=f"{tf.name}-edit{k}")
-
-
 def camera(vol, res: int, **kw):
     from ..camera import Camera
     return Camera.orbit(vol, width=res, height=res, **kw)

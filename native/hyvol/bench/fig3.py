@@ -22,8 +22,14 @@ def scene_rows(vol, tf, cam, methods, args, tf_kind="default") -> list[dict]:
     """One row per method: ms and FPS for this volume, TF and camera (shared with fig5)."""
     import hyvol
     rows = []
+    r = None
     for method in methods:
-        r = hyvol.Renderer(vol, tf, method, backend=args.backend, filter=args.filter)
+        # One renderer per scene: the volume is uploaded once, each method adds its index.
+        if r is None:
+            r = hyvol.Renderer(vol, tf, method, backend=args.backend, filter=args.filter)
+        else:
+            r.build_ms = 0.0
+            r.set_method(method)
         ms, st, _ = _scenes.frame_ms(r, cam, args.repeat)
         row = {**_scenes.describe(vol), "tf": tf.name, "tf_kind": tf_kind, "camera": _scenes.cam_text(cam),
                "res": cam.width, "method": method, "backend": st["backend"], "filter": st["filter"],
@@ -34,7 +40,7 @@ def scene_rows(vol, tf, cam, methods, args, tf_kind="default") -> list[dict]:
             _, cs, _ = r.render(cam, counters=True)
             row["samples"], row["steps"] = cs["samples"], cs["steps"]
         rows.append(row)
-        del r
+    del r
     naive = next((x["ms"] for x in rows if x["method"] == "naive"), None)
     for x in rows:
         x["speedup_vs_naive"] = naive / x["ms"] if naive and x["ms"] else ""

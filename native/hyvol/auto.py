@@ -1,0 +1,152 @@
+"""``method="auto"``: a cost model that picks the structure a scene needs and no more.
+
+The cost of a method for a workload is its time per frame plus, when the TF changes, the
+time of ``update_tf`` times the TF changes per frame::
+
+    cost(m) = naive_ms * (a_m + b_m * x_m)  +  edits_per_frame * u_m * voxels / threads
+
+- ``naive_ms`` is the frame time of plain ray marching: ``ns_per_sample`` times the lattice
+  samples of the frame (pixels that see the volume times the mean chord in voxels / step).
+- ``x_m`` is the fraction of naive's samples the structure leaves to take: the non-empty
+  16^3 cells for ``grid`` and the hybrids, the volume inside the shallow tree's leaves for
+  ``kd-shallow``, the non-empty voxel cells (occupancy) for ``kd-deep``. ``a_m`` is the
+  structure's fixed overhead per frame relative to naive, ``b_m`` its cost per remaining
+  sample relative to naive's (traversal and cell stepping included).
+- ``u_m`` is ``update_tf``'s cost per voxel per thread (the range tree alone for ``grid``).
+
+Every feature comes from one probe build of ``hybrid-pc`` (classification, SVTs, shallow
+tree, occupancy bits), which is kept when it is the pick. The constants were fitted by
+``hyvol bench auto --fit`` on this project's benchmark scenes (bench/results/auto_*.csv);
+``cuda`` uses the CPU fit's structure costs with the GPU's sample rate.
+Ties within ``SIMPLER_WITHIN`` go to the simpler structure.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import MethodError
+
+#: From simplest to most involved; a pick must beat every simpler method by SIMPLER_WITHIN.
+ORDER = ("naive", "grid", "kd-shallow", "hybrid-pc", "hybrid-mm", "kd-deep")
+SIMPLER_WITHIN = 0.05
+
+PARAMS = {
+    "cpu": {
+        "ns_per_sample": 1.6,
+        "frame": {"naive": (0.0, 1.0), "grid": (0.10, 1.3), "kd-shallow": (0.05, 1.0),
+                  "kd-deep": (0.15, 8.0), "hybrid-mm": (0.12, 1.4), "hybrid-pc": (0.08, 1.2)},
+        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.0, "kd-shallow": 10.0, "kd-deep": 30.0,
+                                       "hybrid-mm": 10.0, "hybrid-pc": 12.0},
+    },
+}
+PARAMS["cuda"] = {**PARAMS["cpu"], "ns_per_sample": 0.0125}     # ~80 G samples/s
+
+
+def features(index) -> dict:
+    """What the model reads from a built ``hybrid-pc`` (or any tree + grid) index."""
+    s = index.stats
+    occ = float(s["occupancy"] or 0.0)
+    return {"voxels": int(index.volume.data.size), "threads": int(s["threads"]), "occupancy": occ,
+            "leaf_fraction": float(s["leaf_fraction"] if s["leaf_fraction"] is not None else 1.0),
+            "cell_fraction": 1.0 - float(s["empty_cell_fraction"] if s["empty_cell_fraction"] is not None else 0.0)}
+
+
+def remaining_fraction(method: str, f: dict) -> float:
+    """The fraction of naive's samples ``method`` is predicted to take."""
+    if method == "naive":
+        return 1.0
+    if method == "kd-shallow":
+        return f["leaf_fraction"]
+    if method == "kd-deep":
+        return f["occupancy"]
+    return min(f["cell_fraction"], f["leaf_fraction"]) if method.startswith("hybrid") else f["cell_fraction"]
+
+
+def frame_samples(volume, camera=None, step: float = 1.0) -> float:
+    """Lattice samples of a naive frame: pixels that meet the volume times their chord / dt.
+
+    Counted on every 8th pixel of the camera (default: the 512^2 orbit view).
+    """
+    from .camera import Camera
+    cam = camera if camera is not None else Camera.orbit(volume, width=512, height=512)
+    o, d = cam.rays(np.float64)
+    o, d = o[::8, ::8].reshape(-1, 3), d[::8, ::8].reshape(-1, 3)
+    ext = np.asarray(volume.extent, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0, t1 = (0.0 - o) / d, (ext - o) / d
+    tn = np.maximum(np.nanmax(np.minimum(t0, t1), axis=1), 0.0)
+    tx = np.nanmin(np.maximum(t0, t1), axis=1)
+    chord = np.clip(tx - tn, 0.0, None)
+    dt = step * float(min(volume.spacing))
+    return float(chord.sum() / dt) * 64.0
+
+
+def costs(f: dict, samples: float, edits_per_frame: float = 0.0, backend: str = "cpu") -> dict:
+    """Predicted ms per frame of every method for this workload."""
+    p = PARAMS[backend]
+    naive_ms = p["ns_per_sample"] * samples * 1e-6
+    out = {}
+    for m in ORDER:
+        a, b = p["frame"][m]
+        frame = naive_ms * (a + b * remaining_fraction(m, f)) if m != "naive" else naive_ms
+        upd = p["update_ns_per_voxel_thread"][m] * f["voxels"] / max(1, f["threads"]) * 1e-6
+        out[m] = frame + edits_per_frame * upd
+    return out
+
+
+def pick(cost: dict) -> str:
+    """The cheapest method, unless a simpler one is within SIMPLER_WITHIN of it."""
+    best = min(cost.values())
+    for m in ORDER:
+        if cost[m] <= best * (1.0 + SIMPLER_WITHIN):
+            return m
+    return min(cost, key=cost.get)
+
+
+def _backend(backend):
+    if backend in (None, "auto"):
+        from .render import cuda_status
+        return "cuda" if cuda_status()[0] else "cpu"
+    if backend not in PARAMS:
+        raise MethodError(f"unknown backend {backend!r} for the cost model (choose cpu or cuda)")
+    return backend
+
+
+def _edits(edits_per_frame) -> float:
+    try:
+        e = float(edits_per_frame)
+    except (TypeError, ValueError):
+        raise MethodError(f"edits_per_frame must be a number, got {edits_per_frame!r}") from None
+    if not math.isfinite(e) or e < 0:
+        raise MethodError(f"edits_per_frame must be a finite number >= 0, got {edits_per_frame!r}")
+    return e
+
+
+def choose_with_probe(volume, tf, camera=None, edits_per_frame: float = 0.0, backend=None, step: float = 1.0):
+    """``(method, probe index, predicted costs)``; the probe is a ``hybrid-pc`` index."""
+    from .index import build
+    e = _edits(edits_per_frame)
+    backend = _backend(backend)
+    probe = build(volume, tf, "hybrid-pc")
+    cost = costs(features(probe), frame_samples(probe.volume, camera, step), e, backend)
+    return pick(cost), probe, cost
+
+
+def choose(volume, tf, camera=None, edits_per_frame: float = 0.0, backend=None, step: float = 1.0) -> str:
+    """The method name ``auto`` stands for on this scene and workload.
+
+    ``edits_per_frame``: TF changes per rendered frame (0: a static TF, 1: edited every frame).
+    """
+    return choose_with_probe(volume, tf, camera, edits_per_frame, backend, step)[0]
+
+
+def build_auto(volume, tf, kd=None, camera=None, edits_per_frame: float = 0.0, backend=None):
+    """``hyvol.build(volume, tf, "auto")``: the chosen method's index (the probe, when it is
+    ``hybrid-pc`` and no k-d options were given)."""
+    from .index import build
+    method, probe, _ = choose_with_probe(volume, tf, camera, edits_per_frame, backend)
+    if method == "hybrid-pc" and kd is None:
+        return probe
+    return build(probe.volume, tf, method, kd=kd)

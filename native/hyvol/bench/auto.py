@@ -1,0 +1,149 @@
+"""``auto`` against the best method: every method's time per frame on each benchmark scene for
+two workloads — a static TF, and a TF edited every frame (``set_tf`` + frame) — with the
+method ``auto`` picks for each and its time over the best's (the target: at most 1.2).
+
+``--fit`` also fits the cost model's constants (hyvol/auto.py) to these measurements and
+writes them to ``auto_fit_TAG.json``; the model in the package holds the fitted values.
+"""
+from __future__ import annotations
+
+import json
+import statistics
+import time
+
+import numpy as np
+
+from . import _plots, _scenes
+from ._common import machine_fields, results_dir
+
+TARGET = 1.2
+SCENES = ("aneurism,bonsai,smoke,nbody-256,nbody-512,clusters-grow-128-0.05,clusters-grow-128-0.2,"
+          "clusters-many-128-8,clusters-many-128-256,holes-128")
+
+
+def add_arguments(p):
+    _scenes.add_common(p, SCENES, res=256, repeat=3)
+    p.add_argument("--tfs", default="default,dense")
+    p.add_argument("--edits", type=int, default=4, help="TF edits timed for the edited-every-frame workload")
+    p.add_argument("--fit", action="store_true", help="fit the cost model to this run and write the constants")
+
+
+def measure(vol, tf, cam, args) -> list[dict]:
+    """Per method: static frame ms and edited-every-frame ms (set_tf + frame), with features."""
+    import hyvol
+    from .. import auto
+    from .build import _shifted
+    edited = _shifted(tf)
+    probe = hyvol.build(vol, tf, "hybrid-pc")
+    f = auto.features(probe)
+    samples = auto.frame_samples(vol, cam)
+    rows, r = [], None
+    for method in _scenes.METHODS:
+        if r is None:
+            r = hyvol.Renderer(vol, tf, method, backend=args.backend, filter=args.filter)
+        else:
+            r.set_tf(tf)
+            r.set_method(method)
+        ms, st, _ = _scenes.frame_ms(r, cam, args.repeat)
+        per, upd = [], []
+        for k in range(max(1, args.edits)):
+            t = time.perf_counter()
+            r.set_tf(edited if k % 2 == 0 else tf)
+            r.render(cam)
+            per.append((time.perf_counter() - t) * 1e3)
+            if r.index is not None and method != "naive":
+                upd.append(r.index.stats.get("update_ms", 0.0))
+        deep = r.index.stats.get("leaf_fraction") if method == "kd-deep" else None
+        rows.append({"method": method, "static_ms": ms, "static_ms_min": st["ms_min"],
+                     "edited_ms": statistics.median(per), "update_ms": statistics.median(upd) if upd else 0.0,
+                     "deep_leaf_fraction": deep, "samples_model": samples, **f, "backend": st["backend"]})
+    del r
+    return rows
+
+
+def evaluate(scene_rows: list[dict], backend: str) -> list[dict]:
+    """Adds auto's pick and its time over the best's, per workload, to one scene's rows."""
+    from .. import auto
+    f = {k: scene_rows[0][k] for k in ("voxels", "threads", "occupancy", "leaf_fraction", "cell_fraction")}
+    out = []
+    for workload, key, edits in (("static", "static_ms", 0.0), ("edited", "edited_ms", 1.0)):
+        cost = auto.costs(f, scene_rows[0]["samples_model"], edits, backend)
+        pick = auto.pick(cost)
+        meas = {r["method"]: r[key] for r in scene_rows}
+        best = min(meas, key=meas.get)
+        out.append({"workload": workload, "auto": pick, "auto_ms": meas[pick], "best": best,
+                    "best_ms": meas[best], "auto_over_best": meas[pick] / meas[best],
+                    "within_target": int(meas[pick] / meas[best] <= TARGET),
+                    **{f"{m}_ms": meas[m] for m in _scenes.METHODS},
+                    **{f"pred_{m}_ms": cost[m] for m in _scenes.METHODS}})
+    return out
+
+
+def fit(rows: list[dict]) -> dict:
+    """Least-squares constants of hyvol/auto.py's model from measured rows."""
+    from .. import auto
+    naive = [r for r in rows if r["method"] == "naive"]
+    ns = statistics.median(r["static_ms"] * 1e6 / r["samples_model"] for r in naive if r["samples_model"] > 0)
+    frame, update = {"naive": (0.0, 1.0)}, {"naive": 0.0}
+    by_scene = {(r["dataset"], r["tf"]): r["static_ms"] for r in naive}
+    for m in _scenes.SKIPPING:
+        sel = [r for r in rows if r["method"] == m]
+        x = np.array([auto.remaining_fraction(m, r) for r in sel])
+        y = np.array([r["static_ms"] / by_scene[(r["dataset"], r["tf"])] for r in sel])
+        A = np.stack([np.ones_like(x), x], axis=1)
+        # Relative error is what the pick depends on: weight each scene by 1 / its ratio.
+        w = 1.0 / np.maximum(y, 1e-3)
+        (a, b), *_ = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)
+        if b < 0:
+            a, b = float(np.average(y, weights=w)), 0.0
+        frame[m] = (round(max(0.0, float(a)), 4), round(max(0.0, float(b)), 4))
+        upd = [r["update_ms"] * 1e6 * r["threads"] / r["voxels"] for r in sel]
+        update[m] = round(float(statistics.median(upd)), 3)
+    return {"ns_per_sample": round(ns, 4), "frame": frame, "update_ns_per_voxel_thread": update}
+
+
+def run(args) -> int:
+    fields = machine_fields()
+    backend = _scenes.resolve_backend(args)
+    rows, table = [], []
+    for name in _scenes.names(args.datasets):
+        vol = _scenes.load(name, args.data)
+        cam = _scenes.camera(vol, args.res)
+        for kind in _scenes.names(args.tfs):
+            tf = _scenes.tf_for(vol, kind)
+            base = {**_scenes.describe(vol), "tf": tf.name, "tf_kind": kind, "res": args.res}
+            sr = [{**base, **r} for r in measure(vol, tf, cam, args)]
+            rows += sr
+            for e in evaluate(sr, backend):
+                table.append({**base, "backend": sr[0]["backend"], **e})
+                print(f"  {vol.name:24s} {kind:7s} {e['workload']:6s} auto={e['auto']:10s} best={e['best']:10s} "
+                      f"{e['auto_over_best']:.2f}x", flush=True)
+        del vol
+    _scenes.write(args, "auto", table, fields)
+    _scenes.write(args, "auto", rows, fields, stem="auto_measure")
+    ok = sum(t["within_target"] for t in table)
+    print(f"auto within {TARGET}x of the best: {ok} of {len(table)} scene workloads", flush=True)
+    if args.fit:
+        params = fit(rows)
+        path = results_dir(args.results) / f"auto_fit_{_scenes.tag(args, fields)}.json"
+        path.write_text(json.dumps({**fields, "backend": backend, "params": params}, indent=1))
+        print(f"fitted: {json.dumps(params)}\nwrote {path}", flush=True)
+    if not args.no_plot:
+        _plot(table, _scenes.png_path(args, "auto", fields), fields)
+    return 0
+
+
+def _plot(table, path, fields):
+    plt = _plots.pyplot()
+    if plt is None:
+        return
+    fig, ax = plt.subplots(figsize=(11, 4))
+    labels = [f"{t['dataset']} {t['tf_kind']} {t['workload']}" for t in table]
+    ax.bar(range(len(table)), [t["auto_over_best"] for t in table],
+           color=["C2" if t["within_target"] else "C3" for t in table])
+    ax.axhline(TARGET, color="k", lw=0.8, ls="--")
+    for i, t in enumerate(table):
+        ax.annotate(t["auto"], (i, t["auto_over_best"]), fontsize=5, rotation=90, ha="center", va="bottom")
+    ax.set_xticks(range(len(table)), labels, fontsize=5, rotation=70, ha="right")
+    ax.set_ylabel("auto's time / best method's")
+    _plots.save(fig, path, fields, "auto against the best method per scene and workload")
