@@ -1,0 +1,99 @@
+// hyvol._cuda: the CUDA engine's Python surface (hyvol/render/cuda_backend.py is its one user).
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/pair.h>
+#include <nanobind/stl/string.h>
+
+#include "engine.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+namespace {
+
+using HostArray = nb::ndarray<nb::numpy, nb::c_contig, nb::device::cpu>;
+using FloatOut = nb::ndarray<float, nb::numpy, nb::c_contig, nb::device::cpu>;
+using IntOut = nb::ndarray<int, nb::numpy, nb::c_contig, nb::device::cpu>;
+
+int voxel_type(const HostArray &a) {
+    nb::dlpack::dtype t = a.dtype();
+    if (t == nb::dtype<uint8_t>()) return hyvol::U8;
+    if (t == nb::dtype<uint16_t>()) return hyvol::U16;
+    if (t == nb::dtype<int16_t>()) return hyvol::I16;
+    if (t == nb::dtype<float>()) return hyvol::F32;
+    throw nb::type_error("volume must be uint8, uint16, int16 or float32");
+}
+
+hyvol::Vec3 vec3(nb::handle h) {
+    return {nb::cast<float>(h[0]), nb::cast<float>(h[1]), nb::cast<float>(h[2])};
+}
+
+}  // namespace
+
+NB_MODULE(_cuda, m) {
+    m.doc() = "hyvol's CUDA ray marcher (importable without a GPU; device_status() says whether it works)";
+    nb::exception<hyvol::DeviceOutOfMemory>(m, "OutOfDeviceMemory", PyExc_MemoryError);
+    nb::exception<hyvol::DeviceFailure>(m, "DeviceFailure", PyExc_RuntimeError);
+
+    m.def("device_status", []() {
+        std::string why;
+        bool ok = hyvol::device_status(why);
+        return std::make_pair(ok, why);
+    }, "(ok, reason): whether a CUDA device works here.");
+    m.def("device_name", &hyvol::device_name);
+
+    nb::class_<hyvol::Engine>(m, "Engine")
+        .def(nb::init<>())
+        .def("set_volume", [](hyvol::Engine &e, HostArray data, nb::handle spacing, bool texture, bool linear) {
+            if (data.ndim() != 3) throw nb::value_error("volume must be 3-D (nz, ny, nx)");
+            float sp[3] = {nb::cast<float>(spacing[0]), nb::cast<float>(spacing[1]), nb::cast<float>(spacing[2])};
+            int type = voxel_type(data);
+            nb::gil_scoped_release release;
+            e.set_volume(data.data(), type, int(data.shape(2)), int(data.shape(1)), int(data.shape(0)), sp,
+                         texture, linear);
+        }, "data"_a, "spacing"_a, "texture"_a, "linear"_a)
+        .def("set_tf", [](hyvol::Engine &e, nb::ndarray<const float, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> rgba,
+                          float vmin, float vmax) {
+            e.set_tf(rgba.data(), int(rgba.shape(0)), vmin, vmax);
+        }, "rgba"_a, "vmin"_a, "vmax"_a)
+        .def("set_buffer", [](hyvol::Engine &e, int which, HostArray data) {
+            e.set_buffer(which, data.data(), data.nbytes());
+        }, "which"_a, "data"_a)
+        .def("set_grid", &hyvol::Engine::set_grid, "gx"_a, "gy"_a, "gz"_a, "tree_p"_a)
+        .def("set_leaf_count", &hyvol::Engine::set_leaf_count, "n"_a)
+        .def("render", [](hyvol::Engine &e, nb::dict fr, int method, bool hw, FloatOut image,
+                          nb::object samples, nb::object steps) {
+            hyvol::FrameDesc f{};
+            f.eye = vec3(fr["eye"]);
+            f.u = vec3(fr["u"]);
+            f.v = vec3(fr["v"]);
+            f.w = vec3(fr["w"]);
+            f.sx = nb::cast<float>(fr["sx"]);
+            f.sy = nb::cast<float>(fr["sy"]);
+            f.ox = nb::cast<float>(fr["ox"]);
+            f.oy = nb::cast<float>(fr["oy"]);
+            f.ortho = nb::cast<int>(fr["ortho"]);
+            f.x0 = nb::cast<int>(fr["x0"]);
+            f.y0 = nb::cast<int>(fr["y0"]);
+            f.width = nb::cast<int>(fr["width"]);
+            f.height = nb::cast<int>(fr["height"]);
+            f.dt = nb::cast<float>(fr["dt"]);
+            f.step = nb::cast<float>(fr["step"]);
+            f.ert = nb::cast<float>(fr["ert"]);
+            f.eps = nb::cast<float>(fr["eps"]);
+            if (image.size() != size_t(f.width) * f.height * 4) throw nb::value_error("image has the wrong size");
+            int *s = nullptr, *t = nullptr;
+            if (!samples.is_none()) {
+                IntOut sa = nb::cast<IntOut>(samples), ta = nb::cast<IntOut>(steps);
+                if (sa.size() != size_t(f.width) * f.height || ta.size() != sa.size())
+                    throw nb::value_error("counters have the wrong size");
+                s = sa.data();
+                t = ta.data();
+            }
+            float *img = image.data();
+            nb::gil_scoped_release release;
+            return e.render(f, method, hw, img, s, t);
+        }, "frame"_a, "method"_a, "hw"_a, "image"_a, "samples"_a.none(), "steps"_a.none())
+        .def_prop_ro("bytes_uploaded", &hyvol::Engine::bytes_uploaded)
+        .def_prop_ro("device_bytes", &hyvol::Engine::device_bytes);
+}

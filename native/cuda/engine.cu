@@ -1,0 +1,276 @@
+// Device state of the CUDA engine: what stays on the card between frames, and the one
+// launch path every frame goes through.
+#include <cuda_runtime.h>
+
+#include <cstring>
+#include <string>
+
+#include "engine.h"
+#include "kernels.cuh"
+
+namespace hyvol {
+namespace {
+
+void check(cudaError_t e, const char *what) {
+    if (e == cudaSuccess) return;
+    cudaGetLastError();  // clear the sticky-free error so the next call starts clean
+    std::string msg = std::string(what) + ": " + cudaGetErrorString(e);
+    if (e == cudaErrorMemoryAllocation) throw DeviceOutOfMemory("out of GPU memory (" + msg + ")");
+    throw DeviceFailure("CUDA error in " + msg);
+}
+
+void *device_alloc(size_t bytes, const char *what) {
+    void *p = nullptr;
+    check(cudaMalloc(&p, bytes ? bytes : 1), what);
+    return p;
+}
+
+KernelFn kernel_for(int method, bool hw, bool count, int type) {
+    switch (method) {
+    case NAIVE: return kernel_naive(hw, count, type);
+    case GRID: return kernel_grid(hw, count, type);
+    case KD_SHALLOW: return kernel_kd_shallow(hw, count, type);
+    case KD_DEEP: return kernel_kd_deep(hw, count, type);
+    case HYBRID_MM: return kernel_hybrid_mm(hw, count, type);
+    case HYBRID_PC: return kernel_hybrid_pc(hw, count, type);
+    default: throw DeviceFailure("unknown method id " + std::to_string(method));
+    }
+}
+
+const char *kMethodNames[] = {"naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc"};
+
+size_t voxel_size(int type) { return type == U8 ? 1 : (type == F32 ? 4 : 2); }
+
+}  // namespace
+
+bool device_status(std::string &why) {
+    int n = 0;
+    cudaError_t e = cudaGetDeviceCount(&n);
+    if (e != cudaSuccess) {
+        cudaGetLastError();
+        why = cudaGetErrorString(e);
+        return false;
+    }
+    if (n == 0) {
+        why = "no CUDA device";
+        return false;
+    }
+    void *p = nullptr;
+    e = cudaMalloc(&p, 16);
+    if (e != cudaSuccess) {
+        cudaGetLastError();
+        why = std::string("the CUDA device does not work: ") + cudaGetErrorString(e);
+        return false;
+    }
+    cudaFree(p);
+    why = "ok";
+    return true;
+}
+
+std::string device_name() {
+    cudaDeviceProp prop{};
+    int dev = 0;
+    if (cudaGetDevice(&dev) != cudaSuccess || cudaGetDeviceProperties(&prop, dev) != cudaSuccess) return "none";
+    return prop.name;
+}
+
+Engine::Engine() {
+    cudaEvent_t a, b;
+    check(cudaEventCreate(&a), "cudaEventCreate");
+    check(cudaEventCreate(&b), "cudaEventCreate");
+    start_ = a;
+    stop_ = b;
+}
+
+Engine::~Engine() {
+    release_volume();
+    release_tf();
+    for (auto &b : buffers_) cudaFree(b);
+    cudaFree(out_);
+    cudaEventDestroy(static_cast<cudaEvent_t>(start_));
+    cudaEventDestroy(static_cast<cudaEvent_t>(stop_));
+}
+
+void Engine::release_volume() {
+    if (vol_tex_) cudaDestroyTextureObject(vol_tex_);
+    if (vol_array_) cudaFreeArray(static_cast<cudaArray_t>(vol_array_));
+    cudaFree(voxels_);
+    vol_tex_ = 0;
+    vol_array_ = voxels_ = nullptr;
+    voxel_bytes_ = array_bytes_ = 0;
+}
+
+void Engine::release_tf() {
+    if (tf_tex_) cudaDestroyTextureObject(tf_tex_);
+    if (tf_array_) cudaFreeArray(static_cast<cudaArray_t>(tf_array_));
+    cudaFree(tf_table_);
+    tf_tex_ = 0;
+    tf_array_ = tf_table_ = nullptr;
+}
+
+void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, const float spacing[3],
+                        bool texture, bool linear) {
+    release_volume();
+    vol_.nx = nx;
+    vol_.ny = ny;
+    vol_.nz = nz;
+    vol_.type = type;
+    vol_.extent = {nx * spacing[0], ny * spacing[1], nz * spacing[2]};
+    vol_.inv_spacing = {1.0f / spacing[0], 1.0f / spacing[1], 1.0f / spacing[2]};
+    // Normalised reads return v / 255, v / 65535, v / 32767 (int16: -32768 reads as -1).
+    vol_.hw_scale = type == U8 ? 255.0f : type == U16 ? 65535.0f : type == I16 ? 32767.0f : 1.0f;
+    size_t bytes = size_t(nx) * ny * nz * voxel_size(type);
+    try {
+        if (linear) {
+            voxels_ = device_alloc(bytes, "cudaMalloc(volume)");
+            check(cudaMemcpy(voxels_, data, bytes, cudaMemcpyHostToDevice), "cudaMemcpy(volume)");
+            voxel_bytes_ = bytes;
+            bytes_uploaded_ += bytes;
+        }
+        if (texture) {
+            cudaChannelFormatDesc ch =
+                type == U8    ? cudaCreateChannelDesc<unsigned char>()
+                : type == U16 ? cudaCreateChannelDesc<unsigned short>()
+                : type == I16 ? cudaCreateChannelDesc<short>()
+                              : cudaCreateChannelDesc<float>();
+            cudaArray_t arr = nullptr;
+            check(cudaMalloc3DArray(&arr, &ch, make_cudaExtent(nx, ny, nz)), "cudaMalloc3DArray(volume)");
+            vol_array_ = arr;
+            array_bytes_ = bytes;
+            cudaMemcpy3DParms cp{};
+            cp.srcPtr = make_cudaPitchedPtr(const_cast<void *>(data), nx * voxel_size(type), nx, ny);
+            cp.dstArray = arr;
+            cp.extent = make_cudaExtent(nx, ny, nz);
+            cp.kind = cudaMemcpyHostToDevice;
+            check(cudaMemcpy3D(&cp), "cudaMemcpy3D(volume)");
+            bytes_uploaded_ += bytes;
+            cudaResourceDesc rd{};
+            rd.resType = cudaResourceTypeArray;
+            rd.res.array.array = arr;
+            cudaTextureDesc td{};
+            for (int i = 0; i < 3; ++i) td.addressMode[i] = cudaAddressModeClamp;
+            td.filterMode = cudaFilterModeLinear;
+            td.readMode = type == F32 ? cudaReadModeElementType : cudaReadModeNormalizedFloat;
+            td.normalizedCoords = 0;
+            cudaTextureObject_t tex = 0;
+            check(cudaCreateTextureObject(&tex, &rd, &td, nullptr), "cudaCreateTextureObject(volume)");
+            vol_tex_ = tex;
+        }
+    } catch (...) {
+        release_volume();
+        throw;
+    }
+}
+
+void Engine::set_tf(const float *rgba, int n, float vmin, float vmax) {
+    release_tf();
+    tf_.n = n;
+    tf_.vmin = vmin;
+    tf_.scale = float(double(n) / (double(vmax) - double(vmin)));
+    size_t bytes = size_t(n) * 4 * sizeof(float);
+    tf_table_ = device_alloc(bytes, "cudaMalloc(tf)");
+    check(cudaMemcpy(tf_table_, rgba, bytes, cudaMemcpyHostToDevice), "cudaMemcpy(tf)");
+    cudaChannelFormatDesc ch = cudaCreateChannelDesc<float4>();
+    cudaArray_t arr = nullptr;
+    check(cudaMallocArray(&arr, &ch, n, 0), "cudaMallocArray(tf)");
+    tf_array_ = arr;
+    check(cudaMemcpy2DToArray(arr, 0, 0, rgba, bytes, bytes, 1, cudaMemcpyHostToDevice), "cudaMemcpyToArray(tf)");
+    bytes_uploaded_ += 2 * bytes;
+    cudaResourceDesc rd{};
+    rd.resType = cudaResourceTypeArray;
+    rd.res.array.array = arr;
+    cudaTextureDesc td{};
+    td.addressMode[0] = cudaAddressModeClamp;
+    td.filterMode = cudaFilterModeLinear;
+    td.readMode = cudaReadModeElementType;
+    td.normalizedCoords = 1;
+    cudaTextureObject_t tex = 0;
+    check(cudaCreateTextureObject(&tex, &rd, &td, nullptr), "cudaCreateTextureObject(tf)");
+    tf_tex_ = tex;
+}
+
+void Engine::set_buffer(int which, const void *data, size_t bytes) {
+    if (which < 0 || which >= N_BUFFERS) throw DeviceFailure("unknown buffer id");
+    if (bytes > buffer_bytes_[which] || !buffers_[which]) {
+        cudaFree(buffers_[which]);
+        buffers_[which] = nullptr;
+        buffer_bytes_[which] = 0;
+        buffers_[which] = device_alloc(bytes, "cudaMalloc(index)");
+        buffer_bytes_[which] = bytes;
+    }
+    if (bytes) check(cudaMemcpy(buffers_[which], data, bytes, cudaMemcpyHostToDevice), "cudaMemcpy(index)");
+    if (which == NODES) node_bytes_ = bytes;
+    bytes_uploaded_ += bytes;
+}
+
+void Engine::set_grid(int gx, int gy, int gz, int tree_p) {
+    grid_.gx = gx;
+    grid_.gy = gy;
+    grid_.gz = gz;
+    grid_.cell = {kCell / vol_.inv_spacing.x, kCell / vol_.inv_spacing.y, kCell / vol_.inv_spacing.z};
+    grid_.tree_p = tree_p;
+}
+
+size_t Engine::device_bytes() const {
+    size_t s = voxel_bytes_ + array_bytes_ + out_bytes_;
+    for (size_t b : buffer_bytes_) s += b;
+    return s;
+}
+
+float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int *samples, int *steps) {
+    if (hw ? !vol_tex_ : !voxels_) throw DeviceFailure("the volume is not on the device for this filter");
+    bool count = samples && steps;
+    size_t px = size_t(f.width) * f.height;
+    size_t need = px * (sizeof(float4) + (count ? 2 * sizeof(int) : 0));
+    if (need > out_bytes_) {
+        cudaFree(out_);
+        out_ = nullptr;
+        out_bytes_ = 0;
+        out_ = device_alloc(need, "cudaMalloc(image)");
+        out_bytes_ = need;
+    }
+    LaunchArgs A{};
+    A.f = f;
+    A.vol = vol_;
+    A.tf = tf_;
+    A.grid = grid_;
+    A.voxels = voxels_;
+    A.vol_tex = vol_tex_;
+    A.tf_table = static_cast<const float4 *>(tf_table_);
+    A.tf_tex = tf_tex_;
+    A.leaves = static_cast<const float *>(buffers_[LEAVES]);
+    A.n_leaves = n_leaves_;
+    A.nodes = static_cast<const int *>(buffers_[NODES]);
+    A.n_nodes = int(node_bytes_ / (8 * sizeof(int)));
+    A.occupied = static_cast<const unsigned char *>(buffers_[OCCUPIED]);
+    A.minmax = static_cast<const float2 *>(buffers_[MINMAX]);
+    A.tree = static_cast<const float *>(buffers_[TREE]);
+    A.image = static_cast<float4 *>(out_);
+    A.samples = count ? reinterpret_cast<int *>(A.image + px) : nullptr;
+    A.steps = count ? A.samples + px : nullptr;
+
+    KernelFn k = kernel_for(method, hw, count, vol_.type);
+    size_t smem = (method == GRID || method == HYBRID_MM) ? (2 * size_t(grid_.tree_p) - 1) * sizeof(float) : 0;
+    if (smem > 48 * 1024)
+        check(cudaFuncSetAttribute(k, cudaFuncAttributeMaxDynamicSharedMemorySize, int(smem)),
+              "cudaFuncSetAttribute(range tree in shared memory)");
+    dim3 block(16, 8);
+    dim3 grid((f.width + block.x - 1) / block.x, (f.height + block.y - 1) / block.y);
+    auto start = static_cast<cudaEvent_t>(start_), stop = static_cast<cudaEvent_t>(stop_);
+    check(cudaEventRecord(start), "cudaEventRecord");
+    k<<<grid, block, smem>>>(A);
+    std::string what = std::string("march_kernel<") + kMethodNames[method] + (hw ? ", hw" : ", sw") + ">";
+    check(cudaGetLastError(), what.c_str());
+    check(cudaEventRecord(stop), "cudaEventRecord");
+    check(cudaEventSynchronize(stop), what.c_str());
+    float ms = 0.0f;
+    check(cudaEventElapsedTime(&ms, start, stop), "cudaEventElapsedTime");
+    check(cudaMemcpy(image, out_, px * sizeof(float4), cudaMemcpyDeviceToHost), "cudaMemcpy(image)");
+    if (count) {
+        check(cudaMemcpy(samples, A.samples, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(samples)");
+        check(cudaMemcpy(steps, A.steps, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(steps)");
+    }
+    return ms;
+}
+
+}  // namespace hyvol

@@ -1,0 +1,330 @@
+// The ray marcher's device code: one integral for every method (DESIGN.md §5).
+// Every function mirrors its namesake in hyvol/render/warp_kernels.py; a method only
+// chooses the lattice intervals [ta, tb) it marches. march_interval takes lattice indices
+// k >= cursor whose t_k lies in the interval widened by eps (the robustness rule of
+// docs/ARCHITECTURE.md), so no sample is dropped or taken twice.
+#pragma once
+#include <cuda_runtime.h>
+
+#include "params.h"
+
+namespace hyvol {
+
+struct LaunchArgs {
+    FrameDesc f;
+    VolumeDesc vol;
+    TfDesc tf;
+    GridDesc grid;
+    const void *voxels;             // linear memory (sw filter), x fastest
+    cudaTextureObject_t vol_tex;    // 3-D texture, hardware trilinear (hw filter)
+    const float4 *tf_table;         // N entries (sw filter)
+    cudaTextureObject_t tf_tex;     // 1-D texture, hardware linear (hw filter)
+    const float *leaves;            // L x 6 volume-space boxes, front to back for this frame
+    int n_leaves;
+    const int *nodes;               // M x 8 flat k-d tree
+    int n_nodes;
+    const unsigned char *occupied;  // gz x gy x gx pre-classified cells (hybrid-pc)
+    const float2 *minmax;           // gz x gy x gx value ranges (grid, hybrid-mm)
+    const float *tree;              // range tree, 2P - 1 floats (copied to shared memory)
+    float4 *image;                  // height x width premultiplied RGBA
+    int *samples, *steps;           // height x width counters (null when off)
+};
+
+struct Ray {
+    float3 o, d;
+    float t0, t1;  // t_enter, t_exit
+};
+
+struct Acc {
+    float r, g, b, a;
+    int k;        // lattice cursor: next index not yet taken
+    int samples, steps;
+    bool done;
+};
+
+__device__ inline float3 f3(Vec3 v) { return make_float3(v.x, v.y, v.z); }
+__device__ inline float comp(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y : v.z); }
+
+__device__ inline Ray make_ray(const FrameDesc &f, const VolumeDesc &vol, int px, int py) {
+    float a = (float(px) + 0.5f) * f.sx + f.ox;
+    float b = (float(py) + 0.5f) * f.sy + f.oy;
+    Ray r;
+    float3 u = f3(f.u), v = f3(f.v), w = f3(f.w), e = f3(f.eye);
+    if (f.ortho) {
+        r.o = make_float3(e.x + u.x * a + v.x * b, e.y + u.y * a + v.y * b, e.z + u.z * a + v.z * b);
+        r.d = w;
+    } else {
+        float3 d = make_float3(w.x + u.x * a + v.x * b, w.y + u.y * a + v.y * b, w.z + u.z * a + v.z * b);
+        float len = sqrtf(d.x * d.x + d.y * d.y + d.z * d.z);
+        r.o = e;
+        r.d = make_float3(d.x / len, d.y / len, d.z / len);
+    }
+    float t0 = 0.0f, t1 = 3.0e38f;
+    float ext[3] = {vol.extent.x, vol.extent.y, vol.extent.z};
+#pragma unroll
+    for (int ax = 0; ax < 3; ++ax) {
+        float o = comp(r.o, ax), d = comp(r.d, ax);
+        if (d == 0.0f) {
+            if (o < 0.0f || o > ext[ax]) t1 = -1.0f;
+        } else {
+            float ta = (0.0f - o) / d, tb = (ext[ax] - o) / d;
+            t0 = fmaxf(t0, fminf(ta, tb));
+            t1 = fminf(t1, fmaxf(ta, tb));
+        }
+    }
+    r.t0 = t0;
+    r.t1 = t1;
+    return r;
+}
+
+// The ray's interval inside [lo, hi], clipped to the volume's [t0, t1].
+__device__ inline float2 box_hit(const Ray &r, const float *lo, const float *hi) {
+    float t0 = r.t0, t1 = r.t1;
+#pragma unroll
+    for (int ax = 0; ax < 3; ++ax) {
+        float o = comp(r.o, ax), d = comp(r.d, ax);
+        if (d == 0.0f) {
+            if (o < lo[ax] || o > hi[ax]) t1 = -1.0f;
+        } else {
+            float ta = (lo[ax] - o) / d, tb = (hi[ax] - o) / d;
+            t0 = fmaxf(t0, fminf(ta, tb));
+            t1 = fminf(t1, fmaxf(ta, tb));
+        }
+    }
+    return make_float2(t0, t1);
+}
+
+template <typename T>
+__device__ inline float voxel(const T *v, const VolumeDesc &vol, int x, int y, int z) {
+    size_t i = (size_t(z) * size_t(vol.ny) + size_t(y)) * size_t(vol.nx) + size_t(x);
+    return float(__ldg(v + i));
+}
+
+// Trilinear reconstruction, clamp to edge, in float32 arithmetic (the `sw` filter).
+template <typename T>
+__device__ inline float sample_sw(const LaunchArgs &A, float3 p) {
+    const VolumeDesc &vol = A.vol;
+    const T *v = static_cast<const T *>(A.voxels);
+    float qx = p.x * vol.inv_spacing.x - 0.5f, qy = p.y * vol.inv_spacing.y - 0.5f,
+          qz = p.z * vol.inv_spacing.z - 0.5f;
+    float fx0 = floorf(qx), fy0 = floorf(qy), fz0 = floorf(qz);
+    float wx = qx - fx0, wy = qy - fy0, wz = qz - fz0;
+    int ix = int(fx0), iy = int(fy0), iz = int(fz0);
+    int x0 = min(max(ix, 0), vol.nx - 1), x1 = min(max(ix + 1, 0), vol.nx - 1);
+    int y0 = min(max(iy, 0), vol.ny - 1), y1 = min(max(iy + 1, 0), vol.ny - 1);
+    int z0 = min(max(iz, 0), vol.nz - 1), z1 = min(max(iz + 1, 0), vol.nz - 1);
+    float c000 = voxel(v, vol, x0, y0, z0), c100 = voxel(v, vol, x1, y0, z0);
+    float c010 = voxel(v, vol, x0, y1, z0), c110 = voxel(v, vol, x1, y1, z0);
+    float c001 = voxel(v, vol, x0, y0, z1), c101 = voxel(v, vol, x1, y0, z1);
+    float c011 = voxel(v, vol, x0, y1, z1), c111 = voxel(v, vol, x1, y1, z1);
+    float c00 = c000 + wx * (c100 - c000), c10 = c010 + wx * (c110 - c010);
+    float c01 = c001 + wx * (c101 - c001), c11 = c011 + wx * (c111 - c011);
+    float c0 = c00 + wy * (c10 - c00), c1 = c01 + wy * (c11 - c01);
+    return c0 + wz * (c1 - c0);
+}
+
+// Hardware trilinear: texel centres at i + 0.5, clamp addressing; the filter weights are
+// 9-bit fixed point with 8 fractional bits (CUDA Programming Guide, "Linear Filtering").
+__device__ inline float sample_hw(const LaunchArgs &A, float3 p) {
+    const VolumeDesc &vol = A.vol;
+    float v = tex3D<float>(A.vol_tex, p.x * vol.inv_spacing.x, p.y * vol.inv_spacing.y,
+                           p.z * vol.inv_spacing.z);
+    return v * vol.hw_scale;
+}
+
+__device__ inline float4 classify_sw(const LaunchArgs &A, float v) {
+    const TfDesc &tf = A.tf;
+    float x = fminf(fmaxf((v - tf.vmin) * tf.scale - 0.5f, 0.0f), float(tf.n - 1));
+    int i = min(int(floorf(x)), tf.n - 2);
+    float w = x - float(i);
+    float4 e0 = __ldg(A.tf_table + i), e1 = __ldg(A.tf_table + i + 1);
+    return make_float4(e0.x + w * (e1.x - e0.x), e0.y + w * (e1.y - e0.y), e0.z + w * (e1.z - e0.z),
+                       e0.w + w * (e1.w - e0.w));
+}
+
+__device__ inline float4 classify_hw(const LaunchArgs &A, float v) {
+    // Normalised coordinate u; entry i is centred at (i + 0.5) / N as the texel is.
+    return tex1D<float4>(A.tf_tex, (v - A.tf.vmin) * (A.tf.scale / float(A.tf.n)));
+}
+
+template <bool HW, typename T>
+__device__ inline float4 sample_classify(const LaunchArgs &A, float3 p) {
+    if constexpr (HW) {
+        return classify_hw(A, sample_hw(A, p));
+    } else {
+        return classify_sw(A, sample_sw<T>(A, p));
+    }
+}
+
+// Composite the lattice samples with ta - eps <= t_k < tb + eps (and t_k < t_exit).
+template <bool HW, bool COUNT, typename T>
+__device__ inline void march_interval(Acc &acc, const Ray &r, float ta, float tb, const LaunchArgs &A) {
+    if (acc.done) return;
+    const FrameDesc &f = A.f;
+    int k = int(ceilf((ta - f.eps - r.t0) / f.dt - 0.5f));
+    k = max(k, acc.k);
+    float tend = fminf(r.t1, tb + f.eps);
+    for (;; ++k) {
+        float t = r.t0 + (float(k) + 0.5f) * f.dt;
+        if (t >= tend) break;
+        float4 c = sample_classify<HW, T>(A, make_float3(r.o.x + r.d.x * t, r.o.y + r.d.y * t, r.o.z + r.d.z * t));
+        if (COUNT) acc.samples++;
+        if (c.w > 0.0f) {
+            float alpha = 1.0f - powf(1.0f - c.w, f.step);
+            float wgt = (1.0f - acc.a) * alpha;
+            acc.r += c.x * wgt;
+            acc.g += c.y * wgt;
+            acc.b += c.z * wgt;
+            acc.a += wgt;
+            if (acc.a >= f.ert) {
+                acc.done = true;
+                ++k;
+                break;
+            }
+        }
+    }
+    acc.k = k;
+}
+
+// Max TF alpha over the entries a value in [lo, hi] can interpolate (Wald's range tree).
+__device__ inline float range_max(const TfDesc &tf, const float *tree, int P, float lo, float hi) {
+    int a = min(max(int(floorf((lo - tf.vmin) * tf.scale - 0.5f)), 0), tf.n - 1);
+    int b = min(max(int(ceilf((hi - tf.vmin) * tf.scale - 0.5f)), 0), tf.n - 1);
+    float m = 0.0f;
+    int off = 0, size = P;
+    while (a <= b) {
+        if (a & 1) m = fmaxf(m, tree[off + a++]);
+        if (!(b & 1)) m = fmaxf(m, tree[off + b--]);
+        a >>= 1;
+        b >>= 1;
+        off += size;
+        size >>= 1;
+    }
+    return m;
+}
+
+template <int M>
+__device__ inline bool cell_full(const LaunchArgs &A, const float *tree, int cx, int cy, int cz) {
+    size_t i = (size_t(cz) * A.grid.gy + cy) * A.grid.gx + cx;
+    if constexpr (M == HYBRID_PC) {
+        return __ldg(A.occupied + i) != 0;
+    } else {
+        float2 mm = __ldg(A.minmax + i);
+        return range_max(A.tf, tree, A.grid.tree_p, mm.x, mm.y) > 0.0f;
+    }
+}
+
+// Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones.
+template <int M, bool HW, bool COUNT, typename T>
+__device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, const LaunchArgs &A,
+                                   const float *tree) {
+    if (ta >= tb || acc.done) return;
+    const GridDesc &g = A.grid;
+    const float cell[3] = {g.cell.x, g.cell.y, g.cell.z};
+    const int gd[3] = {g.gx, g.gy, g.gz};
+    const float o[3] = {r.o.x, r.o.y, r.o.z}, d[3] = {r.d.x, r.d.y, r.d.z};
+    int c[3], stp[3];
+    float tn[3];
+#pragma unroll
+    for (int ax = 0; ax < 3; ++ax) {
+        float p = o[ax] + d[ax] * ta;
+        c[ax] = min(max(int(floorf(p / cell[ax])), 0), gd[ax] - 1);
+        stp[ax] = d[ax] > 0.0f ? 1 : (d[ax] < 0.0f ? -1 : 0);
+        tn[ax] = d[ax] > 0.0f ? (float(c[ax] + 1) * cell[ax] - o[ax]) / d[ax]
+               : d[ax] < 0.0f ? (float(c[ax]) * cell[ax] - o[ax]) / d[ax] : 3.0e38f;
+    }
+    float t = ta;
+    while (t < tb && !acc.done) {
+        int ax = 0;
+        if (tn[1] < tn[ax]) ax = 1;
+        if (tn[2] < tn[ax]) ax = 2;
+        float te = fminf(tn[ax], tb);
+        if (COUNT) acc.steps++;
+        if (cell_full<M>(A, tree, c[0], c[1], c[2])) march_interval<HW, COUNT, T>(acc, r, t, te, A);
+        t = te;
+        int ci = c[ax] + stp[ax];
+        if (ci < 0 || ci >= gd[ax]) break;
+        c[ax] = ci;
+        tn[ax] = (float(stp[ax] > 0 ? ci + 1 : ci) * cell[ax] - o[ax]) / d[ax];
+    }
+}
+
+template <int M, bool HW, bool COUNT, typename T>
+__global__ void march_kernel(LaunchArgs A) {
+    extern __shared__ float s_tree[];
+    const float *tree = A.tree;
+    if constexpr (M == GRID || M == HYBRID_MM) {
+        // The range tree is read once per cell: keep it on chip.
+        int n = 2 * A.grid.tree_p - 1;
+        int tid = threadIdx.y * blockDim.x + threadIdx.x;
+        for (int i = tid; i < n; i += blockDim.x * blockDim.y) s_tree[i] = A.tree[i];
+        __syncthreads();
+        tree = s_tree;
+    }
+    int ix = blockIdx.x * blockDim.x + threadIdx.x;
+    int iy = blockIdx.y * blockDim.y + threadIdx.y;
+    if (ix >= A.f.width || iy >= A.f.height) return;
+    Ray r = make_ray(A.f, A.vol, ix + A.f.x0, iy + A.f.y0);
+    Acc acc = {0.0f, 0.0f, 0.0f, 0.0f, 0, 0, 0, false};
+    if (r.t0 < r.t1) {
+        if constexpr (M == NAIVE) {
+            march_interval<HW, COUNT, T>(acc, r, r.t0, r.t1, A);
+        } else if constexpr (M == GRID) {
+            march_cells<M, HW, COUNT, T>(acc, r, r.t0, r.t1, A, tree);
+        } else if constexpr (M == KD_DEEP) {
+            int stack[kStack];
+            int sp = 0;
+            if (A.n_nodes > 0) stack[sp++] = 0;  // an all-transparent TF leaves no tree
+            const float sp3[3] = {1.0f / A.vol.inv_spacing.x, 1.0f / A.vol.inv_spacing.y,
+                                  1.0f / A.vol.inv_spacing.z};
+            while (sp > 0 && !acc.done) {
+                int n = stack[--sp];
+                const int *nd = A.nodes + 8 * n;
+                float lo[3], hi[3];
+#pragma unroll
+                for (int ax = 0; ax < 3; ++ax) {
+                    lo[ax] = float(__ldg(nd + ax)) * sp3[ax];
+                    hi[ax] = float(__ldg(nd + 3 + ax)) * sp3[ax];
+                }
+                float2 h = box_hit(r, lo, hi);
+                if (COUNT) acc.steps++;
+                if (h.x > h.y + A.f.eps) continue;
+                int axis = __ldg(nd + 7);
+                if (axis < 0) {
+                    march_interval<HW, COUNT, T>(acc, r, h.x, h.y, A);
+                } else if (sp + 2 <= kStack) {
+                    int nearc = __ldg(nd + 6), farc = nearc + 1;
+                    if (comp(r.d, axis) < 0.0f) {
+                        farc = nearc;
+                        nearc = nearc + 1;
+                    }
+                    stack[sp++] = farc;
+                    stack[sp++] = nearc;
+                }
+            }
+        } else {
+            // kd-shallow, hybrid-mm, hybrid-pc: the leaves, sorted front to back for this frame.
+            for (int i = 0; i < A.n_leaves && !acc.done; ++i) {
+                const float *bx = A.leaves + 6 * i;
+                float lo[3] = {__ldg(bx), __ldg(bx + 1), __ldg(bx + 2)};
+                float hi[3] = {__ldg(bx + 3), __ldg(bx + 4), __ldg(bx + 5)};
+                float2 h = box_hit(r, lo, hi);
+                if (COUNT) acc.steps++;
+                if (h.x > h.y + A.f.eps) continue;
+                if constexpr (M == KD_SHALLOW) {
+                    march_interval<HW, COUNT, T>(acc, r, h.x, h.y, A);
+                } else {
+                    march_cells<M, HW, COUNT, T>(acc, r, h.x, h.y, A, tree);
+                }
+            }
+        }
+    }
+    size_t o = size_t(iy) * A.f.width + ix;
+    A.image[o] = make_float4(acc.r, acc.g, acc.b, acc.a);
+    if (COUNT) {
+        A.samples[o] = acc.samples;
+        A.steps[o] = acc.steps;
+    }
+}
+
+}  // namespace hyvol

@@ -1,0 +1,5 @@
+#include "kernels.cuh"
+
+namespace hyvol {
+KernelFn kernel_kd_deep(bool hw, bool count, int type) { return pick_kernel<KD_DEEP>(hw, count, type); }
+}  // namespace hyvol

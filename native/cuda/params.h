@@ -1,0 +1,51 @@
+// Plain data shared by the host (engine.cu, bindings.cpp) and the kernels (march.cuh).
+// Layout mirrors the Warp kernel's Frame/Tf/Grid structs in hyvol/render/warp_kernels.py.
+#pragma once
+#include <cstdint>
+
+#include "hostdev.h"
+
+namespace hyvol {
+
+// Method ids, shared with hyvol/render/frame.py (METHOD_IDS) and the Warp kernel.
+enum Method : int { NAIVE = 0, GRID = 1, KD_SHALLOW = 2, KD_DEEP = 3, HYBRID_MM = 4, HYBRID_PC = 5 };
+enum VoxelType : int { U8 = 0, U16 = 1, I16 = 2, F32 = 3 };
+
+constexpr int kStack = 64;  // deepest k-d tree a ray traverses (the paper's deepest has height 58)
+constexpr int kCell = 16;   // voxels per grid cell side
+
+struct Vec3 {
+    float x, y, z;
+};
+static_assert(sizeof(Vec3) == 12, "Vec3 is three packed floats");
+
+// Camera and lattice of one frame (Camera.plane in hyvol/camera.py).
+struct FrameDesc {
+    Vec3 eye, u, v, w;      // 48 B: eye, right, up, forward (unit)
+    float sx, sy, ox, oy;   // 16 B: pixel centre -> image plane coordinates
+    int ortho;              // 1 orthographic, 0 perspective
+    int x0, y0;             // pixel window origin in the full image
+    int width, height;      // pixel window size (the output)
+    float dt, step, ert, eps;
+};
+
+struct VolumeDesc {
+    Vec3 extent;            // volume box [0, extent]
+    Vec3 inv_spacing;
+    int nx, ny, nz;
+    int type;               // VoxelType
+    float hw_scale;         // hardware filter: normalised texel value -> voxel value
+};
+
+struct TfDesc {
+    int n;
+    float vmin, scale;      // scale = N / (vmax - vmin)
+};
+
+struct GridDesc {
+    int gx, gy, gz;         // cells per axis
+    Vec3 cell;              // cell size in volume space
+    int tree_p;             // range tree: P leaves (2P - 1 floats)
+};
+
+}  // namespace hyvol

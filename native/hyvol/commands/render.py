@@ -1,0 +1,66 @@
+"""`hyvol render VOLUME --camera CAM.json --out IMG`: one frame to .npy / .exr / .png (DESIGN.md §8)."""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+from ..errors import HyvolError
+from .common import add_tf_arg, add_volume_args, load_tf, load_volume
+
+
+def add_parser(sub):
+    from ..render.frame import METHOD_IDS
+    p = sub.add_parser("render", help="render one frame (premultiplied linear RGBA)")
+    add_volume_args(p)
+    add_tf_arg(p)
+    p.add_argument("--camera", required=True, metavar="CAM.json", help="camera JSON (volume space)")
+    p.add_argument("--method", default="hybrid-pc", choices=list(METHOD_IDS) + ["auto"])
+    p.add_argument("--backend", default="auto", choices=("auto", "cuda", "cpu"))
+    p.add_argument("--filter", default="sw", choices=("sw", "hw"))
+    p.add_argument("--step", type=float, default=1.0, help="sample distance in voxels (default 1)")
+    p.add_argument("--ert", type=float, default=0.99, help="early ray termination opacity (1 turns it off)")
+    p.add_argument("--out", required=True, metavar="IMG", help="output image: .npy, .exr or .png")
+    p.add_argument("--stats", metavar="S.json", help="write the stats JSON here")
+    p.add_argument("--counts", metavar="C.npy",
+                   help="write per-pixel counters here: int32 (2, H, W), [samples, steps]")
+    p.set_defaults(command="render")
+
+
+def _inputs(args):
+    return {os.path.realpath(str(x)) for x in (args.volume, args.tf, args.camera) if x and os.path.exists(str(x))}
+
+
+def run(args) -> int:
+    from ..camera import Camera
+    from ..render import Renderer
+    from ..render.image_io import OutputError, check_out, save_image
+    check_out(args.out)
+    outs = [x for x in (args.out, args.stats, args.counts) if x]
+    clash = [x for x in outs if os.path.realpath(x) in _inputs(args)]
+    if clash:
+        raise OutputError(f"output {clash[0]} would overwrite an input file")
+    if args.counts and not args.counts.lower().endswith(".npy"):
+        raise OutputError(f"--counts must end in .npy, got {os.path.basename(args.counts)!r}")
+    camera = Camera.load(args.camera)
+    vol = load_volume(args)
+    tf = load_tf(args, vol)
+    renderer = Renderer(vol, tf, args.method, backend=args.backend, filter=args.filter)
+    counters = bool(args.stats or args.counts)
+    rgba, stats, counts = renderer.render(camera, step=args.step, ert=args.ert, counters=counters)
+    try:
+        save_image(args.out, rgba)
+        if args.counts:
+            np.save(args.counts, np.stack([counts["samples"], counts["steps"]]).astype(np.int32))
+        if args.stats:
+            with open(args.stats, "w") as f:
+                json.dump(stats, f, indent=1)
+    except HyvolError:
+        raise
+    print(f"rendered {vol.name or vol.source} {stats['width']}x{stats['height']} with {stats['method']} "
+          f"({stats['backend']}, {stats['filter']}) in {stats['render_ms']:.1f} ms "
+          f"(index {stats['build_ms']:.1f} ms) -> {args.out}")
+    if counters:
+        print(f"samples {stats['samples']}, steps {stats['steps']}")
+    return 0

@@ -1,0 +1,176 @@
+"""Rendering: ``hyvol.render`` for one frame, ``hyvol.Renderer`` for many (DESIGN.md §5–§7).
+
+A Renderer keeps the backend's state between frames: the volume is uploaded once, a TF
+change uploads only the TF and the index structures that changed, a camera change
+uploads only the camera and the leaf order. Backends: ``cuda`` (native/cuda, module
+hyvol._cuda) and ``cpu`` (Warp); ``auto`` takes CUDA when a device works, else the CPU
+with a one-line warning.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from ..errors import CameraError, DeviceError, MethodError
+from .frame import FILTERS, METHOD_IDS, NEEDS, check_options, frame_params, sorted_leaf_boxes
+
+BACKENDS = ("auto", "cuda", "cpu")
+STATS_KEYS = ("method", "backend", "filter", "step", "ert", "width", "height", "build_ms", "render_ms",
+              "samples", "steps", "leaves", "nodes", "height_tree", "index_bytes")
+
+
+def _warn(msg):
+    print(f"hyvol: warning: {msg}", file=sys.stderr)
+
+
+def cuda_status() -> tuple[bool, str]:
+    """Whether the CUDA engine can render here, and if not, why (one line)."""
+    try:
+        from .. import _cuda
+    except ImportError as e:
+        return False, f"the CUDA engine is not built into this package ({e})"
+    ok, why = _cuda.device_status()
+    return bool(ok), str(why)
+
+
+def _make_backend(backend: str, filter: str):
+    if backend not in BACKENDS:
+        raise MethodError(f"unknown backend {backend!r} (choose auto, cuda or cpu)")
+    if backend in ("auto", "cuda"):
+        ok, why = cuda_status()
+        if ok:
+            from .cuda_backend import CudaBackend
+            return CudaBackend()
+        if backend == "cuda":
+            raise DeviceError(f"CUDA backend unavailable: {why}")
+        _warn(f"no usable CUDA device ({why}); rendering on the CPU")
+    from .warp_backend import WarpBackend
+    return WarpBackend()
+
+
+def _is_index(obj) -> bool:
+    return hasattr(obj, "sorted_leaves") and hasattr(obj, "volume")
+
+
+class Renderer:
+    """Renders one volume with one method, frame after frame.
+
+    ``source`` is a Volume or an Index (``hyvol.build``). With a Volume and a method that
+    skips, the index is built here (its time is ``build_ms`` in the stats).
+    """
+
+    def __init__(self, source, tf, method: str = "hybrid-pc", backend: str = "auto", filter: str = "sw"):
+        from ..tf import TransferFunction
+        if not isinstance(tf, TransferFunction):
+            raise MethodError("tf must be a hyvol.TransferFunction")
+        if method != "auto" and method not in METHOD_IDS:
+            raise MethodError(f"unknown method {method!r} (choose from {', '.join(METHOD_IDS)}, auto)")
+        if filter not in FILTERS:
+            raise MethodError(f"unknown filter {filter!r} (choose hw or sw)")
+        self.index = source if _is_index(source) else None
+        self.volume = self.index.volume if self.index is not None else source
+        from ..volume import Volume
+        if not isinstance(self.volume, Volume):
+            raise MethodError("render needs a hyvol.Volume or an Index from hyvol.build")
+        self.tf = tf
+        self.filter = filter
+        self.build_ms = 0.0
+        self.backend = _make_backend(backend, filter)
+        if filter not in self.backend.filters:
+            # Warp has only the software filter: say so instead of silently changing it.
+            raise MethodError(f"the {self.backend.name} backend has no {filter!r} filter (use sw)")
+        self._upload_volume(backend)
+        self.method = None
+        self.set_method(method)
+
+    def _upload_volume(self, asked):
+        try:
+            self.backend.set_volume(self.volume, (self.filter,))
+        except DeviceError as e:
+            if asked != "auto" or self.backend.name != "cuda":
+                raise
+            _warn(f"{e}; rendering on the CPU")
+            from .warp_backend import WarpBackend
+            if self.filter != "sw":
+                raise
+            self.backend = WarpBackend()
+            self.backend.set_volume(self.volume)
+        self.backend.set_tf(self.tf)
+
+    # ----- state changes -------------------------------------------------------------
+    def set_method(self, method: str):
+        if method != "auto" and method not in METHOD_IDS:
+            raise MethodError(f"unknown method {method!r} (choose from {', '.join(METHOD_IDS)}, auto)")
+        need_index = method == "auto" or NEEDS[method]
+        if need_index and (self.index is None or self.index.method != method):
+            from ..index import build
+            t0 = time.perf_counter()
+            self.index = build(self.volume, self.tf, method)
+            self.build_ms = (time.perf_counter() - t0) * 1e3
+        self.method = self.index.method if method == "auto" else method
+        if NEEDS[self.method]:
+            self._tf_index()
+            self.backend.set_index(self.index, self.method)
+
+    def _tf_index(self):
+        # An index built for another TF is brought up to date before its structures are read.
+        if self.index.tf is not self.tf and self.index.tf.fingerprint() != self.tf.fingerprint():
+            t0 = time.perf_counter()
+            self.index.update_tf(self.tf)
+            self.build_ms = (time.perf_counter() - t0) * 1e3
+
+    def set_tf(self, tf):
+        """A new TF: uploads the TF table and only the index structures that changed."""
+        self.tf = tf
+        self.backend.set_tf(tf)
+        if NEEDS[self.method]:
+            self._tf_index()
+            self.backend.set_index(self.index, self.method)
+
+    # ----- frames --------------------------------------------------------------------
+    def render(self, camera, step: float = 1.0, ert: float = 0.99, counters: bool = False):
+        from ..camera import Camera
+        if not isinstance(camera, Camera):
+            raise CameraError("camera must be a hyvol.Camera (Camera.load or Camera.from_json)")
+        step, ert = check_options(self.method, self.filter, step, ert)
+        fp = frame_params(camera, self.volume, step, ert)
+        if "leaves" in NEEDS[self.method]:
+            self.backend.set_leaves(sorted_leaf_boxes(self.index, camera, self.volume))
+        rgba, counts, ms = self.backend.render(fp, self.method, self.volume, counters, self.filter)
+        return rgba, self._stats(fp, ms, counts), counts
+
+    def _stats(self, fp, ms, counts):
+        ist = dict(getattr(self.index, "stats", {}) or {}) if NEEDS[self.method] else {}
+        h, w = fp.shape
+        return {
+            "method": self.method, "backend": self.backend.name, "filter": self.filter,
+            "step": fp.step, "ert": fp.ert if fp.ert <= 1 else 1.0, "width": w, "height": h,
+            "build_ms": float(self.build_ms), "render_ms": float(ms),
+            "samples": int(counts["samples"].sum(dtype=np.int64)) if counts else None,
+            "steps": int(counts["steps"].sum(dtype=np.int64)) if counts else None,
+            "leaves": int(ist.get("leaves", 0)), "nodes": int(ist.get("nodes", 0)),
+            "height_tree": int(ist.get("height_tree", 0)), "index_bytes": int(ist.get("index_bytes", 0)),
+        }
+
+
+def render(source, tf, camera, method: str = "hybrid-pc", backend: str = "auto", filter: str = "sw",
+           step: float = 1.0, ert: float = 0.99, counters: bool = False):
+    """Render one frame: ``(rgba (H, W, 4) float32 premultiplied, stats dict, counts or None)``.
+
+    ``counts`` is ``{"samples": (H, W) int32, "steps": (H, W) int32}`` when ``counters``.
+    """
+    check_options("naive", filter, step, ert)
+    return Renderer(source, tf, method, backend, filter).render(camera, step, ert, counters)
+
+
+class _CallableModule(type(sys)):
+    # `hyvol.render` names both this package and the function: once the package is
+    # imported, Python binds the package to the attribute, so the package itself calls
+    # the function and `hyvol.render(...)` works whatever was imported first.
+    def __call__(self, *args, **kwargs):
+        return render(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

@@ -1,0 +1,100 @@
+"""The CUDA backend: hyvol._cuda.Engine keeps the volume, TF and index on the card."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import DeviceError
+from .frame import METHOD_IDS
+
+# Buffer ids of native/cuda/engine.h.
+LEAVES, NODES, OCCUPIED, MINMAX, TREE = range(5)
+_CELL = 16
+
+
+class CudaBackend:
+    name = "cuda"
+    filters = ("sw", "hw")
+
+    def __init__(self):
+        from .. import _cuda
+        self._cuda = _cuda
+        self.engine = self._call(_cuda.Engine)
+        self._host = {}
+        self._volume = None
+        self._filters = set()
+        self.uploads = []   # names uploaded by the last set_* calls (tests read it)
+
+    def _call(self, fn, *args):
+        try:
+            return fn(*args)
+        except self._cuda.OutOfDeviceMemory as e:
+            raise DeviceError(str(e).splitlines()[0]) from None
+        except self._cuda.DeviceFailure as e:
+            raise DeviceError(str(e).splitlines()[0]) from None
+
+    def _same(self, name, host):
+        old = self._host.get(name)
+        if old is not None and old.shape == host.shape and old.dtype == host.dtype and np.array_equal(old, host):
+            return True
+        self._host[name] = host.copy()
+        self.uploads.append(name)
+        return False
+
+    def set_volume(self, volume, filters=("sw",)):
+        data = volume.data
+        if data.dtype == np.float64:
+            data = data.astype(np.float32)   # the card marches float32 either way
+        data = np.ascontiguousarray(data)
+        self._volume = volume
+        self._filters = set(filters)
+        self._call(self.engine.set_volume, data, tuple(float(s) for s in volume.spacing),
+                   "hw" in self._filters, "sw" in self._filters)
+        nx, ny, nz = volume.dims
+        self._gdims = tuple(-(-n // _CELL) for n in (nx, ny, nz))
+        self._tree_p = 1
+        self._call(self.engine.set_grid, *self._gdims, self._tree_p)
+        self.uploads.append("volume")
+
+    def set_tf(self, tf):
+        rgba = np.ascontiguousarray(tf.rgba, dtype=np.float32)
+        if not self._same("tf", np.concatenate([rgba.ravel(), np.asarray(tf.range, np.float32)])):
+            self._call(self.engine.set_tf, rgba, float(tf.range[0]), float(tf.range[1]))
+
+    def _buffer(self, name, which, host):
+        host = np.ascontiguousarray(host)
+        if not self._same(name, host):
+            self._call(self.engine.set_buffer, which, host)
+
+    def set_index(self, index, method):
+        if method in ("grid", "hybrid-mm"):
+            self._buffer("cell_minmax", MINMAX, np.asarray(index.cell_minmax, dtype=np.float32))
+            tree = np.asarray(index.range_tree, dtype=np.float32)
+            self._buffer("range_tree", TREE, tree)
+            self._tree_p = (tree.size + 1) // 2
+            self._call(self.engine.set_grid, *self._gdims, self._tree_p)
+        if method == "hybrid-pc":
+            self._buffer("cell_occupied", OCCUPIED, np.asarray(index.cell_occupied, dtype=np.uint8))
+        if method == "kd-deep":
+            self._buffer("nodes", NODES, np.asarray(index.nodes, dtype=np.int32).reshape(-1, 8))
+
+    def set_leaves(self, boxes):
+        self._buffer("leaves", LEAVES, boxes)
+        self.engine.set_leaf_count(int(boxes.shape[0]))
+
+    def render(self, fp, method, volume, counters: bool, filter: str = "sw"):
+        if filter not in self._filters:
+            # The renderer's filter changed: the volume goes up once more in the other form.
+            self.set_volume(volume, tuple(self._filters | {filter}))
+        h, w = fp.shape
+        frame = {
+            "eye": fp.eye, "u": fp.u, "v": fp.v, "w": fp.w, "sx": fp.plane["sx"], "sy": fp.plane["sy"],
+            "ox": fp.plane["ox"], "oy": fp.plane["oy"], "ortho": int(fp.ortho), "x0": fp.window[0],
+            "y0": fp.window[1], "width": w, "height": h, "dt": fp.dt, "step": fp.step, "ert": fp.ert,
+            "eps": fp.eps,
+        }
+        image = np.empty((h, w, 4), np.float32)
+        samples = np.empty((h, w), np.int32) if counters else None
+        steps = np.empty((h, w), np.int32) if counters else None
+        ms = self._call(self.engine.render, frame, METHOD_IDS[method], filter == "hw", image, samples, steps)
+        counts = {"samples": samples, "steps": steps} if counters else None
+        return image, counts, float(ms)

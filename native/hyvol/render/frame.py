@@ -1,0 +1,83 @@
+"""What every backend needs per frame: the camera's image plane, the lattice step, the
+termination threshold and the robustness epsilon, computed once in one place."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import MethodError
+
+METHOD_IDS = {"naive": 0, "grid": 1, "kd-shallow": 2, "kd-deep": 3, "hybrid-mm": 4, "hybrid-pc": 5}
+NEEDS = {  # which index structures each method reads
+    "naive": (),
+    "grid": ("cell_minmax", "range_tree"),
+    "kd-shallow": ("leaves",),
+    "kd-deep": ("nodes",),
+    "hybrid-mm": ("leaves", "cell_minmax", "range_tree"),
+    "hybrid-pc": ("leaves", "cell_occupied"),
+}
+FILTERS = ("sw", "hw")
+# Interval widening of the robustness rule, in units of the smallest spacing. Non-empty
+# samples sit at least half a voxel inside every leaf and occupied cell (the exact
+# classification's apron), so this only has to cover float rounding at shared faces.
+EPS_VOXELS = 1e-3
+
+
+@dataclass
+class FrameParams:
+    eye: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+    plane: dict
+    ortho: bool
+    window: tuple          # x0, y0, x1, y1
+    extent: np.ndarray
+    inv_spacing: np.ndarray
+    dims: tuple            # nx, ny, nz
+    dt: float
+    step: float
+    ert: float             # > 1 disables termination
+    eps: float
+
+    @property
+    def shape(self):
+        x0, y0, x1, y1 = self.window
+        return (y1 - y0, x1 - x0)
+
+
+def check_options(method, filter, step, ert):
+    if method not in METHOD_IDS:
+        raise MethodError(f"unknown method {method!r} (choose from {', '.join(METHOD_IDS)}, auto)")
+    if filter not in FILTERS:
+        raise MethodError(f"unknown filter {filter!r} (choose hw or sw)")
+    try:
+        step = float(step)
+        ert = float(ert)
+    except (TypeError, ValueError):
+        raise MethodError("step and ert must be numbers") from None
+    if not np.isfinite(step) or not step > 0:
+        raise MethodError(f"step must be a positive number of voxels, got {step}")
+    if not np.isfinite(ert) or not 0 < ert <= 1:
+        raise MethodError(f"ert must be in (0, 1] (1 turns early ray termination off), got {ert}")
+    return step, ert
+
+
+def frame_params(camera, volume, step: float, ert: float) -> FrameParams:
+    spacing = np.asarray(volume.spacing, dtype=np.float64)
+    u, v, w = camera.frame
+    h = float(min(spacing))
+    return FrameParams(
+        eye=np.asarray(camera.eye, dtype=np.float64), u=u, v=v, w=w, plane=camera.plane(),
+        ortho=camera.projection == "orthographic", window=camera.window,
+        extent=np.asarray(volume.extent, dtype=np.float64), inv_spacing=1.0 / spacing,
+        dims=volume.dims, dt=step * h, step=step, ert=ert if ert < 1.0 else 2.0,
+        eps=EPS_VOXELS * h)
+
+
+def sorted_leaf_boxes(index, camera, volume) -> np.ndarray:
+    """The index's leaves front to back for this camera, as float32 volume-space boxes (L, 6)."""
+    leaves = np.asarray(index.sorted_leaves(camera.sort_point(volume.extent)), dtype=np.float64)
+    sp = np.asarray(volume.spacing, dtype=np.float64)
+    return np.ascontiguousarray((leaves.reshape(-1, 6) * np.concatenate([sp, sp])).astype(np.float32))

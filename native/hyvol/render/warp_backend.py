@@ -1,0 +1,175 @@
+"""The CPU backend: the Warp kernel of warp_kernels.py, launched per band of rows from a
+thread pool, because Warp runs one CPU launch on one thread (measured: bench/results/
+render_warp_threads.csv) while a launch releases the GIL."""
+from __future__ import annotations
+
+import os
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from .frame import METHOD_IDS
+
+_lock = threading.Lock()
+_wp = None
+
+
+def warp():
+    """Warp, initialised once, quietly; None when it is not installed."""
+    global _wp
+    with _lock:
+        if _wp is None:
+            try:
+                import warp as wp
+            except ImportError:
+                return None
+            wp.config.quiet = True
+            wp.init()
+            _wp = wp
+    return _wp
+
+
+_KERNEL_DTYPES = {"uint8", "uint16", "int16", "float32"}
+
+
+class WarpBackend:
+    name = "cpu"
+    filters = ("sw",)
+
+    def __init__(self, threads: int | None = None):
+        self.wp = warp()
+        if self.wp is None:
+            from ..errors import DeviceError
+            raise DeviceError("the CPU backend needs warp-lang (pip install warp-lang)")
+        from . import warp_kernels as K
+        self.K = K
+        self.threads = max(1, threads or os.cpu_count() or 1)
+        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+        self.vol = None
+        self.table = None
+        self._tf = None
+        self._arrays = {}
+        self._host = {}
+        self._compiled = set()
+        self.uploads = []   # names uploaded by the last set_* calls (tests read it)
+
+    # ----- state ---------------------------------------------------------------------
+    def _put(self, name, host, dtype, shape_dims=None):
+        """Upload host array under name unless an equal one is already there."""
+        old = self._host.get(name)
+        if old is not None and old.shape == host.shape and old.dtype == host.dtype and np.array_equal(old, host):
+            return
+        self._host[name] = host.copy() if host.size < (1 << 26) else host
+        self._arrays[name] = self.wp.array(host, dtype=dtype, device="cpu")
+        self.uploads.append(name)
+
+    def set_volume(self, volume, filters=("sw",)):
+        data = volume.data
+        if data.dtype.name not in _KERNEL_DTYPES:
+            data = data.astype(np.float32)   # float64 is marched in float32, like CUDA
+        wp = self.wp
+        dt = {"uint8": wp.uint8, "uint16": wp.uint16, "int16": wp.int16, "float32": wp.float32}[data.dtype.name]
+        self.vol = wp.array(np.ascontiguousarray(data), dtype=dt, device="cpu")
+        self.uploads.append("volume")
+
+    def set_tf(self, tf):
+        self._put("tf", tf.rgba.astype(np.float32), self.wp.vec4)
+        t = self.K.Tf()
+        t.n = tf.n
+        t.vmin = float(tf.range[0])
+        t.scale = float(tf.n / (tf.range[1] - tf.range[0]))
+        self._tf = t
+
+    def set_index(self, index, method):
+        """Upload the structures the method reads (only those that changed)."""
+        wp = self.wp
+        if method in ("grid", "hybrid-mm"):
+            self._put("cell_minmax", np.ascontiguousarray(index.cell_minmax, dtype=np.float32), wp.vec2)
+            self._put("range_tree", np.ascontiguousarray(index.range_tree, dtype=np.float32), wp.float32)
+        if method == "hybrid-pc":
+            self._put("cell_occupied", np.ascontiguousarray(index.cell_occupied, dtype=np.uint8), wp.uint8)
+        if method == "kd-deep":
+            self._put("nodes", np.ascontiguousarray(index.nodes, dtype=np.int32).reshape(-1, 8), wp.int32)
+
+    def set_leaves(self, boxes):
+        self._put("leaves", boxes, self.wp.float32)
+
+    def _grid(self, method, volume):
+        K, wp = self.K, self.wp
+        g = K.Grid()
+        nx, ny, nz = volume.dims
+        gd = [-(-n // K.CELL) for n in (nx, ny, nz)]
+        g.dims = wp.vec3i(*gd)
+        g.cell = wp.vec3(*[K.CELL * s for s in volume.spacing])
+        empty3 = self._dummy("d_u8", np.zeros((1, 1, 1), np.uint8), wp.uint8)
+        g.occupied = self._arrays.get("cell_occupied", empty3) if method == "hybrid-pc" else empty3
+        mm = self._arrays.get("cell_minmax") if method in ("grid", "hybrid-mm") else None
+        g.minmax = mm if mm is not None else self._dummy("d_mm", np.zeros((1, 1, 1, 2), np.float32), wp.vec2)
+        tree = self._arrays.get("range_tree") if method in ("grid", "hybrid-mm") else None
+        g.tree = tree if tree is not None else self._dummy("d_rt", np.zeros(1, np.float32), wp.float32)
+        g.tree_p = (int(g.tree.shape[0]) + 1) // 2
+        return g
+
+    def _dummy(self, name, host, dtype):
+        if name not in self._arrays:
+            self._arrays[name] = self.wp.array(host, dtype=dtype, device="cpu")
+        return self._arrays[name]
+
+    # ----- frame ---------------------------------------------------------------------
+    def render(self, fp, method, volume, counters: bool, filter: str = "sw"):
+        K, wp = self.K, self.wp
+        f = K.Frame()
+        f.eye, f.u, f.v, f.w = (wp.vec3(*map(float, x)) for x in (fp.eye, fp.u, fp.v, fp.w))
+        f.sx, f.sy, f.ox, f.oy = (float(fp.plane[k]) for k in ("sx", "sy", "ox", "oy"))
+        f.ortho = int(fp.ortho)
+        f.x0, f.y0 = fp.window[0], fp.window[1]
+        f.extent = wp.vec3(*map(float, fp.extent))
+        f.inv_spacing = wp.vec3(*map(float, fp.inv_spacing))
+        f.dims = wp.vec3i(*map(int, fp.dims))
+        f.dt, f.step, f.ert, f.eps = float(fp.dt), float(fp.step), float(fp.ert), float(fp.eps)
+        f.counters = int(counters)
+        h, w = fp.shape
+        image = wp.zeros((h, w, 4), dtype=wp.float32, device="cpu")
+        if counters:
+            samples = wp.zeros((h, w), dtype=wp.int32, device="cpu")
+            steps = wp.zeros((h, w), dtype=wp.int32, device="cpu")
+        else:
+            samples = steps = self._dummy("d_cnt", np.zeros((1, 1), np.int32), wp.int32)
+        leaves = self._arrays.get("leaves") if method in ("kd-shallow", "hybrid-mm", "hybrid-pc") else None
+        if leaves is None:
+            leaves = self._dummy("d_leaves", np.zeros((0, 6), np.float32), wp.float32)
+        nodes = self._arrays.get("nodes") if method == "kd-deep" else None
+        if nodes is None:
+            nodes = self._dummy("d_nodes", np.zeros((1, 8), np.int32), wp.int32)
+        g = self._grid(method, volume)
+        mid = METHOD_IDS[method]
+
+        def band(r0, r1):
+            wp.launch(K.march, dim=(r1 - r0, w), device="cpu",
+                      inputs=[f, mid, r0, self.vol, self._tf, self._arrays["tf"], leaves, nodes, g,
+                              image, samples, steps])
+
+        t0 = time.perf_counter()
+        # Rows cost unevenly (empty sky vs. dense volume): many thin bands balance the pool.
+        nb = min(h, self.threads * 8) if self._pool else 1
+        edges = np.linspace(0, h, nb + 1).astype(int)
+        jobs = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+        key = self.vol.dtype
+        if key not in self._compiled:
+            # The first launch compiles this volume type's overload: never from two threads.
+            band(*jobs[0])
+            jobs = jobs[1:]
+            self._compiled.add(key)
+        if self._pool:
+            for fut in [self._pool.submit(band, a, b) for a, b in jobs]:
+                fut.result()
+        else:
+            for a, b in jobs:
+                band(a, b)
+        ms = (time.perf_counter() - t0) * 1e3
+        counts = None
+        if counters:
+            counts = {"samples": samples.numpy(), "steps": steps.numpy()}
+        return image.numpy(), counts, ms

@@ -1,0 +1,355 @@
+"""The Warp (CPU) ray marcher: one kernel, the method a launch constant.
+
+Every method shares the ray set-up, the lattice, the sample and the compositing below;
+a method only decides which lattice intervals ``[ta, tb)`` it marches. ``march_interval``
+takes the lattice indices ``k >= cursor`` with ``t_k`` inside the widened interval, so
+no sample is dropped or taken twice (docs/ARCHITECTURE.md, rendering robustness rule).
+The CUDA engine (native/cuda/march.cuh) mirrors these functions operation by operation.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import warp as wp
+
+# Method ids shared with the CUDA engine (native/cuda/params.h).
+NAIVE, GRID, KD_SHALLOW, KD_DEEP, HYBRID_MM, HYBRID_PC = range(6)
+STACK = 64  # deepest k-d tree a ray can traverse (the paper's deepest tree has height 58)
+CELL = 16   # voxels per grid cell side
+
+stack_t = wp.types.vector(length=STACK, dtype=wp.int32)
+
+
+@wp.struct
+class Frame:
+    eye: wp.vec3
+    u: wp.vec3
+    v: wp.vec3
+    w: wp.vec3
+    sx: float         # image-plane units per pixel (x) and its offset (see Camera.plane)
+    sy: float
+    ox: float
+    oy: float
+    ortho: int
+    x0: int           # pixel window origin in the full image
+    y0: int
+    extent: wp.vec3   # volume box [0, extent]
+    inv_spacing: wp.vec3
+    dims: wp.vec3i    # nx, ny, nz
+    dt: float
+    step: float
+    ert: float        # > 1 when early ray termination is off
+    eps: float        # interval widening of the robustness rule
+    counters: int
+
+
+@wp.struct
+class Acc:
+    rgb: wp.vec3
+    a: float
+    k: int            # lattice cursor: next index not yet taken
+    samples: int
+    steps: int
+    done: int
+
+
+@wp.struct
+class Ray:
+    o: wp.vec3
+    d: wp.vec3
+    t0: float         # t_enter
+    t1: float         # t_exit
+
+
+@wp.func
+def make_ray(f: Frame, px: int, py: int):
+    a = (float(px) + 0.5) * f.sx + f.ox
+    b = (float(py) + 0.5) * f.sy + f.oy
+    r = Ray()
+    if f.ortho == 1:
+        r.o = f.eye + f.u * a + f.v * b
+        r.d = f.w
+    else:
+        dd = f.w + f.u * a + f.v * b
+        r.o = f.eye
+        r.d = dd / wp.sqrt(wp.dot(dd, dd))
+    t0 = float(0.0)
+    t1 = float(3.0e38)
+    for ax in range(3):
+        o = r.o[ax]
+        d = r.d[ax]
+        e = f.extent[ax]
+        if d == 0.0:
+            if o < 0.0 or o > e:
+                t1 = -1.0
+        else:
+            ta = (0.0 - o) / d
+            tb = (e - o) / d
+            t0 = wp.max(t0, wp.min(ta, tb))
+            t1 = wp.min(t1, wp.max(ta, tb))
+    r.t0 = t0
+    r.t1 = t1
+    return r
+
+
+@wp.func
+def box_hit(r: Ray, lo: wp.vec3, hi: wp.vec3):
+    """The ray's parameter interval inside the box, clipped to the volume's [t0, t1]."""
+    t0 = r.t0
+    t1 = r.t1
+    for ax in range(3):
+        o = r.o[ax]
+        d = r.d[ax]
+        if d == 0.0:
+            if o < lo[ax] or o > hi[ax]:
+                t1 = -1.0
+        else:
+            ta = (lo[ax] - o) / d
+            tb = (hi[ax] - o) / d
+            t0 = wp.max(t0, wp.min(ta, tb))
+            t1 = wp.min(t1, wp.max(ta, tb))
+    return wp.vec2(t0, t1)
+
+
+@wp.func
+def voxel(vol: wp.array3d(dtype=Any), x: int, y: int, z: int):
+    return float(vol[z, y, x])
+
+
+@wp.func
+def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3):
+    """Trilinear reconstruction, clamp to edge, in float32 arithmetic (the `sw` filter)."""
+    qx = p[0] * f.inv_spacing[0] - 0.5
+    qy = p[1] * f.inv_spacing[1] - 0.5
+    qz = p[2] * f.inv_spacing[2] - 0.5
+    fx0 = wp.floor(qx)
+    fy0 = wp.floor(qy)
+    fz0 = wp.floor(qz)
+    wx = qx - fx0
+    wy = qy - fy0
+    wz = qz - fz0
+    x0 = wp.clamp(int(fx0), 0, f.dims[0] - 1)
+    y0 = wp.clamp(int(fy0), 0, f.dims[1] - 1)
+    z0 = wp.clamp(int(fz0), 0, f.dims[2] - 1)
+    x1 = wp.clamp(int(fx0) + 1, 0, f.dims[0] - 1)
+    y1 = wp.clamp(int(fy0) + 1, 0, f.dims[1] - 1)
+    z1 = wp.clamp(int(fz0) + 1, 0, f.dims[2] - 1)
+    c000 = voxel(vol, x0, y0, z0)
+    c100 = voxel(vol, x1, y0, z0)
+    c010 = voxel(vol, x0, y1, z0)
+    c110 = voxel(vol, x1, y1, z0)
+    c001 = voxel(vol, x0, y0, z1)
+    c101 = voxel(vol, x1, y0, z1)
+    c011 = voxel(vol, x0, y1, z1)
+    c111 = voxel(vol, x1, y1, z1)
+    c00 = c000 + wx * (c100 - c000)
+    c10 = c010 + wx * (c110 - c010)
+    c01 = c001 + wx * (c101 - c001)
+    c11 = c011 + wx * (c111 - c011)
+    c0 = c00 + wy * (c10 - c00)
+    c1 = c01 + wy * (c11 - c01)
+    return c0 + wz * (c1 - c0)
+
+
+@wp.struct
+class Tf:
+    n: int
+    vmin: float
+    scale: float      # N / (vmax - vmin)
+
+
+@wp.func
+def classify(tf: Tf, table: wp.array(dtype=wp.vec4), v: float):
+    x = wp.clamp((v - tf.vmin) * tf.scale - 0.5, 0.0, float(tf.n - 1))
+    i = wp.min(int(wp.floor(x)), tf.n - 2)
+    w = x - float(i)
+    e0 = table[i]
+    e1 = table[i + 1]
+    return e0 + w * (e1 - e0)
+
+
+@wp.func
+def march_interval(acc: Acc, r: Ray, ta: float, tb: float, f: Frame,
+                   vol: wp.array3d(dtype=Any), tf: Tf, table: wp.array(dtype=wp.vec4)):
+    """Composite the lattice samples with ta - eps <= t_k < tb + eps (and t_k < t_exit)."""
+    out = acc
+    if out.done == 1:
+        return out
+    k = int(wp.ceil((ta - f.eps - r.t0) / f.dt - 0.5))
+    k = wp.max(k, out.k)
+    while out.done == 0:
+        t = r.t0 + (float(k) + 0.5) * f.dt
+        if t >= r.t1 or t >= tb + f.eps:
+            break
+        c = classify(tf, table, sample(vol, f, r.o + r.d * t))
+        out.samples += 1
+        k += 1
+        if c[3] > 0.0:
+            alpha = 1.0 - wp.pow(1.0 - c[3], f.step)
+            wgt = (1.0 - out.a) * alpha
+            out.rgb = out.rgb + wp.vec3(c[0], c[1], c[2]) * wgt
+            out.a = out.a + wgt
+            if out.a >= f.ert:
+                out.done = 1
+    out.k = k
+    return out
+
+
+@wp.struct
+class Grid:
+    dims: wp.vec3i        # cells per axis
+    cell: wp.vec3         # cell size in volume space
+    occupied: wp.array3d(dtype=wp.uint8)   # hybrid-pc: pre-classified
+    minmax: wp.array3d(dtype=wp.vec2)      # grid / hybrid-mm: value range per cell
+    tree: wp.array(dtype=float)            # range tree over the TF alphas
+    tree_p: int
+
+
+@wp.func
+def range_max(tf: Tf, g: Grid, lo: float, hi: float):
+    """Max TF alpha over the entries a value in [lo, hi] can interpolate (Wald's range tree)."""
+    a = wp.clamp(int(wp.floor((lo - tf.vmin) * tf.scale - 0.5)), 0, tf.n - 1)
+    b = wp.clamp(int(wp.ceil((hi - tf.vmin) * tf.scale - 0.5)), 0, tf.n - 1)
+    m = float(0.0)
+    off = int(0)
+    size = g.tree_p
+    while a <= b:
+        if (a & 1) == 1:
+            m = wp.max(m, g.tree[off + a])
+            a += 1
+        if (b & 1) == 0:
+            m = wp.max(m, g.tree[off + b])
+            b -= 1
+        # shifts, not //: C integer division truncates -1 // 2 to 0
+        a = a >> 1
+        b = b >> 1
+        off += size
+        size = size >> 1
+    return m
+
+
+@wp.func
+def cell_full(method: int, tf: Tf, g: Grid, cx: int, cy: int, cz: int):
+    if method == HYBRID_PC:
+        return int(g.occupied[cz, cy, cx]) != 0
+    mm = g.minmax[cz, cy, cx]
+    return range_max(tf, g, mm[0], mm[1]) > 0.0
+
+
+@wp.func
+def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g: Grid,
+                vol: wp.array3d(dtype=Any), tf: Tf, table: wp.array(dtype=wp.vec4)):
+    """Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones."""
+    out = acc
+    if ta >= tb or out.done == 1:
+        return out
+    p = r.o + r.d * ta
+    c = wp.vec3i(0, 0, 0)
+    stp = wp.vec3i(0, 0, 0)
+    tn = wp.vec3(3.0e38, 3.0e38, 3.0e38)
+    for ax in range(3):
+        ci = wp.clamp(int(wp.floor(p[ax] / g.cell[ax])), 0, g.dims[ax] - 1)
+        c[ax] = ci
+        d = r.d[ax]
+        if d > 0.0:
+            stp[ax] = 1
+            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) / d
+        elif d < 0.0:
+            stp[ax] = -1
+            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) / d
+    t = ta
+    while t < tb and out.done == 0:
+        ax = int(0)
+        if tn[1] < tn[ax]:
+            ax = 1
+        if tn[2] < tn[ax]:
+            ax = 2
+        te = wp.min(tn[ax], tb)
+        out.steps += 1
+        if cell_full(method, tf, g, c[0], c[1], c[2]):
+            out = march_interval(out, r, t, te, f, vol, tf, table)
+        t = te
+        ci = c[ax] + stp[ax]
+        if ci < 0 or ci >= g.dims[ax]:
+            break
+        c[ax] = ci
+        if stp[ax] > 0:
+            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) / r.d[ax]
+        else:
+            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) / r.d[ax]
+    return out
+
+
+@wp.func
+def leaf_box(leaves: wp.array2d(dtype=float), i: int):
+    return wp.vec3(leaves[i, 0], leaves[i, 1], leaves[i, 2]), wp.vec3(leaves[i, 3], leaves[i, 4], leaves[i, 5])
+
+
+@wp.func
+def node_box(nodes: wp.array2d(dtype=wp.int32), i: int, f: Frame):
+    sp = wp.vec3(1.0 / f.inv_spacing[0], 1.0 / f.inv_spacing[1], 1.0 / f.inv_spacing[2])
+    lo = wp.vec3(float(nodes[i, 0]) * sp[0], float(nodes[i, 1]) * sp[1], float(nodes[i, 2]) * sp[2])
+    hi = wp.vec3(float(nodes[i, 3]) * sp[0], float(nodes[i, 4]) * sp[1], float(nodes[i, 5]) * sp[2])
+    return lo, hi
+
+
+@wp.kernel
+def march(f: Frame, method: int, row0: int,
+          vol: wp.array3d(dtype=Any), tf: Tf, table: wp.array(dtype=wp.vec4),
+          leaves: wp.array2d(dtype=float), nodes: wp.array2d(dtype=wp.int32), g: Grid,
+          image: wp.array3d(dtype=float), samples: wp.array2d(dtype=wp.int32),
+          steps: wp.array2d(dtype=wp.int32)):
+    iy, ix = wp.tid()
+    y = iy + row0
+    r = make_ray(f, ix + f.x0, y + f.y0)
+    acc = Acc()
+    acc.rgb = wp.vec3(0.0, 0.0, 0.0)
+    if r.t0 < r.t1:
+        if method == NAIVE:
+            acc = march_interval(acc, r, r.t0, r.t1, f, vol, tf, table)
+        elif method == GRID:
+            acc = march_cells(acc, r, r.t0, r.t1, method, f, g, vol, tf, table)
+        elif method == KD_DEEP:
+            st = stack_t()
+            st[0] = 0
+            sp = int(0)
+            if nodes.shape[0] > 0:   # an all-transparent TF leaves no tree
+                sp = 1
+            while sp > 0 and acc.done == 0:
+                sp -= 1
+                n = st[sp]
+                lo, hi = node_box(nodes, n, f)
+                h = box_hit(r, lo, hi)
+                acc.steps += 1
+                if h[0] <= h[1] + f.eps:
+                    axis = nodes[n, 7]
+                    if axis < 0:
+                        acc = march_interval(acc, r, h[0], h[1], f, vol, tf, table)
+                    elif sp + 2 <= STACK:
+                        near = nodes[n, 6]
+                        far = near + 1
+                        if r.d[axis] < 0.0:
+                            near = far
+                            far = nodes[n, 6]
+                        st[sp] = far
+                        st[sp + 1] = near
+                        sp += 2
+        else:
+            # kd-shallow, hybrid-mm, hybrid-pc: the leaves sorted front to back for this frame
+            for i in range(leaves.shape[0]):
+                if acc.done == 0:
+                    lo, hi = leaf_box(leaves, i)
+                    h = box_hit(r, lo, hi)
+                    acc.steps += 1
+                    if h[0] <= h[1] + f.eps:
+                        if method == KD_SHALLOW:
+                            acc = march_interval(acc, r, h[0], h[1], f, vol, tf, table)
+                        else:
+                            acc = march_cells(acc, r, h[0], h[1], method, f, g, vol, tf, table)
+    image[y, ix, 0] = acc.rgb[0]
+    image[y, ix, 1] = acc.rgb[1]
+    image[y, ix, 2] = acc.rgb[2]
+    image[y, ix, 3] = acc.a
+    if f.counters == 1:
+        samples[y, ix] = acc.samples
+        steps[y, ix] = acc.steps
