@@ -131,8 +131,10 @@ def test_bad_method_names():
     vol, tf = Volume(np.zeros((4, 4, 4), np.uint8)), from_points(STEP_TF, (0, 255))
     with pytest.raises(MethodError, match="unknown method 'octree'"):
         hyvol.build(vol, tf, "octree")
-    with pytest.raises(MethodError, match="not available yet"):
-        hyvol.build(vol, tf, "auto")
+    with pytest.raises(MethodError, match="unknown method ''"):
+        hyvol.build(vol, tf, "")
+    with pytest.raises(MethodError, match="'auto' names no index"):
+        index.Index(vol, tf, "auto")
     with pytest.raises(TransferFunctionError):
         hyvol.build(vol, "ct-bone", "grid")
     with pytest.raises(VolumeError):
@@ -181,7 +183,7 @@ def test_cli_build_writes_stats_and_sorted_leaves(raw_volume, tmp_path):
 
 @pytest.mark.parametrize("args,words", [
     (["--method", "octree"], "unknown method 'octree'"),
-    (["--method", "auto"], "not available yet"),
+    (["--method", "kd_deep"], "unknown method 'kd_deep'"),
     (["--method", "kd-deep", "--eye", "1,2"], "--eye"),
 ])
 def test_cli_bad_input_is_one_line(raw_volume, args, words):

@@ -48,7 +48,8 @@ class KdOptions:
 
 def check_method(method: str) -> str:
     if method == "auto":
-        raise MethodError("method 'auto' is not available yet (choose from " + ", ".join(METHODS) + ")")
+        # hyvol.build resolves 'auto' to one of METHODS (hyvol/auto.py); an Index is always concrete.
+        raise MethodError("method 'auto' names no index of its own: build it with hyvol.build")
     if method not in METHODS:
         raise MethodError(f"unknown method {method!r} (choose from {', '.join(METHODS)})")
     return method
@@ -264,7 +265,11 @@ class Index:
 
 
 def build(volume, tf, method: str, kd: KdOptions | None = None) -> Index:
-    """Build the spatial index ``method`` needs for ``volume`` under ``tf``."""
+    """Build the spatial index ``method`` needs for ``volume`` under ``tf``; for ``auto``, the
+    one hyvol/auto.py's cost model picks (static TF, CUDA if it works, else CPU)."""
+    if method == "auto":
+        from .auto import build_auto
+        return build_auto(volume, tf, kd=kd)
     check_method(method)
     return Index(volume, tf, method, kd=kd)
 

@@ -59,6 +59,32 @@ Classifier::Classifier(std::vector<double> alpha, double vmin, double vmax, Voxe
     const int nkeys = mult_ == 2 ? (nb_ + 1) / 2 : nb_;
     first_nz_.resize(nkeys);
     for (int k = 0; k < nkeys; ++k) first_nz_[k] = next[k * mult_];
+    for (int b = 0; b < nb_;) {
+        if (bin_max[b] > 0.0) {
+            int e = b;
+            while (e + 1 < nb_ && bin_max[e + 1] > 0.0) ++e;
+            run_lo_.push_back(b);
+            run_hi_.push_back(e);
+            b = e + 1;
+        } else {
+            ++b;
+        }
+    }
+}
+
+int Classifier::runs_in(int kmin, int kmax, int32_t *lo, int32_t *hi, int cap) const {
+    const int b0 = kmin * mult_, b1 = kmax * mult_;
+    // First run that ends at or after b0.
+    auto it = std::lower_bound(run_hi_.begin(), run_hi_.end(), b0);
+    int count = 0;
+    for (size_t i = size_t(it - run_hi_.begin()); i < run_lo_.size() && run_lo_[i] <= b1; ++i) {
+        if (count == cap) return -1;
+        // bins [2mn, 2mx] meet [a, b] iff 2mx >= a and 2mn <= b, i.e. in keys mx >= ceil(a/m), mn <= floor(b/m)
+        lo[count] = (run_lo_[i] + mult_ - 1) / mult_;
+        hi[count] = run_hi_[i] / mult_;
+        ++count;
+    }
+    return count;
 }
 
 double Classifier::alpha_at(double v) const {

@@ -26,6 +26,11 @@ public:
     bool all_empty() const { return first_nz_.empty() || first_nz_[0] > (keys() - 1) * mult_; }
     bool range_nonempty(int kmin, int kmax) const { return first_nz_[kmin] <= kmax * mult_; }
 
+    // The non-zero bin runs that meet the key range [kmin, kmax], as key bounds: a dual cell
+    // with keys [mn, mx] inside that range is non-empty iff mx >= lo[i] && mn <= hi[i] for some
+    // i. Returns the count, or -1 when there are more than `cap` (then use range_nonempty).
+    int runs_in(int kmin, int kmax, int32_t *lo, int32_t *hi, int cap) const;
+
     // Key of a float value (integer types compute theirs inline in the brick kernel).
     int float_key(double v) const {
         double b = (v - data_lo_) * scale_;
@@ -53,6 +58,7 @@ private:
     double data_lo_ = 0.0, scale_ = 0.0;
     int mult_ = 2;
     std::vector<int32_t> first_nz_;
+    std::vector<int32_t> run_lo_, run_hi_;  // non-zero bin runs [lo, hi], ascending
 };
 
 }  // namespace hyvol

@@ -7,6 +7,7 @@
 #include <nanobind/stl/optional.h>
 #include <optional>
 #include <chrono>
+#include <cstring>
 #include <limits>
 #include <omp.h>
 
@@ -68,41 +69,61 @@ int64_t classify_brick(const T *data, const int n[3], const int b[3], KeyF key, 
     range[0] = kmin;
     range[1] = kmax;
     if (!c.range_nonempty(kmin, kmax)) return 0;  // the whole apron's range is empty
-    K *mn = s.mn.data(), *mx = s.mx.data();
-    std::copy(s.mn.begin(), s.mn.end(), s.mx.begin());
-    // In-place passes: each writes index i from i and i + stride, read before they change.
-    for (int r = 0; r < A * A; ++r)
-        for (int x = 0; x < D; ++x) {
-            int i = r * A + x;
-            mn[i] = std::min(mn[i], mn[i + 1]);
-            mx[i] = std::max(mx[i], mx[i + 1]);
-        }
-    for (int z = 0; z < A; ++z)
-        for (int y = 0; y < D; ++y)
-            for (int x = 0; x < D; ++x) {
-                int i = (z * A + y) * A + x;
-                mn[i] = std::min(mn[i], mn[i + A]);
-                mx[i] = std::max(mx[i], mx[i + A]);
-            }
-    for (int z = 0; z < D; ++z)
-        for (int y = 0; y < D; ++y)
-            for (int x = 0; x < D; ++x) {
-                int i = (z * A + y) * A + x;
-                mn[i] = std::min(mn[i], mn[i + A * A]);
-                mx[i] = std::max(mx[i], mx[i + A * A]);
-            }
-    // Local __restrict pointers: byte stores may alias anything, and without them the compiler
-    // reloads every pointer on every element.
-    const int32_t *__restrict fnz = c.first_nz();
-    const int mult = c.mult();
+    // Which of the TF's non-zero runs the brick's values can reach decides how much work a
+    // dual cell needs: none when the brick's whole range is non-empty, only the max of its 8
+    // voxels under a threshold, min and max compares for a few runs (all vectorise), the
+    // O(1) table test otherwise.
+    constexpr int kRuns = 4;
+    int32_t rlo[kRuns], rhi[kRuns];
+    const int runs = c.runs_in(kmin, kmax, rlo, rhi, kRuns);
+    bool need_min = runs < 0, need_max = runs < 0;
+    for (int i = 0; i < runs; ++i) {
+        need_max |= rlo[i] > kmin;
+        need_min |= rhi[i] < kmax;
+    }
+    K *__restrict mn = s.mn.data();
+    K *__restrict mx = s.mx.data();
     uint8_t *__restrict d = s.d.data();
-    const K *__restrict cmn = mn;
-    const K *__restrict cmx = mx;
-    for (int z = 0; z < D; ++z)
-        for (int y = 0; y < D; ++y) {
-            const int r = (z * A + y) * A;
-            for (int x = 0; x < D; ++x) d[r + x] = fnz[cmn[r + x]] <= int(cmx[r + x]) * mult;
+    if (!need_min && !need_max) {
+        std::fill(s.d.begin(), s.d.end(), uint8_t(1));
+    } else {
+        if (need_max) std::copy(s.mn.begin(), s.mn.end(), s.mx.begin());
+        // In-place passes: each writes index i from i and i + stride, read before they change.
+        auto pass = [](K *__restrict v, int nz, int ny, int nx, int stride, bool is_min) {
+            for (int z = 0; z < nz; ++z)
+                for (int y = 0; y < ny; ++y) {
+                    K *__restrict row = v + (z * A + y) * A;
+                    if (is_min)
+                        for (int x = 0; x < nx; ++x) row[x] = std::min(row[x], row[x + stride]);
+                    else
+                        for (int x = 0; x < nx; ++x) row[x] = std::max(row[x], row[x + stride]);
+                }
+        };
+        if (need_min) { pass(mn, A, A, D, 1, true); pass(mn, A, D, D, A, true); pass(mn, D, D, D, A * A, true); }
+        if (need_max) { pass(mx, A, A, D, 1, false); pass(mx, A, D, D, A, false); pass(mx, D, D, D, A * A, false); }
+        if (runs < 0) {
+            const int32_t *__restrict fnz = c.first_nz();
+            const int mult = c.mult();
+            for (int z = 0; z < D; ++z)
+                for (int y = 0; y < D; ++y) {
+                    const int r = (z * A + y) * A;
+                    for (int x = 0; x < D; ++x) d[r + x] = fnz[mn[r + x]] <= int(mx[r + x]) * mult;
+                }
+        } else {
+            const K *__restrict vmin = need_min ? mn : mx;  // an unread side compares true
+            const K *__restrict vmax = need_max ? mx : mn;
+            for (int z = 0; z < D; ++z)
+                for (int y = 0; y < D; ++y) {
+                    const int r = (z * A + y) * A;
+                    for (int x = 0; x < D; ++x) d[r + x] = 0;
+                    for (int i = 0; i < runs; ++i) {
+                        const K lo = K(std::max<int32_t>(rlo[i], kmin)), hi = K(std::min<int32_t>(rhi[i], kmax));
+                        for (int x = 0; x < D; ++x)
+                            d[r + x] |= uint8_t((vmax[r + x] >= lo) & (vmin[r + x] <= hi));
+                    }
+                }
         }
+    }
     for (int z = 0; z < D; ++z)
         for (int y = 0; y < D; ++y) {
             uint8_t *__restrict row = d + (z * A + y) * A;
@@ -140,16 +161,103 @@ int64_t classify_brick(const T *data, const int n[3], const int b[3], KeyF key, 
     return count;
 }
 
-void build_svt(const uint8_t *occ, uint16_t *s) {
+// One 32-bit mask of non-empty cells per row (z, y) of a brick: the SVT's x pass and the slice
+// boxes both read these instead of the bytes.
+static_assert(C == 32, "row masks hold one brick row in 32 bits");
+void row_masks(const uint8_t *occ, uint32_t *m) {
+    // Eight 0/1 bytes -> eight bits: the multiply moves byte i's bit to bit 56 + i, carry-free.
+    constexpr uint64_t kGather = 0x0102040810204080ull;
     for (int r = 0; r < C * C; ++r) {
-        uint16_t run = 0;
-        for (int x = 0; x < C; ++x) { run += occ[r * C + x]; s[r * C + x] = run; }
+        const uint8_t *row = occ + r * C;
+        uint32_t v = 0;
+        for (int k = 0; k < 4; ++k) {
+            uint64_t w;
+            std::memcpy(&w, row + 8 * k, 8);
+            v |= uint32_t((w * kGather) >> 56) << (8 * k);
+        }
+        m[r] = v;
+    }
+}
+
+inline int lowest(uint32_t v) { return __builtin_ctz(v); }
+inline int highest(uint32_t v) { return 31 - __builtin_clz(v); }
+
+// Slice boxes of a brick (see BrickSet::slices_): out[a * C + s], from its row masks.
+template <class SliceBox>
+void build_slices(const uint32_t *m, SliceBox *out) {
+    for (int i = 0; i < 3 * C; ++i) { out[i].lo[0] = out[i].lo[1] = C; out[i].hi[0] = out[i].hi[1] = -1; }
+    auto set = [](SliceBox &sb, int u0, int u1, int v0, int v1) {
+        sb.lo[0] = int8_t(u0); sb.hi[0] = int8_t(u1); sb.lo[1] = int8_t(v0); sb.hi[1] = int8_t(v1);
+    };
+    uint32_t any_y[C] = {}, any_z[C] = {};  // per z: OR over y of the rows; per y: OR over z
+    uint32_t ybits[C] = {}, zbits[C] = {};  // per y: which z hold a cell; per z: which y
+    for (int z = 0; z < C; ++z)
+        for (int y = 0; y < C; ++y) {
+            const uint32_t v = m[z * C + y];
+            any_y[z] |= v;
+            any_z[y] |= v;
+            if (v) { ybits[y] |= 1u << z; zbits[z] |= 1u << y; }
+        }
+    for (int z = 0; z < C; ++z)  // z slices: (x, y)
+        if (any_y[z]) set(out[2 * C + z], lowest(any_y[z]), highest(any_y[z]), lowest(zbits[z]), highest(zbits[z]));
+    for (int y = 0; y < C; ++y)  // y slices: (x, z)
+        if (any_z[y]) set(out[1 * C + y], lowest(any_z[y]), highest(any_z[y]), lowest(ybits[y]), highest(ybits[y]));
+    // x slices: (y, z); cell (x, y, z) is set iff bit x of row (z, y)
+    int ylo[C], yhi[C], zlo[C], zhi[C];
+    for (int x = 0; x < C; ++x) { ylo[x] = zlo[x] = C; yhi[x] = zhi[x] = -1; }
+    for (int y = 0; y < C; ++y)
+        for (uint32_t v = any_z[y]; v; v &= v - 1) {
+            const int x = lowest(v);
+            ylo[x] = std::min(ylo[x], y);
+            yhi[x] = std::max(yhi[x], y);
+        }
+    for (int z = 0; z < C; ++z)
+        for (uint32_t v = any_y[z]; v; v &= v - 1) {
+            const int x = lowest(v);
+            zlo[x] = std::min(zlo[x], z);
+            zhi[x] = std::max(zhi[x], z);
+        }
+    for (int x = 0; x < C; ++x)
+        if (yhi[x] >= 0) set(out[x], ylo[x], yhi[x], zlo[x], zhi[x]);
+}
+
+// prefix_bits[b][i] = number of set bits of byte b at positions 0..i.
+struct PrefixBits {
+    uint8_t t[256][8];
+    PrefixBits() {
+        for (int b = 0; b < 256; ++b) {
+            int run = 0;
+            for (int i = 0; i < 8; ++i) { run += (b >> i) & 1; t[b][i] = uint8_t(run); }
+        }
+    }
+};
+const PrefixBits prefix_bits;
+
+// x pass from the row masks (a table per byte, no serial chain over the row), then y and z
+// passes that vectorise over x.
+void build_svt(const uint32_t *m, uint16_t *s) {
+    for (int r = 0; r < C * C; ++r) {
+        const uint32_t v = m[r];
+        uint16_t *row = s + r * C;
+        if (!v) { std::fill(row, row + C, uint16_t(0)); continue; }
+        int base = 0;
+        for (int k = 0; k < 4; ++k) {
+            const uint8_t *p = prefix_bits.t[(v >> (8 * k)) & 0xff];
+            for (int i = 0; i < 8; ++i) row[8 * k + i] = uint16_t(base + p[i]);
+            base += p[7];
+        }
     }
     for (int z = 0; z < C; ++z)
-        for (int y = 1; y < C; ++y)
-            for (int x = 0; x < C; ++x) s[(z * C + y) * C + x] += s[(z * C + y - 1) * C + x];
-    for (int z = 1; z < C; ++z)
-        for (int i = 0; i < C * C; ++i) s[z * C * C + i] += s[(z - 1) * C * C + i];
+        for (int y = 1; y < C; ++y) {
+            uint16_t *__restrict row = s + (z * C + y) * C;
+            const uint16_t *__restrict prev = row - C;
+            for (int x = 0; x < C; ++x) row[x] += prev[x];
+        }
+    for (int z = 1; z < C; ++z) {
+        uint16_t *__restrict plane = s + z * C * C;
+        const uint16_t *__restrict prev = plane - C * C;
+        for (int i = 0; i < C * C; ++i) plane[i] += prev[i];
+    }
 }
 
 // Runs f(brick index, brick coords, count, occ, tight) over every brick in parallel, with the
@@ -203,6 +311,7 @@ BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, s
     state_.assign(nb_, kEmpty);
     tight_.assign(nb_, Box::empty());
     svt_.resize(nb_);
+    slices_.resize(nb_);
     std::vector<int64_t> counts(nb_, 0);
     const int threads = omp_get_max_threads();
     std::vector<double> t_class(threads, 0.0), t_svt(threads, 0.0);
@@ -220,8 +329,12 @@ BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, s
             if (count == cells) { state_[i] = kFull; return; }
             auto t1 = Clock::now();
             state_[i] = kMixed;
+            uint32_t masks[C * C];
+            row_masks(occ, masks);
             svt_[i].reset(new uint16_t[C * C * C]);
-            build_svt(occ, svt_[i].get());
+            build_svt(masks, svt_[i].get());
+            slices_[i].reset(new SliceBox[3 * C]);
+            build_slices(masks, slices_[i].get());
             t_svt[tid] += ms_since(t1);
         });
     }
@@ -264,7 +377,7 @@ Box BrickSet::bounds() const {
 size_t BrickSet::table_bytes() const {
     size_t bytes = state_.size() * (sizeof(uint8_t) + sizeof(Box) + sizeof(void *));
     for (const auto &s : svt_)
-        if (s) bytes += sizeof(uint16_t) * C * C * C;
+        if (s) bytes += sizeof(uint16_t) * C * C * C + sizeof(SliceBox) * 3 * C;
     return bytes;
 }
 
@@ -279,6 +392,23 @@ int64_t BrickSet::count_in_brick(int b, const int lo[3], const int hi[3]) const 
     const int x0 = lo[0] - 1, y0 = lo[1] - 1, z0 = lo[2] - 1, x1 = hi[0] - 1, y1 = hi[1] - 1, z1 = hi[2] - 1;
     return at(x1, y1, z1) - at(x0, y1, z1) - at(x1, y0, z1) - at(x1, y1, z0) + at(x0, y0, z1) + at(x0, y1, z0) +
            at(x1, y0, z0) - at(x0, y0, z0);
+}
+
+Box BrickSet::tight_from_slices(int b, const Box &r, int a) const {
+    const int o[3] = {(b % bd_[0]) * C, ((b / bd_[0]) % bd_[1]) * C, (b / (bd_[0] * bd_[1])) * C};
+    const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;  // the other two axes, ascending
+    const SliceBox *sl = slices_[b].get() + a * C;
+    Box out = Box::empty();
+    for (int s = r.lo[a] - o[a]; s < r.hi[a] - o[a]; ++s) {
+        const SliceBox &q = sl[s];
+        if (q.lo[0] > q.hi[0]) continue;
+        Box x;
+        x.lo[a] = o[a] + s; x.hi[a] = o[a] + s + 1;
+        x.lo[u] = o[u] + q.lo[0]; x.hi[u] = o[u] + q.hi[0] + 1;
+        x.lo[v] = o[v] + q.lo[1]; x.hi[v] = o[v] + q.hi[1] + 1;
+        out.unite(x);
+    }
+    return out;
 }
 
 Box BrickSet::tight_in_brick(int b, const Box &r) const {
@@ -361,8 +491,12 @@ Box BrickSet::tight(const Box &q0) const {
                 if (r.is_empty()) continue;
                 // A full brick's cells are all non-empty, and a box holding the brick's whole
                 // tight box needs no search.
-                if (state_[b] == kFull || same(r, tight_[b])) out.unite(r);
-                else out.unite(tight_in_brick(b, r));
+                if (state_[b] == kFull || same(r, tight_[b])) { out.unite(r); continue; }
+                const Box &t = tight_[b];
+                int cut = -1, cuts = 0;
+                for (int a = 0; a < 3; ++a)
+                    if (r.lo[a] != t.lo[a] || r.hi[a] != t.hi[a]) { cut = a; ++cuts; }
+                out.unite(cuts == 1 ? tight_from_slices(b, r, cut) : tight_in_brick(b, r));
             }
     return out;
 }

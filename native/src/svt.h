@@ -46,6 +46,8 @@ private:
     int brick_index(int bx, int by, int bz) const { return (bz * bd_[1] + by) * bd_[0] + bx; }
     int64_t count_in_brick(int b, const int lo[3], const int hi[3]) const;  // local coords
     Box tight_in_brick(int b, const Box &r) const;                            // r global, inside brick
+    // r cut from the brick's tight box along axis a only: the union of that axis's slice boxes.
+    Box tight_from_slices(int b, const Box &r, int a) const;
 
     int n_[3], bd_[3];
     int64_t total_ = 0;
@@ -53,6 +55,11 @@ private:
     std::vector<int32_t> key_ranges_;
     std::vector<Box> tight_;
     std::vector<std::unique_ptr<uint16_t[]>> svt_;
+    // Per mixed brick, per axis, per slice of the brick along that axis: the 2-D tight box of
+    // the slice's non-empty cells in the other two axes (local lo/hi, lo > hi when empty).
+    // Slab queries of the sweep that cut a brick only along their own axis read these.
+    struct SliceBox { int8_t lo[2], hi[2]; };
+    std::vector<std::unique_ptr<SliceBox[]>> slices_;
 };
 
 }  // namespace hyvol

@@ -12,7 +12,7 @@ def add_parser(sub):
     p = sub.add_parser("build", help="build a spatial index and report its size and build times")
     add_volume_args(p)
     add_tf_arg(p)
-    p.add_argument("--method", required=True, metavar="M", help="one of " + ", ".join(METHODS))
+    p.add_argument("--method", required=True, metavar="M", help="one of " + ", ".join(METHODS) + ", auto")
     p.add_argument("--stats", metavar="S.json", help="write the index statistics as JSON")
     p.add_argument("--leaves", metavar="L.json",
                    help="write the leaves front to back as [[x0,y0,z0,x1,y1,z1], ...] (half-open voxel boxes)")
@@ -30,7 +30,8 @@ def _write_json(path, obj):
 
 def run(args) -> int:
     from .. import index
-    index.check_method(args.method)
+    if args.method != "auto":          # fail before loading the volume
+        index.check_method(args.method)
     eye = None
     if args.eye:
         try:
