@@ -9,7 +9,8 @@ time of ``update_tf`` times the TF changes per frame::
   samples of the frame (pixels that see the volume times the mean chord in voxels / step).
 - ``x_m`` is the fraction of naive's samples the structure leaves to take: the non-empty
   16^3 cells for ``grid`` and the hybrids, the volume inside the shallow tree's leaves for
-  ``kd-shallow``, the non-empty voxel cells (occupancy) for ``kd-deep``. ``a_m`` is the
+  ``kd-shallow``, and for ``kd-deep`` the geometric mean of the occupancy and the non-empty
+  cell fraction (bounded by the shallow leaves). ``a_m`` is the
   structure's fixed overhead per frame relative to naive, ``b_m`` its cost per remaining
   sample relative to naive's (traversal and cell stepping included).
 - ``u_m`` is ``update_tf``'s cost per voxel per thread (the range tree alone for ``grid``).
@@ -33,12 +34,14 @@ ORDER = ("naive", "grid", "kd-shallow", "hybrid-pc", "hybrid-mm", "kd-deep")
 SIMPLER_WITHIN = 0.05
 
 PARAMS = {
+    # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (Warp backend), 20 scenes
+    # (bench/results/auto_fit_cpu-2c.json).
     "cpu": {
-        "ns_per_sample": 1.6,
-        "frame": {"naive": (0.0, 1.0), "grid": (0.10, 1.3), "kd-shallow": (0.05, 1.0),
-                  "kd-deep": (0.15, 8.0), "hybrid-mm": (0.12, 1.4), "hybrid-pc": (0.08, 1.2)},
-        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.0, "kd-shallow": 10.0, "kd-deep": 30.0,
-                                       "hybrid-mm": 10.0, "hybrid-pc": 12.0},
+        "ns_per_sample": 69.69,
+        "frame": {"naive": (0.0, 1.0), "grid": (0.0731, 0.9269), "kd-shallow": (0.5271, 0.4729),
+                  "kd-deep": (0.2098, 0.7902), "hybrid-mm": (0.0458, 0.9542), "hybrid-pc": (0.0823, 0.9177)},
+        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.027, "kd-shallow": 21.37, "kd-deep": 26.32,
+                                       "hybrid-mm": 15.09, "hybrid-pc": 14.83},
     },
 }
 PARAMS["cuda"] = {**PARAMS["cpu"], "ns_per_sample": 0.0125}     # ~80 G samples/s
@@ -60,7 +63,9 @@ def remaining_fraction(method: str, f: dict) -> float:
     if method == "kd-shallow":
         return f["leaf_fraction"]
     if method == "kd-deep":
-        return f["occupancy"]
+        # Deep leaves hug the non-empty cells more tightly than 16^3 cells do: on the
+        # benchmark scenes their volume is near the geometric mean of the two fractions.
+        return min(math.sqrt(f["occupancy"] * f["cell_fraction"]), f["leaf_fraction"])
     return min(f["cell_fraction"], f["leaf_fraction"]) if method.startswith("hybrid") else f["cell_fraction"]
 
 

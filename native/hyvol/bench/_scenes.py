@@ -28,6 +28,8 @@ def add_common(p, datasets: str, res: int | None = None, repeat: int = 3):
     p.add_argument("--tag", default=None, help="host kind in the file names (default: from the machine)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
     p.add_argument("--repeat", type=int, default=repeat, help="timed repetitions (median reported)")
+    p.add_argument("--append", action="store_true",
+                   help="add rows to the suite's CSV instead of replacing it (a set split into steps)")
     if res is not None:
         p.add_argument("--res", type=int, default=res, help="image width = height in pixels")
         p.add_argument("--backend", default="auto", choices=("auto", "cuda", "cpu"))
@@ -166,7 +168,7 @@ def write(args, suite: str, rows: list[dict], fields=None, stem: str | None = No
     out = results_dir(args.results)
     full = [{**fields, "suite": suite, **{k: _round(v) for k, v in r.items()}} for r in rows]
     path = out / f"{stem or suite}_{tag(args, fields)}.csv"
-    if path.exists():
+    if path.exists() and not getattr(args, "append", False):
         path.unlink()            # a suite's CSV holds one run: the latest
     write_csv(path, full)
     print(f"wrote {path}", flush=True)

@@ -68,6 +68,10 @@ def run(args) -> int:
     return 0
 
 
+def _shown(db):
+    return min(float(db), 150.0)      # identical images (inf dB) sit at the top of the axis
+
+
 def _plot(rows, path, fields):
     plt = _plots.pyplot()
     if plt is None:
@@ -78,12 +82,12 @@ def _plot(rows, path, fields):
         sel = [r for r in rows if r["dataset"] == d]
         for (m, f) in dict.fromkeys((r["method"], r["filter"]) for r in sel):
             rs = sorted((r for r in sel if r["method"] == m and r["filter"] == f), key=lambda r: r["step"])
-            ax.plot([r["ms"] for r in rs], [r["psnr_db"] for r in rs], "o-" if f == "sw" else "s--",
+            ax.plot([r["ms"] for r in rs], [_shown(r["psnr_db"]) for r in rs], "o-" if f == "sw" else "s--",
                     color=_plots.COLORS.get(m), label=f"{m} {f}")
             for r in rs:
-                ax.annotate(f"{r['step']:g}", (r["ms"], r["psnr_db"]), fontsize=6)
+                ax.annotate(f"{r['step']:g}", (r["ms"], _shown(r["psnr_db"])), fontsize=6)
         front = sorted((r for r in sel if r["pareto"]), key=lambda r: r["ms"])
-        ax.step([r["ms"] for r in front], [r["psnr_db"] for r in front], "k:", where="post", label="Pareto front")
+        ax.step([r["ms"] for r in front], [_shown(r["psnr_db"]) for r in front], "k:", where="post", label="Pareto front")
         ax.axhline(50, color="0.7", lw=0.8)
         ax.set_xscale("log")
         ax.set_xlabel("ms per frame (labels: step)")

@@ -55,7 +55,7 @@ def measure(vol, tf, cam, args) -> list[dict]:
                 upd.append(r.index.stats.get("update_ms", 0.0))
         deep = r.index.stats.get("leaf_fraction") if method == "kd-deep" else None
         rows.append({"method": method, "static_ms": ms, "static_ms_min": st["ms_min"],
-                     "edited_ms": statistics.median(per), "update_ms": statistics.median(upd) if upd else 0.0,
+                     "edited_ms": statistics.median(per), "edited_ms_min": min(per), "update_ms": statistics.median(upd) if upd else 0.0,
                      "deep_leaf_fraction": deep, "samples_model": samples, **f, "backend": st["backend"]})
     del r
     return rows
@@ -66,7 +66,9 @@ def evaluate(scene_rows: list[dict], backend: str) -> list[dict]:
     from .. import auto
     f = {k: scene_rows[0][k] for k in ("voxels", "threads", "occupancy", "leaf_fraction", "cell_fraction")}
     out = []
-    for workload, key, edits in (("static", "static_ms", 0.0), ("edited", "edited_ms", 1.0)):
+    # Minima of the repeats: this host's cores are shared, and the minimum is what a frame
+    # costs when nothing else runs.
+    for workload, key, edits in (("static", "static_ms_min", 0.0), ("edited", "edited_ms_min", 1.0)):
         cost = auto.costs(f, scene_rows[0]["samples_model"], edits, backend)
         pick = auto.pick(cost)
         meas = {r["method"]: r[key] for r in scene_rows}
@@ -83,19 +85,21 @@ def fit(rows: list[dict]) -> dict:
     """Least-squares constants of hyvol/auto.py's model from measured rows."""
     from .. import auto
     naive = [r for r in rows if r["method"] == "naive"]
-    ns = statistics.median(r["static_ms"] * 1e6 / r["samples_model"] for r in naive if r["samples_model"] > 0)
+    ns = statistics.median(r["static_ms_min"] * 1e6 / r["samples_model"] for r in naive if r["samples_model"] > 0)
     frame, update = {"naive": (0.0, 1.0)}, {"naive": 0.0}
-    by_scene = {(r["dataset"], r["tf"]): r["static_ms"] for r in naive}
+    by_scene = {(r["dataset"], r["tf"]): r["static_ms_min"] for r in naive}
     for m in _scenes.SKIPPING:
         sel = [r for r in rows if r["method"] == m]
         x = np.array([auto.remaining_fraction(m, r) for r in sel])
-        y = np.array([r["static_ms"] / by_scene[(r["dataset"], r["tf"])] for r in sel])
+        y = np.array([r["static_ms_min"] / by_scene[(r["dataset"], r["tf"])] for r in sel])
         A = np.stack([np.ones_like(x), x], axis=1)
         # Relative error is what the pick depends on: weight each scene by 1 / its ratio.
         w = 1.0 / np.maximum(y, 1e-3)
         (a, b), *_ = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)
         if b < 0:
             a, b = float(np.average(y, weights=w)), 0.0
+        # Where nothing can be skipped (x = 1) a structure costs at least naive's frame.
+        a = max(float(a), 1.0 - float(b))
         frame[m] = (round(max(0.0, float(a)), 4), round(max(0.0, float(b)), 4))
         upd = [r["update_ms"] * 1e6 * r["threads"] / r["voxels"] for r in sel]
         update[m] = round(float(statistics.median(upd)), 3)

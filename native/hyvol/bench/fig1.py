@@ -14,6 +14,8 @@ FIG1_METHODS = ("naive", "kd-shallow", "kd-deep", "hybrid-pc")
 def add_arguments(p):
     _scenes.add_common(p, "nbody-256", res=256, repeat=1)
     p.add_argument("--methods", default=",".join(FIG1_METHODS))
+    p.add_argument("--oracle-stride", type=int, default=1,
+                   help="count the oracle on every k-th pixel (its total is then scaled by k^2)")
 
 
 def run(args) -> int:
@@ -25,8 +27,9 @@ def run(args) -> int:
         vol = _scenes.load(name, args.data)
         tf = _scenes.tf_for(vol)
         cam = _scenes.camera(vol, args.res)
-        oracle = _reference.oracle(vol, tf, cam, 1.0, 0.99)
-        total_oracle = int(oracle.sum())
+        k = max(1, args.oracle_stride)
+        oracle = _reference.oracle(vol, tf, cam, 1.0, 0.99, stride=k)
+        total_oracle = int(oracle.sum()) * k * k
         maps, image = {"oracle": oracle}, None
         for method in _scenes.names(args.methods):
             r = hyvol.Renderer(vol, tf, method, backend=args.backend, filter=args.filter)
@@ -36,9 +39,10 @@ def run(args) -> int:
             rows.append({**_scenes.describe(vol), "tf": tf.name, "camera": _scenes.cam_text(cam), "res": args.res,
                          "method": method, "backend": st["backend"], "filter": st["filter"],
                          "samples": st["samples"], "steps": st["steps"], "oracle": total_oracle,
+                         "oracle_stride": k,
                          "samples_over_oracle": st["samples"] / total_oracle if total_oracle else "",
                          "max_pixel_samples": int(counts["samples"].max()),
-                         "pixels_below_oracle": int(np.count_nonzero(counts["samples"] < oracle)),
+                         "pixels_below_oracle": int(np.count_nonzero(counts["samples"][::k, ::k] < oracle)),
                          "leaves": st["leaves"]})
             print(f"  {vol.name}: {method:10s} {st['samples']:12d} samples  "
                   f"{rows[-1]['samples_over_oracle'] if total_oracle else '-'} x oracle", flush=True)
@@ -52,6 +56,11 @@ def run(args) -> int:
 def _plot(image, maps, path, fields, name, res):
     plt = _plots.pyplot()
     if plt is None:
+        # No matplotlib here (the GPU host): keep the arrays so `hyvol bench replot` draws them.
+        np.savez_compressed(path.with_suffix(".npz"), image=image.astype(np.float16),
+                            **{f"count_{k}": v.astype(np.int32) for k, v in maps.items()},
+                            meta=np.array([name, str(res)]))
+        print(f"wrote {path.with_suffix('.npz')}", flush=True)
         return
     k = 1 + len(maps)
     fig, axes = plt.subplots(1, k, figsize=(2.9 * k, 3.3))

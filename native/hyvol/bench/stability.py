@@ -125,7 +125,10 @@ def run(args) -> int:
     _scenes.write(args, "stability", rows, fields)
     if not args.no_plot:
         _plot(rows, _scenes.png_path(args, "stability", fields), fields, methods)
-    return 0 if all(r["exact"] for r in rows) else 1
+    bad = [f"{r['case']}:{r['method']}" for r in rows if not r["exact"]]
+    # A report, not a test: the exactness tests live in tests/; here a failure is a finding.
+    print("exact everywhere" if not bad else f"NOT exact: {', '.join(bad)}", flush=True)
+    return 0
 
 
 def _plot(rows, path, fields, methods):

@@ -1,0 +1,108 @@
+"""method="auto": the cost model's inputs against independent counts, its picks on scenes
+whose answer is known, hyvol.build / hyvol.render wiring, and bad input."""
+import numpy as np
+import pytest
+
+import hyvol
+from hyvol import auto, generate
+from hyvol import tf as T
+from hyvol.camera import Camera
+from hyvol.errors import MethodError
+from hyvol.index import METHODS
+
+
+@pytest.fixture(scope="module")
+def bonsai64(data_dir):
+    vol = hyvol.load(data_dir / "bonsai_256x256x256_uint8.raw")
+    return hyvol.Volume(np.ascontiguousarray(vol.data[96:160, 96:160, 96:160]), name="bonsai-crop")
+
+
+@pytest.fixture(scope="module")
+def nbody():
+    return generate.nbody(128)
+
+
+def _dense(tf):
+    rgba = tf.rgba.astype(np.float64).copy()
+    rgba[:, 3] = np.maximum(rgba[:, 3], 0.05)
+    return T.TransferFunction(rgba, tf.range, name="dense")
+
+
+def test_features_match_the_index(nbody):
+    tf = T.default_for(nbody)
+    probe = hyvol.build(nbody, tf, "hybrid-pc")
+    f = auto.features(probe)
+    # Occupancy and the occupied-cell fraction, recomputed from the index's own arrays.
+    assert f["occupancy"] == pytest.approx(probe.stats["occupancy"])
+    assert f["cell_fraction"] == pytest.approx(float(probe.cell_occupied.mean()))
+    boxes = probe.leaves.astype(np.int64)
+    inside = np.prod(boxes[:, 3:] - boxes[:, :3], axis=1).sum() / nbody.data.size
+    assert f["leaf_fraction"] == pytest.approx(inside)
+    assert 0 < f["occupancy"] <= f["cell_fraction"] <= 1
+
+
+def test_frame_samples_match_naive_counters(bonsai64):
+    tf = T.default_for(bonsai64)
+    cam = Camera.orbit(bonsai64, width=64, height=64)
+    _, st, _ = hyvol.render(bonsai64, tf, cam, "naive", backend="cpu", ert=1.0, counters=True)
+    # The model counts on every 8th pixel; naive's counter takes every lattice sample.
+    assert auto.frame_samples(bonsai64, cam) == pytest.approx(st["samples"], rel=0.15)
+
+
+def test_nothing_to_skip_picks_naive(bonsai64):
+    tf = _dense(T.default_for(bonsai64))
+    for backend in ("cpu", "cuda"):
+        for edits in (0.0, 1.0):
+            assert auto.choose(bonsai64, tf, edits_per_frame=edits, backend=backend) == "naive"
+
+
+def test_sparse_scene_skips_and_edits_favour_cheap_updates(nbody):
+    tf = T.default_for(nbody)
+    static = auto.choose(nbody, tf, edits_per_frame=0.0, backend="cuda")
+    edited = auto.choose(nbody, tf, edits_per_frame=1.0, backend="cuda")
+    assert static != "naive"
+    # On the GPU a frame costs far less than re-classifying 2M voxels on the CPU: a TF edited
+    # every frame must go to a structure whose update is the range tree alone (or none).
+    assert edited in ("grid", "naive")
+    f = auto.features(hyvol.build(nbody, tf, "hybrid-pc"))
+    c0 = auto.costs(f, 1e8, 0.0, "cuda")
+    c1 = auto.costs(f, 1e8, 1.0, "cuda")
+    assert all(c1[m] >= c0[m] for m in c0)
+    # The min-max grid's TF update is the range tree alone: far below a re-classification.
+    assert c1["grid"] - c0["grid"] < 0.01 * (c1["hybrid-pc"] - c0["hybrid-pc"])
+
+
+def test_pick_prefers_the_simpler_on_a_near_tie():
+    cost = {m: 10.0 for m in auto.ORDER}
+    cost["kd-deep"] = 10.0 * (1 - auto.SIMPLER_WITHIN / 2)
+    assert auto.pick(cost) == "naive"
+    cost["kd-deep"] = 5.0
+    assert auto.pick(cost) == "kd-deep"
+
+
+def test_build_auto_is_the_chosen_methods_index(nbody):
+    tf = T.default_for(nbody)
+    method = auto.choose(nbody, tf)
+    ix = hyvol.build(nbody, tf, "auto")
+    assert ix.method == method and ix.method in METHODS
+    fresh = hyvol.build(nbody, tf, method)
+    np.testing.assert_array_equal(ix.leaves, fresh.leaves)
+    np.testing.assert_array_equal(ix.nodes, fresh.nodes)
+
+
+def test_render_auto_equals_naive(bonsai64):
+    tf = T.default_for(bonsai64)
+    cam = Camera.orbit(bonsai64, width=48, height=48)
+    a, st, _ = hyvol.render(bonsai64, tf, cam, "auto", backend="cpu")
+    b, _, _ = hyvol.render(bonsai64, tf, cam, "naive", backend="cpu")
+    assert st["method"] in METHODS
+    assert np.max(np.abs(a - b)) <= 1e-5
+
+
+@pytest.mark.parametrize("kw, word", [({"edits_per_frame": -1}, "edits_per_frame"),
+                                      ({"edits_per_frame": float("nan")}, "edits_per_frame"),
+                                      ({"edits_per_frame": "often"}, "edits_per_frame"),
+                                      ({"backend": "metal"}, "backend")])
+def test_bad_workload_hints(nbody, kw, word):
+    with pytest.raises(MethodError, match=word):
+        auto.choose(nbody, T.default_for(nbody), **kw)
