@@ -41,8 +41,8 @@ def test_f12_equals_hyvol_render(shots, tmp_path):
 def test_samples_pass_holds_the_sample_counts(shots, tmp_path):
     _, counts = hyvol_render(shots, "persp", tmp_path)
     got = np.load(shots["_work"] / "persp_samples.npy")
-    samples = counts["samples"] if counts.dtype.names else counts
-    assert got.shape == samples.shape[-2:]
+    samples = counts[0]                   # --counts holds int32 (2, H, W): samples, steps
+    assert got.shape == samples.shape
     assert np.array_equal(got, samples.astype(np.float32))
     assert got.max() > 0
 
