@@ -127,6 +127,8 @@ def test_every_method_equals_naive_cpu(volumes, scene):
         assert err <= 1e-5, f"{method}: max |{method} - naive| = {err:g}"
         assert np.all(c["samples"] >= oracle - slack), f"{method} skipped a non-empty sample"
         assert np.all(c["samples"] <= nc["samples"])
+        # exact: the very same non-empty samples as naive (the oracle), none dropped
+        assert np.array_equal(c["nonempty"], nc["nonempty"]), method
         assert st["samples"] == int(c["samples"].sum())
         assert st["method"] == method and st["backend"] == "cpu"
         if tf_kind == "clear":

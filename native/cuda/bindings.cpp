@@ -62,7 +62,7 @@ NB_MODULE(_cuda, m) {
         .def("set_grid", &hyvol::Engine::set_grid, "gx"_a, "gy"_a, "gz"_a, "tree_p"_a)
         .def("set_leaf_count", &hyvol::Engine::set_leaf_count, "n"_a)
         .def("render", [](hyvol::Engine &e, nb::dict fr, int method, bool hw, FloatOut image,
-                          nb::object samples, nb::object steps) {
+                          nb::object samples, nb::object steps, nb::object nonempty) {
             hyvol::FrameDesc f{};
             f.eye = vec3(fr["eye"]);
             f.u = vec3(fr["u"]);
@@ -82,18 +82,19 @@ NB_MODULE(_cuda, m) {
             f.ert = nb::cast<float>(fr["ert"]);
             f.eps = nb::cast<float>(fr["eps"]);
             if (image.size() != size_t(f.width) * f.height * 4) throw nb::value_error("image has the wrong size");
-            int *s = nullptr, *t = nullptr;
+            int *s = nullptr, *t = nullptr, *ne = nullptr;
             if (!samples.is_none()) {
-                IntOut sa = nb::cast<IntOut>(samples), ta = nb::cast<IntOut>(steps);
-                if (sa.size() != size_t(f.width) * f.height || ta.size() != sa.size())
+                IntOut sa = nb::cast<IntOut>(samples), ta = nb::cast<IntOut>(steps), na = nb::cast<IntOut>(nonempty);
+                if (sa.size() != size_t(f.width) * f.height || ta.size() != sa.size() || na.size() != sa.size())
                     throw nb::value_error("counters have the wrong size");
                 s = sa.data();
                 t = ta.data();
+                ne = na.data();
             }
             float *img = image.data();
             nb::gil_scoped_release release;
-            return e.render(f, method, hw, img, s, t);
-        }, "frame"_a, "method"_a, "hw"_a, "image"_a, "samples"_a.none(), "steps"_a.none())
+            return e.render(f, method, hw, img, s, t, ne);
+        }, "frame"_a, "method"_a, "hw"_a, "image"_a, "samples"_a.none(), "steps"_a.none(), "nonempty"_a.none())
         .def_prop_ro("bytes_uploaded", &hyvol::Engine::bytes_uploaded)
         .def_prop_ro("device_bytes", &hyvol::Engine::device_bytes);
 }

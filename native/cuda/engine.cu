@@ -217,11 +217,12 @@ size_t Engine::device_bytes() const {
     return s;
 }
 
-float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int *samples, int *steps) {
+float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int *samples, int *steps,
+                     int *nonempty) {
     if (hw ? !vol_tex_ : !voxels_) throw DeviceFailure("the volume is not on the device for this filter");
-    bool count = samples && steps;
+    bool count = samples && steps && nonempty;
     size_t px = size_t(f.width) * f.height;
-    size_t need = px * (sizeof(float4) + (count ? 2 * sizeof(int) : 0));
+    size_t need = px * (sizeof(float4) + (count ? 3 * sizeof(int) : 0));
     if (need > out_bytes_) {
         cudaFree(out_);
         out_ = nullptr;
@@ -248,6 +249,7 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.image = static_cast<float4 *>(out_);
     A.samples = count ? reinterpret_cast<int *>(A.image + px) : nullptr;
     A.steps = count ? A.samples + px : nullptr;
+    A.nonempty = count ? A.steps + px : nullptr;
 
     KernelFn k = kernel_for(method, hw, count, vol_.type);
     size_t smem = (method == GRID || method == HYBRID_MM) ? (2 * size_t(grid_.tree_p) - 1) * sizeof(float) : 0;
@@ -269,6 +271,7 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     if (count) {
         check(cudaMemcpy(samples, A.samples, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(samples)");
         check(cudaMemcpy(steps, A.steps, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(steps)");
+        check(cudaMemcpy(nonempty, A.nonempty, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(nonempty)");
     }
     return ms;
 }

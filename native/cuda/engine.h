@@ -43,7 +43,8 @@ public:
 
     // Renders the frame into host arrays (image: width*height*4 floats; counters may be
     // null). Returns the kernel's time in milliseconds.
-    float render(const FrameDesc &f, int method, bool hw, float *image, int *samples, int *steps);
+    float render(const FrameDesc &f, int method, bool hw, float *image, int *samples, int *steps,
+                 int *nonempty);
 
     size_t bytes_uploaded() const { return bytes_uploaded_; }
     size_t device_bytes() const;

@@ -28,6 +28,7 @@ struct LaunchArgs {
     const float *tree;              // range tree, 2P - 1 floats (copied to shared memory)
     float4 *image;                  // height x width premultiplied RGBA
     int *samples, *steps;           // height x width counters (null when off)
+    int *nonempty;                  // samples with alpha > 0: the oracle, for an exact method
 };
 
 struct Ray {
@@ -38,7 +39,7 @@ struct Ray {
 struct Acc {
     float r, g, b, a;
     int k;        // lattice cursor: next index not yet taken
-    int samples, steps;
+    int samples, steps, nonempty;
     bool done;
 };
 
@@ -170,6 +171,7 @@ __device__ inline void march_interval(Acc &acc, const Ray &r, float ta, float tb
         float4 c = sample_classify<HW, T>(A, make_float3(r.o.x + r.d.x * t, r.o.y + r.d.y * t, r.o.z + r.d.z * t));
         if (COUNT) acc.samples++;
         if (c.w > 0.0f) {
+            if (COUNT) acc.nonempty++;
             float alpha = 1.0f - powf(1.0f - c.w, f.step);
             float wgt = (1.0f - acc.a) * alpha;
             acc.r += c.x * wgt;
@@ -265,7 +267,7 @@ __global__ void march_kernel(LaunchArgs A) {
     int iy = blockIdx.y * blockDim.y + threadIdx.y;
     if (ix >= A.f.width || iy >= A.f.height) return;
     Ray r = make_ray(A.f, A.vol, ix + A.f.x0, iy + A.f.y0);
-    Acc acc = {0.0f, 0.0f, 0.0f, 0.0f, 0, 0, 0, false};
+    Acc acc = {0.0f, 0.0f, 0.0f, 0.0f, 0, 0, 0, 0, false};
     if (r.t0 < r.t1) {
         if constexpr (M == NAIVE) {
             march_interval<HW, COUNT, T>(acc, r, r.t0, r.t1, A);
@@ -324,6 +326,7 @@ __global__ void march_kernel(LaunchArgs A) {
     if (COUNT) {
         A.samples[o] = acc.samples;
         A.steps[o] = acc.steps;
+        A.nonempty[o] = acc.nonempty;
     }
 }
 

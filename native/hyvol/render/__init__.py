@@ -35,7 +35,7 @@ def cuda_status() -> tuple[bool, str]:
     return bool(ok), str(why)
 
 
-def _make_backend(backend: str, filter: str):
+def _make_backend(backend: str, filter: str, threads=None):
     if backend not in BACKENDS:
         raise MethodError(f"unknown backend {backend!r} (choose auto, cuda or cpu)")
     if backend in ("auto", "cuda"):
@@ -47,7 +47,7 @@ def _make_backend(backend: str, filter: str):
             raise DeviceError(f"CUDA backend unavailable: {why}")
         _warn(f"no usable CUDA device ({why}); rendering on the CPU")
     from .warp_backend import WarpBackend
-    return WarpBackend()
+    return WarpBackend(threads)
 
 
 def _is_index(obj) -> bool:
@@ -58,10 +58,12 @@ class Renderer:
     """Renders one volume with one method, frame after frame.
 
     ``source`` is a Volume or an Index (``hyvol.build``). With a Volume and a method that
-    skips, the index is built here (its time is ``build_ms`` in the stats).
+    skips, the index is built here (its time is ``build_ms`` in the stats). ``threads`` sizes
+    the CPU backend's pool (default: every core).
     """
 
-    def __init__(self, source, tf, method: str = "hybrid-pc", backend: str = "auto", filter: str = "sw"):
+    def __init__(self, source, tf, method: str = "hybrid-pc", backend: str = "auto", filter: str = "sw",
+                 threads: int | None = None):
         from ..tf import TransferFunction
         if not isinstance(tf, TransferFunction):
             raise MethodError("tf must be a hyvol.TransferFunction")
@@ -77,7 +79,8 @@ class Renderer:
         self.tf = tf
         self.filter = filter
         self.build_ms = 0.0
-        self.backend = _make_backend(backend, filter)
+        self._threads = threads
+        self.backend = _make_backend(backend, filter, threads)
         if filter not in self.backend.filters:
             # Warp has only the software filter: say so instead of silently changing it.
             raise MethodError(f"the {self.backend.name} backend has no {filter!r} filter (use sw)")
@@ -89,13 +92,12 @@ class Renderer:
         try:
             self.backend.set_volume(self.volume, (self.filter,))
         except DeviceError as e:
-            if asked != "auto" or self.backend.name != "cuda":
+            # Only `auto` may move the work, and only where the CPU has the filter asked for.
+            if asked != "auto" or self.backend.name != "cuda" or self.filter != "sw":
                 raise
             _warn(f"{e}; rendering on the CPU")
             from .warp_backend import WarpBackend
-            if self.filter != "sw":
-                raise
-            self.backend = WarpBackend()
+            self.backend = WarpBackend(self._threads)
             self.backend.set_volume(self.volume)
         self.backend.set_tf(self.tf)
 
@@ -150,6 +152,8 @@ class Renderer:
             "build_ms": float(self.build_ms), "render_ms": float(ms),
             "samples": int(counts["samples"].sum(dtype=np.int64)) if counts else None,
             "steps": int(counts["steps"].sum(dtype=np.int64)) if counts else None,
+            # beyond DESIGN.md §7: samples with alpha > 0, the oracle an exact method meets
+            "oracle": int(counts["nonempty"].sum(dtype=np.int64)) if counts else None,
             "leaves": int(ist.get("leaves", 0)), "nodes": int(ist.get("nodes", 0)),
             "height_tree": int(ist.get("height_tree", 0)), "index_bytes": int(ist.get("index_bytes", 0)),
         }
@@ -159,7 +163,9 @@ def render(source, tf, camera, method: str = "hybrid-pc", backend: str = "auto",
            step: float = 1.0, ert: float = 0.99, counters: bool = False):
     """Render one frame: ``(rgba (H, W, 4) float32 premultiplied, stats dict, counts or None)``.
 
-    ``counts`` is ``{"samples": (H, W) int32, "steps": (H, W) int32}`` when ``counters``.
+    ``counts`` is ``{"samples", "steps", "nonempty"}``, each ``(H, W) int32``, when ``counters``:
+    volume reconstructions, cells / nodes / leaves visited, and the samples whose alpha was > 0
+    (the oracle's count, which every exact method equals).
     """
     check_options("naive", filter, step, ert)
     return Renderer(source, tf, method, backend, filter).render(camera, step, ert, counters)

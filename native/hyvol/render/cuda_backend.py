@@ -95,6 +95,7 @@ class CudaBackend:
         image = np.empty((h, w, 4), np.float32)
         samples = np.empty((h, w), np.int32) if counters else None
         steps = np.empty((h, w), np.int32) if counters else None
-        ms = self._call(self.engine.render, frame, METHOD_IDS[method], filter == "hw", image, samples, steps)
-        counts = {"samples": samples, "steps": steps} if counters else None
+        nonempty = np.empty((h, w), np.int32) if counters else None
+        ms = self._call(self.engine.render, frame, METHOD_IDS[method], filter == "hw", image, samples, steps, nonempty)
+        counts = {"samples": samples, "steps": steps, "nonempty": nonempty} if counters else None
         return image, counts, float(ms)

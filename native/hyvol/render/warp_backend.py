@@ -135,8 +135,9 @@ class WarpBackend:
         if counters:
             samples = wp.zeros((h, w), dtype=wp.int32, device="cpu")
             steps = wp.zeros((h, w), dtype=wp.int32, device="cpu")
+            nonempty = wp.zeros((h, w), dtype=wp.int32, device="cpu")
         else:
-            samples = steps = self._dummy("d_cnt", np.zeros((1, 1), np.int32), wp.int32)
+            samples = steps = nonempty = self._dummy("d_cnt", np.zeros((1, 1), np.int32), wp.int32)
         leaves = self._arrays.get("leaves") if method in ("kd-shallow", "hybrid-mm", "hybrid-pc") else None
         if leaves is None:
             leaves = self._dummy("d_leaves", np.zeros((0, 6), np.float32), wp.float32)
@@ -149,7 +150,7 @@ class WarpBackend:
         def band(r0, r1):
             wp.launch(K.march, dim=(r1 - r0, w), device="cpu",
                       inputs=[f, mid, r0, self.vol, self._tf, self._arrays["tf"], leaves, nodes, g,
-                              image, samples, steps])
+                              image, samples, steps, nonempty])
 
         t0 = time.perf_counter()
         # Rows cost unevenly (empty sky vs. dense volume): many thin bands balance the pool.
@@ -171,5 +172,5 @@ class WarpBackend:
         ms = (time.perf_counter() - t0) * 1e3
         counts = None
         if counters:
-            counts = {"samples": samples.numpy(), "steps": steps.numpy()}
+            counts = {"samples": samples.numpy(), "steps": steps.numpy(), "nonempty": nonempty.numpy()}
         return image.numpy(), counts, ms

@@ -50,6 +50,7 @@ class Acc:
     k: int            # lattice cursor: next index not yet taken
     samples: int
     steps: int
+    nonempty: int     # samples with alpha > 0: the oracle, for an exact method
     done: int
 
 
@@ -185,6 +186,7 @@ def march_interval(acc: Acc, r: Ray, ta: float, tb: float, f: Frame,
         out.samples += 1
         k += 1
         if c[3] > 0.0:
+            out.nonempty += 1
             alpha = 1.0 - wp.pow(1.0 - c[3], f.step)
             wgt = (1.0 - out.a) * alpha
             out.rgb = out.rgb + wp.vec3(c[0], c[1], c[2]) * wgt
@@ -298,7 +300,7 @@ def march(f: Frame, method: int, row0: int,
           vol: wp.array3d(dtype=Any), tf: Tf, table: wp.array(dtype=wp.vec4),
           leaves: wp.array2d(dtype=float), nodes: wp.array2d(dtype=wp.int32), g: Grid,
           image: wp.array3d(dtype=float), samples: wp.array2d(dtype=wp.int32),
-          steps: wp.array2d(dtype=wp.int32)):
+          steps: wp.array2d(dtype=wp.int32), nonempty: wp.array2d(dtype=wp.int32)):
     iy, ix = wp.tid()
     y = iy + row0
     r = make_ray(f, ix + f.x0, y + f.y0)
@@ -353,3 +355,4 @@ def march(f: Frame, method: int, row0: int,
     if f.counters == 1:
         samples[y, ix] = acc.samples
         steps[y, ix] = acc.steps
+        nonempty[y, ix] = acc.nonempty

@@ -1,0 +1,184 @@
+"""The CUDA engine: the float64 integral, Warp's frames, every method = naive in both filter
+modes, hw within 2/255 of sw, counters, state across frames, out of GPU memory.
+
+Needs no Warp: Warp's side is the frames saved in warp_frames.npz (tests/test_render_frames.py
+checks on the CPU that Warp still renders exactly those).
+"""
+import pathlib
+
+import numpy as np
+import pytest
+
+import hyvol
+from hyvol.camera import Camera
+from hyvol.errors import DeviceError
+from test_render_reference import reference
+
+HERE = pathlib.Path(__file__).resolve().parent
+SKIPPING = ("grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
+
+
+@pytest.fixture(scope="module")
+def vols(data_dir):
+    from hyvol import generate
+    out = {"bonsai": hyvol.load(data_dir / "bonsai_256x256x256_uint8.raw"),
+           "aneurism": hyvol.load(data_dir / "aneurism_256x256x256_uint8.raw"),
+           "nbody": generate.nbody(128)}
+    smoke = [p for p in (data_dir / "smoke.npy", data_dir / "smoke.vdb") if p.is_file()]
+    for p in smoke:
+        try:
+            out["smoke"] = hyvol.load(p)
+            break
+        except hyvol.HyvolError:
+            pass
+    return out
+
+
+def test_the_engine_reports_a_device():
+    from hyvol import _cuda
+    ok, why = _cuda.device_status()
+    assert ok, why
+    assert _cuda.device_name() != "none"
+
+
+def test_cuda_sw_naive_matches_the_float64_reference(vols):
+    vol = vols["bonsai"]
+    tf = hyvol.tf.default_for(vol)
+    d = Camera.orbit(vol, width=256, height=256).to_dict()
+    d["crop"] = [96, 88, 160, 152]
+    cam = Camera.from_dict(d)
+    for ert in (0.99, 1.0):
+        ref, lattice, oracle = reference(vol, tf, cam, ert=ert)
+        img, st, c = hyvol.render(vol, tf, cam, method="naive", backend="cuda", filter="sw", ert=ert, counters=True)
+        assert st["backend"] == "cuda" and ref[..., 3].max() > 0.5
+        assert np.abs(img - ref).max() <= 1e-4
+        if ert == 1.0:
+            assert np.array_equal(c["samples"], lattice)
+
+
+def test_cuda_sw_matches_the_saved_warp_frames(vols):
+    from test_render_frames import SCENES, scene
+    saved = np.load(HERE / "warp_frames.npz")
+    for name in SCENES:
+        vol, tf, cam, method, step, ert = scene(name, vols)
+        img, _, _ = hyvol.render(vol, tf, cam, method=method, backend="cuda", filter="sw", step=step, ert=ert)
+        err = np.abs(img - saved[name]).max()
+        assert err <= 1e-4, f"{name}: |cuda - warp| = {err:g}"
+
+
+def _cams(vol, res):
+    ext = np.asarray(vol.extent, dtype=np.float64)
+    c = ext / 2
+    return {
+        "persp": Camera.orbit(vol, width=res, height=res),
+        "ortho": Camera.orthographic(c + np.array([1.5, -2.0, 0.7]) * ext, c, (0, 0, 1), res, res,
+                                     ortho_height=float(ext.max()) * 1.1),
+        "inside": Camera.look_at(c - 0.1 * ext, c + np.array([-0.4, 0.3, 0.25]) * ext, (0, 0, 1), res, res,
+                                 fovy_deg=80),
+        "grazing": Camera.look_at((c[0], -ext[1], ext[2]), (c[0], c[1], ext[2]), (0, 0, 1), res, res + 1,
+                                  fovy_deg=40),
+    }
+
+
+CASES = [  # dataset, tf kind, camera, step, ert
+    ("bonsai", "default", "persp", 1.0, 0.99),
+    ("bonsai", "dense", "grazing", 1.0, 1.0),
+    ("aneurism", "default", "ortho", 0.5, 1.0),
+    ("aneurism", "spike", "inside", 2.0, 0.99),
+    ("nbody", "default", "inside", 1.0, 1.0),
+    ("nbody", "spike", "persp", 0.5, 0.99),
+    ("smoke", "default", "persp", 2.0, 0.99),
+    ("bonsai", "clear", "ortho", 1.0, 0.99),
+]
+
+
+def _tf(vol, kind):
+    from test_render_exact import clear_tf, dense_tf, spike_tf
+    return {"default": hyvol.tf.default_for, "dense": dense_tf, "spike": spike_tf, "clear": clear_tf}[kind](vol)
+
+
+@pytest.mark.parametrize("filt", ["sw", "hw"])
+@pytest.mark.parametrize("case", CASES, ids=["-".join(map(str, c)) for c in CASES])
+def test_every_method_equals_naive_on_cuda(vols, case, filt):
+    name, tf_kind, cam_kind, step, ert = case
+    if name not in vols:
+        pytest.skip(f"no {name} here")
+    vol = vols[name]
+    tf = _tf(vol, tf_kind)
+    cam = _cams(vol, 96)[cam_kind]
+    naive, _, nc = hyvol.render(vol, tf, cam, method="naive", backend="cuda", filter=filt, step=step, ert=ert,
+                                counters=True)
+    if tf_kind != "clear":
+        assert naive[..., 3].max() > 0.01
+    if ert == 1.0:
+        _, lattice, _ = reference(vol, tf, cam, step=step, ert=ert) if name != "nbody" else (None, None, None)
+        if lattice is not None:
+            assert np.abs(nc["samples"] - lattice).max() <= 1
+    for method in SKIPPING:
+        img, st, c = hyvol.render(vol, tf, cam, method=method, backend="cuda", filter=filt, step=step, ert=ert,
+                                  counters=True)
+        err = np.abs(img - naive).max()
+        assert err <= 1e-5, f"{method} {filt}: max |{method} - naive| = {err:g}"
+        # exact: the same non-empty samples as naive, so never fewer samples than the oracle
+        assert np.array_equal(c["nonempty"], nc["nonempty"]), method
+        assert np.all(c["samples"] >= c["nonempty"]) and np.all(c["samples"] <= nc["samples"])
+
+
+def test_hw_filter_is_within_two_levels_of_sw(vols):
+    # The texture unit's trilinear weights have 8 fractional bits, so hw differs from sw by
+    # up to 1/512 of a voxel step in value; the images stay within 2/255.
+    for name in ("bonsai", "aneurism", "nbody"):
+        vol = vols[name]
+        tf = hyvol.tf.default_for(vol)
+        cam = Camera.orbit(vol, width=128, height=128)
+        sw, _, _ = hyvol.render(vol, tf, cam, method="hybrid-pc", backend="cuda", filter="sw")
+        hw, _, _ = hyvol.render(vol, tf, cam, method="hybrid-pc", backend="cuda", filter="hw")
+        assert sw[..., 3].max() > 0.1
+        assert np.abs(hw - sw).max() <= 2 / 255, name
+
+
+def test_float_volumes_render_on_both_filters(vols):
+    vol = vols["bonsai"]
+    f32 = hyvol.Volume(vol.data.astype(np.float32), name="bonsai-f32")
+    tf = hyvol.tf.default_for(vol)
+    cam = Camera.orbit(vol, width=64, height=64)
+    a, _, _ = hyvol.render(vol, tf, cam, method="hybrid-pc", backend="cuda")
+    b, _, _ = hyvol.render(f32, tf, cam, method="hybrid-pc", backend="cuda")
+    assert np.abs(a - b).max() <= 1e-5
+    u16 = hyvol.Volume(vol.data.astype(np.uint16) * 257, name="bonsai-u16")
+    tf16 = hyvol.TransferFunction(tf.rgba, (0.0, 65535.0))
+    for filt in ("sw", "hw"):
+        c, _, _ = hyvol.render(u16, tf16, cam, method="naive", backend="cuda", filter=filt)
+        assert np.abs(c - a).max() <= (1e-4 if filt == "sw" else 2 / 255)
+
+
+def test_state_persists_camera_moves_upload_only_the_leaf_order(vols):
+    vol = vols["bonsai"]
+    tf = hyvol.tf.default_for(vol)
+    r = hyvol.Renderer(vol, tf, "hybrid-pc", backend="cuda", filter="hw")
+    eng = r.backend.engine
+    r.render(Camera.orbit(vol, width=64, height=64))
+    before = eng.bytes_uploaded
+    r.render(Camera.orbit(vol, width=64, height=64, azimuth_deg=170))
+    moved = eng.bytes_uploaded - before
+    assert moved <= r.index.leaves.nbytes * 2   # float32 boxes of the new order, nothing else
+    rgba = tf.rgba.astype(np.float64)
+    rgba[:, 0] *= 0.5
+    before = eng.bytes_uploaded
+    r.set_tf(hyvol.TransferFunction(rgba, tf.range))
+    assert eng.bytes_uploaded - before == 2 * tf.rgba.nbytes   # table + texture, not the volume
+
+
+def test_out_of_gpu_memory_is_one_line(vols):
+    from hyvol import _cuda
+    # ~100 GiB of untouched zero pages: larger than any card here, never read.
+    huge = hyvol.Volume(np.zeros((3072, 4096, 8192), np.uint8), name="huge")
+    tf = hyvol.tf.default_for(huge)
+    with pytest.raises(DeviceError) as e:
+        hyvol.Renderer(huge, tf, "naive", backend="cuda")
+    assert "out of GPU memory" in str(e.value) and "\n" not in str(e.value)
+    # the device still works afterwards
+    img, _, _ = hyvol.render(vols["nbody"], hyvol.tf.default_for(vols["nbody"]),
+                             Camera.orbit(vols["nbody"], width=16, height=16), method="naive", backend="cuda")
+    assert img.shape == (16, 16, 4)
+    assert _cuda.device_status()[0]
