@@ -2,8 +2,6 @@
 import pathlib
 import zipfile
 
-import pytest
-
 
 def test_zip_holds_addon_manifest_and_wheels(extension_zip):
     names = set(zipfile.ZipFile(extension_zip).namelist())

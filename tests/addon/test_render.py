@@ -19,11 +19,11 @@ def shots(blender):
     return blender.run("render_checks.py", timeout=600)
 
 
-def hyvol_render(shots, name, tmp_path):
+def hyvol_render(shots, name, tmp_path, method="hybrid-pc"):
     work = shots["_work"]
     out, counts = tmp_path / f"{name}.npy", tmp_path / f"{name}_counts.npy"
     p = subprocess.run([sys.executable, "-m", "hyvol", "render", shots["source"], "--tf", work / f"{name}_tf.json",
-                        "--camera", work / f"{name}_cam.json", "--method", "hybrid-pc", "--backend", "cpu",
+                        "--camera", work / f"{name}_cam.json", "--method", method, "--backend", "cpu",
                         "--out", out, "--counts", counts],
                        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert p.returncode == 0, p.stderr
@@ -35,6 +35,13 @@ def test_f12_equals_hyvol_render(shots, tmp_path):
     got = np.load(shots["_work"] / "persp_rgba.npy")
     assert got.shape == ref.shape == (40, 60, 4)
     assert ref[..., 3].max() > 0.3, "the shot must show the volume"
+    assert np.abs(got - ref).max() <= TOL
+
+
+def test_auto_method_renders_what_hyvol_render_auto_renders(shots, tmp_path):
+    assert shots["auto_method"] in ("naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
+    ref, _ = hyvol_render(shots, "auto", tmp_path, method="auto")
+    got = np.load(shots["_work"] / "auto_rgba.npy")
     assert np.abs(got - ref).max() <= TOL
 
 

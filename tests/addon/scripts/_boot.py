@@ -8,7 +8,6 @@ import importlib
 import json
 import os
 import pathlib
-import sys
 
 import bpy
 

@@ -5,8 +5,6 @@ each shot, its EXR (and a multilayer EXR with the samples pass); checks the view
 pixel path, a TF edit, the world background, animation frames, a missing camera and
 cancellation; saves the .blend for the reopen check.
 """
-import json
-import math
 
 import bpy
 import mathutils
@@ -72,6 +70,13 @@ ch = shot("persp", multilayer=True)
 R["persp_channels"] = sorted(ch)
 np.save(W / "persp_rgba.npy", rgba_of(ch, "ViewLayer.Combined."))
 np.save(W / "persp_samples.npy", ch[f"ViewLayer.{engine.SAMPLES_PASS}.X"])
+
+# 1b. method auto: the index picks a method; the render matches hyvol render --method auto.
+vol.hyvol.method = "auto"
+ch = shot("auto")
+np.save(W / "auto_rgba.npy", rgba_of(ch))
+R["auto_method"] = hscene.cached_index(vol).method
+vol.hyvol.method = "hybrid-pc"
 
 # 2. the viewport pixel path with the camera's own matrices equals the F12 pixels.
 dg = bpy.context.evaluated_depsgraph_get()
