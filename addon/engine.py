@@ -76,9 +76,9 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
         h, w = samples.shape
         result = self.begin_result(0, 0, w, h)
         layer = result.layers[0]
-        # Render passes run bottom row first.
-        layer.passes["Combined"].rect = np.ascontiguousarray(rgba[::-1].reshape(-1, 4))
-        layer.passes[SAMPLES_PASS].rect = np.ascontiguousarray(samples[::-1].reshape(-1, 1), dtype=np.float32)
+        # Render passes run bottom row first; foreach_set copies the buffer in one go.
+        layer.passes["Combined"].rect.foreach_set(np.ascontiguousarray(rgba[::-1], dtype=np.float32).ravel())
+        layer.passes[SAMPLES_PASS].rect.foreach_set(np.ascontiguousarray(samples[::-1], dtype=np.float32).ravel())
         self.end_result(result)
 
     def update_render_passes(self, scene=None, renderlayer=None):
