@@ -7,7 +7,10 @@ let Blender's ``blender_ext.py`` validate the folder, build the zip under dist/ 
 validate the zip. numpy is not bundled: Blender ships its own (1.26 in 4.2-4.5) and a
 second copy would conflict with it.
 
-Usage: python tools/build_extension.py [--out DIR] [--stage DIR]
+Usage: python tools/build_extension.py [--out DIR] [--stage DIR] [--engine-wheel WHL]
+
+``--engine-wheel`` bundles an engine wheel built elsewhere (e.g. on a machine with a CUDA
+compiler, so the extension carries the CUDA engine) instead of building one here.
 """
 from __future__ import annotations
 
@@ -74,6 +77,16 @@ def build_engine_wheel(dest: pathlib.Path) -> pathlib.Path:
     return wheels[0]
 
 
+def given_engine_wheel(path: str, dest: pathlib.Path) -> pathlib.Path:
+    src = pathlib.Path(path)
+    if not src.is_file() or not src.name.startswith("hyvol-") or f"-cp{PY_TAG}-" not in src.name:
+        raise BuildError(f"--engine-wheel must be an existing hyvol cp{PY_TAG} wheel, got {path}")
+    for old in dest.glob("hyvol-*.whl"):
+        old.unlink()
+    shutil.copy2(src, dest / src.name)
+    return dest / src.name
+
+
 def collect_dependency(name: str, dest: pathlib.Path) -> pathlib.Path:
     version = pinned(name)
     stem = name.replace("-", "_")
@@ -112,13 +125,15 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "dist"), help="where the zip goes (default dist/)")
     ap.add_argument("--stage", default=str(ROOT / "build" / "extension"),
                     help="the assembled extension folder (default build/extension/)")
+    ap.add_argument("--engine-wheel", help="bundle this hyvol wheel instead of building one from native/")
     args = ap.parse_args(argv)
     stage, out = pathlib.Path(args.stage), pathlib.Path(args.out)
     wheels_dir = stage / "wheels"
     wheels_dir.mkdir(parents=True, exist_ok=True)
     out.mkdir(parents=True, exist_ok=True)
     try:
-        wheels = [build_engine_wheel(wheels_dir), collect_dependency("warp-lang", wheels_dir)]
+        engine = given_engine_wheel(args.engine_wheel, wheels_dir) if args.engine_wheel else build_engine_wheel(wheels_dir)
+        wheels = [engine, collect_dependency("warp-lang", wheels_dir)]
         assemble(stage, wheels)
         ext = blender_ext_script()
         run([sys.executable, ext, "validate", stage])
