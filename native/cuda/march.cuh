@@ -172,7 +172,8 @@ __device__ inline void march_interval(Acc &acc, const Ray &r, float ta, float tb
         if (COUNT) acc.samples++;
         if (c.w > 0.0f) {
             if (COUNT) acc.nonempty++;
-            float alpha = 1.0f - powf(1.0f - c.w, f.step);
+            // alpha = 1 - (1 - a)^step, which is a itself at step 1 (no pow in the common case)
+            float alpha = f.step == 1.0f ? c.w : 1.0f - powf(1.0f - c.w, f.step);
             float wgt = (1.0f - acc.a) * alpha;
             acc.r += c.x * wgt;
             acc.g += c.y * wgt;
@@ -217,37 +218,46 @@ __device__ inline bool cell_full(const LaunchArgs &A, const float *tree, int cx,
 }
 
 // Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones.
+// Scalars per axis, not arrays, so the state stays in registers.
 template <int M, bool HW, bool COUNT, typename T>
 __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, const LaunchArgs &A,
                                    const float *tree) {
     if (ta >= tb || acc.done) return;
     const GridDesc &g = A.grid;
-    const float cell[3] = {g.cell.x, g.cell.y, g.cell.z};
-    const int gd[3] = {g.gx, g.gy, g.gz};
-    const float o[3] = {r.o.x, r.o.y, r.o.z}, d[3] = {r.d.x, r.d.y, r.d.z};
-    int c[3], stp[3];
-    float tn[3];
-#pragma unroll
-    for (int ax = 0; ax < 3; ++ax) {
-        float p = o[ax] + d[ax] * ta;
-        c[ax] = min(max(int(floorf(p / cell[ax])), 0), gd[ax] - 1);
-        stp[ax] = d[ax] > 0.0f ? 1 : (d[ax] < 0.0f ? -1 : 0);
-        tn[ax] = d[ax] > 0.0f ? (float(c[ax] + 1) * cell[ax] - o[ax]) / d[ax]
-               : d[ax] < 0.0f ? (float(c[ax]) * cell[ax] - o[ax]) / d[ax] : 3.0e38f;
-    }
+    const float ex = g.cell.x, ey = g.cell.y, ez = g.cell.z;
+    const float3 o = r.o, d = r.d;
+    int cx = min(max(int(floorf((o.x + d.x * ta) / ex)), 0), g.gx - 1);
+    int cy = min(max(int(floorf((o.y + d.y * ta) / ey)), 0), g.gy - 1);
+    int cz = min(max(int(floorf((o.z + d.z * ta) / ez)), 0), g.gz - 1);
+    const int sx = d.x > 0.0f ? 1 : (d.x < 0.0f ? -1 : 0);
+    const int sy = d.y > 0.0f ? 1 : (d.y < 0.0f ? -1 : 0);
+    const int sz = d.z > 0.0f ? 1 : (d.z < 0.0f ? -1 : 0);
+    float tnx = sx ? (float(sx > 0 ? cx + 1 : cx) * ex - o.x) / d.x : 3.0e38f;
+    float tny = sy ? (float(sy > 0 ? cy + 1 : cy) * ey - o.y) / d.y : 3.0e38f;
+    float tnz = sz ? (float(sz > 0 ? cz + 1 : cz) * ez - o.z) / d.z : 3.0e38f;
     float t = ta;
     while (t < tb && !acc.done) {
         int ax = 0;
-        if (tn[1] < tn[ax]) ax = 1;
-        if (tn[2] < tn[ax]) ax = 2;
-        float te = fminf(tn[ax], tb);
+        float tmin = tnx;
+        if (tny < tmin) { tmin = tny; ax = 1; }
+        if (tnz < tmin) { tmin = tnz; ax = 2; }
+        float te = fminf(tmin, tb);
         if (COUNT) acc.steps++;
-        if (cell_full<M>(A, tree, c[0], c[1], c[2])) march_interval<HW, COUNT, T>(acc, r, t, te, A);
+        if (cell_full<M>(A, tree, cx, cy, cz)) march_interval<HW, COUNT, T>(acc, r, t, te, A);
         t = te;
-        int ci = c[ax] + stp[ax];
-        if (ci < 0 || ci >= gd[ax]) break;
-        c[ax] = ci;
-        tn[ax] = (float(stp[ax] > 0 ? ci + 1 : ci) * cell[ax] - o[ax]) / d[ax];
+        if (ax == 0) {
+            cx += sx;
+            if (cx < 0 || cx >= g.gx) break;
+            tnx = (float(sx > 0 ? cx + 1 : cx) * ex - o.x) / d.x;
+        } else if (ax == 1) {
+            cy += sy;
+            if (cy < 0 || cy >= g.gy) break;
+            tny = (float(sy > 0 ? cy + 1 : cy) * ey - o.y) / d.y;
+        } else {
+            cz += sz;
+            if (cz < 0 || cz >= g.gz) break;
+            tnz = (float(sz > 0 ? cz + 1 : cz) * ez - o.z) / d.z;
+        }
     }
 }
 

@@ -7,6 +7,7 @@ G samples / s. One index per (dataset, method) serves every filter mode. On the 
 """
 from __future__ import annotations
 
+import os
 import time
 
 from . import _scenes
@@ -30,7 +31,9 @@ def _row(vol, cam, method, filt, threads, ms, st, cst, build_ms):
             "ms_min": st["ms_min"], "fps": 1e3 / ms if ms > 0 else "", "samples": samples, "oracle": oracle,
             "samples_per_oracle": samples / oracle if oracle else "", "steps": cst["steps"],
             "gsamples_per_s": samples / ms / 1e6 if ms > 0 else "", "build_ms": build_ms,
-            "leaves": st["leaves"], "nodes": st["nodes"], "index_bytes": st["index_bytes"]}
+            "leaves": st["leaves"], "nodes": st["nodes"], "index_bytes": st["index_bytes"],
+            # the host's 1-minute load: on a shared machine it says how many cores were really free
+            "load_avg": round(os.getloadavg()[0], 2)}
 
 
 def run(args) -> int:

@@ -1,6 +1,6 @@
 """The CPU backend: the Warp kernel of warp_kernels.py, launched per band of rows from a
-thread pool, because Warp runs one CPU launch on one thread (measured: bench/results/
-render_warp_threads.csv) while a launch releases the GIL."""
+thread pool, because Warp runs one CPU launch on one thread while a launch releases the
+GIL (bench/results/render_cpu-2c.csv, column threads, has the measurements)."""
 from __future__ import annotations
 
 import os

@@ -187,7 +187,10 @@ def march_interval(acc: Acc, r: Ray, ta: float, tb: float, f: Frame,
         k += 1
         if c[3] > 0.0:
             out.nonempty += 1
-            alpha = 1.0 - wp.pow(1.0 - c[3], f.step)
+            # alpha = 1 - (1 - a)^step, which is a itself at step 1
+            alpha = c[3]
+            if f.step != 1.0:
+                alpha = 1.0 - wp.pow(1.0 - c[3], f.step)
             wgt = (1.0 - out.a) * alpha
             out.rgb = out.rgb + wp.vec3(c[0], c[1], c[2]) * wgt
             out.a = out.a + wgt
