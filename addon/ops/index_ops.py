@@ -29,18 +29,17 @@ class HYVOL_OT_build_index(_OnVolume, bpy.types.Operator):
     bl_label = "Build Index"
     bl_options = {"REGISTER", "UNDO"}
 
-    method: bpy.props.EnumProperty(name="Method", items=METHOD_ITEMS, default="hybrid-pc")
-
-    def invoke(self, context, event):
-        self.method = _volume(context).hyvol.method
-        return self.execute(context)
+    method: bpy.props.EnumProperty(name="Method", items=METHOD_ITEMS, default="hybrid-pc",
+                                   description="Method to build for (default: the volume's own)")
 
     def execute(self, context):
         obj = _volume(context)
+        # Without an explicit method the volume keeps its own.
+        method = self.method if self.properties.is_property_set("method") else obj.hyvol.method
         wm = context.window_manager
         wm.progress_begin(0, 100)
         try:
-            idx = guarded(self, lambda: api.build_index(obj, self.method,
+            idx = guarded(self, lambda: api.build_index(obj, method,
                                                         progress=lambda f: wm.progress_update(int(100 * f))))
         finally:
             wm.progress_end()

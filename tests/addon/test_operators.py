@@ -62,6 +62,10 @@ def test_box_wire_is_the_12_edges_of_the_box(ops):
         assert np.count_nonzero(v[a] != v[b]) == 1
 
 
+def test_build_index_without_a_method_keeps_the_volumes_own(ops):
+    assert ops["build_keeps_method"] == ["kd-deep", "kd-deep"]
+
+
 def test_export_stats(ops):
     s = ops["stats_file"]
     assert s["method"] == "kd-deep" and s["leaves"] == ops["index"][f"{ops['bonsai']['name']}/kd-deep"]["leaves"]

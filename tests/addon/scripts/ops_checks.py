@@ -114,6 +114,10 @@ for obj, method in ((bon, "hybrid-pc"), (bon, "kd-deep"), (gen, "kd-shallow"), (
         "boxes_match": bool(np.allclose(from_mesh, idx.leaves, atol=1e-3)),
         "matrix_local_identity": lo.matrix_local == mathutils.Matrix.Identity(4)}
 R["index"] = results
+bpy.context.view_layer.objects.active = gen
+gen.hyvol.method = "kd-deep"
+ops.build_index()                       # no method given: the volume keeps its own
+R["build_keeps_method"] = [gen.hyvol.method, json.loads(gen.hyvol.stats)["method"]]
 R["meshes_after_rebuilds"] = sum(1 for m in bpy.data.meshes if m.name.startswith(f"{bon.name} leaves"))
 bpy.context.view_layer.objects.active = bon
 ops.export_stats(filepath=str(W / "stats.json"))
