@@ -90,7 +90,8 @@ def main(argv=None) -> int:
                 print(p.stdout[-2000:], p.stderr[-2000:], file=sys.stderr)
                 return 1
             res = json.loads(line[0][7:])
-            row = {**machine_fields(), "dataset": BONSAI.name, "width": args.res, "height": args.res,
+            # The dev host is shared: the load says how much else ran beside this.
+            row = {**machine_fields(), "load_1min": round(os.getloadavg()[0], 2), "dataset": BONSAI.name, "width": args.res, "height": args.res,
                    "device": args.device, "method": method, "repeat": rep, **res, "process_s": process_s}
             rows.append(row)
             print(f"{method:10s} #{rep}: import {res['import_s']:.2f} s, first F12 {res['first_render_s']:.2f} s, "
