@@ -128,10 +128,11 @@ def test_stability_every_method_exact(tmp_path):
 def test_interactive(tmp_path):
     _run("interactive", tmp_path, "--datasets", "nbody-32", "--res", "32", "--edits", "2", "--moves", "2",
          "--backend", "cpu")
-    rows = _csv(tmp_path, "interactive")
-    summary = next(r for r in rows if r["row"] == "summary")
+    path = next(p for p in tmp_path.glob("interactive_*.csv") if "events" not in p.name)
+    summary = next(r for r in _rows(path) if r["row"] == "summary")
     assert float(summary["tf-change_ms_median"]) > 0 and float(summary["camera-move_ms_median"]) > 0
-    assert [r["event"] for r in rows if r["row"] == "event"] == ["tf-change"] * 2 + ["camera-move"] * 2
+    events = _csv(tmp_path, "interactive_events")
+    assert [r["event"] for r in events] == ["tf-change"] * 2 + ["camera-move"] * 2
 
 
 def test_auto_suite(tmp_path):

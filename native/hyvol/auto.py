@@ -3,17 +3,20 @@
 The cost of a method for a workload is its time per frame plus, when the TF changes, the
 time of ``update_tf`` times the TF changes per frame::
 
-    cost(m) = naive_ms * (a_m + b_m * x_m)  +  edits_per_frame * u_m * voxels / threads
+    cost(m) = naive_ms * c_m * x_m ** p_m  +  edits_per_frame * u_m * voxels * cells / threads
 
-- ``naive_ms`` is the frame time of plain ray marching: ``ns_per_sample`` times the lattice
-  samples of the frame (pixels that see the volume times the mean chord in voxels / step).
+- ``naive_ms`` is the frame time of plain ray marching: the lattice samples of the frame
+  (pixels that see the volume times the mean chord in voxels / step) times a cost per
+  sample that grows with the volume's size (caches): ``s0 * (voxels / 256^3) ** s1`` ns.
 - ``x_m`` is the fraction of naive's samples the structure leaves to take: the non-empty
   16^3 cells for ``grid`` and the hybrids, the volume inside the shallow tree's leaves for
   ``kd-shallow``, and for ``kd-deep`` the geometric mean of the occupancy and the non-empty
-  cell fraction (bounded by the shallow leaves). ``a_m`` is the
-  structure's fixed overhead per frame relative to naive, ``b_m`` its cost per remaining
-  sample relative to naive's (traversal and cell stepping included).
-- ``u_m`` is ``update_tf``'s cost per voxel per thread (the range tree alone for ``grid``).
+  cell fraction (bounded by the shallow leaves). ``c_m`` is the structure's cost when it can
+  skip nothing (x = 1; at least naive's), ``p_m`` how its frame time follows x: below 1
+  because traversal and cell stepping do not shrink with the samples.
+- ``u_m`` is ``update_tf``'s cost per voxel per thread, over the voxels of the non-empty
+  cells (``cells``, the fraction of 16^3 cells occupied): the index re-reads only bricks
+  that are not empty; the range tree alone for ``grid``.
 
 Every feature comes from one probe build of ``hybrid-pc`` (classification, SVTs, shallow
 tree, occupancy bits), which is kept when it is the pick. The constants were fitted by
@@ -37,14 +40,14 @@ PARAMS = {
     # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (Warp backend), 20 scenes
     # (bench/results/auto_fit_cpu-2c.json).
     "cpu": {
-        "ns_per_sample": 69.69,
-        "frame": {"naive": (0.0, 1.0), "grid": (0.0731, 0.9269), "kd-shallow": (0.5271, 0.4729),
-                  "kd-deep": (0.2098, 0.7902), "hybrid-mm": (0.0458, 0.9542), "hybrid-pc": (0.0823, 0.9177)},
-        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.027, "kd-shallow": 21.37, "kd-deep": 26.32,
-                                       "hybrid-mm": 15.09, "hybrid-pc": 14.83},
+        "ns_per_sample": (91.58, 0.4286),
+        "frame": {"naive": (1.0, 0.0), "grid": (1.1004, 0.7409), "kd-shallow": (1.0, 0.9303),
+                  "kd-deep": (1.0894, 0.7098), "hybrid-mm": (1.1896, 0.9226), "hybrid-pc": (1.1596, 0.8871)},
+        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.031, "kd-shallow": 30.77, "kd-deep": 89.85,
+                                       "hybrid-mm": 27.75, "hybrid-pc": 40.58},
     },
 }
-PARAMS["cuda"] = {**PARAMS["cpu"], "ns_per_sample": 0.0125}     # ~80 G samples/s
+PARAMS["cuda"] = {**PARAMS["cpu"], "ns_per_sample": (0.0125, 0.0)}     # ~80 G samples/s
 
 
 def features(index) -> dict:
@@ -91,12 +94,13 @@ def frame_samples(volume, camera=None, step: float = 1.0) -> float:
 def costs(f: dict, samples: float, edits_per_frame: float = 0.0, backend: str = "cpu") -> dict:
     """Predicted ms per frame of every method for this workload."""
     p = PARAMS[backend]
-    naive_ms = p["ns_per_sample"] * samples * 1e-6
+    s0, s1 = p["ns_per_sample"]
+    naive_ms = s0 * (f["voxels"] / 256 ** 3) ** s1 * samples * 1e-6
     out = {}
     for m in ORDER:
-        a, b = p["frame"][m]
-        frame = naive_ms * (a + b * remaining_fraction(m, f)) if m != "naive" else naive_ms
-        upd = p["update_ns_per_voxel_thread"][m] * f["voxels"] / max(1, f["threads"]) * 1e-6
+        c, q = p["frame"][m]
+        frame = naive_ms * c * max(remaining_fraction(m, f), 1e-6) ** q
+        upd = p["update_ns_per_voxel_thread"][m] * f["voxels"] * f["cell_fraction"] / max(1, f["threads"]) * 1e-6
         out[m] = frame + edits_per_frame * upd
     return out
 

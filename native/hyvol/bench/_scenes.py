@@ -101,6 +101,20 @@ def tf_for(vol, kind: str = "default"):
     raise HyvolError(f"unknown TF kind {kind!r}")
 
 
+def tf_edit(tf, shift: float = 0.03):
+    """The edit of an editing session: the alpha curve slides up the value range by ``shift``
+    of its entries, so the empty/non-empty threshold moves and the index re-classifies.
+    Unlike ``bench build``'s shifted TF, the entries it uncovers repeat the curve's first
+    alpha instead of turning empty, so a TF with no empty value stays so."""
+    from .. import tf as T
+    k = max(1, int(round(shift * tf.n)))
+    rgba = tf.rgba.astype(np.float64).copy()
+    a = rgba[:, 3].copy()
+    rgba[k:, 3] = a[:-k]
+    rgba[:k, 3] = a[0]
+    return T.TransferFunction(rgba, tf.range, name=f"{tf.name}+edit")
+
+
 def camera(vol, res: int, **kw):
     from ..camera import Camera
     return Camera.orbit(vol, width=res, height=res, **kw)

@@ -32,8 +32,7 @@ def measure(vol, tf, cam, args) -> list[dict]:
     """Per method: static frame ms and edited-every-frame ms (set_tf + frame), with features."""
     import hyvol
     from .. import auto
-    from .build import _shifted
-    edited = _shifted(tf)
+    edited = _scenes.tf_edit(tf)
     probe = hyvol.build(vol, tf, "hybrid-pc")
     f = auto.features(probe)
     samples = auto.frame_samples(vol, cam)
@@ -85,25 +84,28 @@ def fit(rows: list[dict]) -> dict:
     """Least-squares constants of hyvol/auto.py's model from measured rows."""
     from .. import auto
     naive = [r for r in rows if r["method"] == "naive"]
-    ns = statistics.median(r["static_ms_min"] * 1e6 / r["samples_model"] for r in naive if r["samples_model"] > 0)
-    frame, update = {"naive": (0.0, 1.0)}, {"naive": 0.0}
+    lv = np.log([r["voxels"] / 256 ** 3 for r in naive])
+    lns = np.log([r["static_ms_min"] * 1e6 / r["samples_model"] for r in naive])
+    (ls0, s1), *_ = np.linalg.lstsq(np.stack([np.ones_like(lv), lv], axis=1), lns, rcond=None)
+    if not np.ptp(lv) > 0:
+        ls0, s1 = float(np.median(lns)), 0.0
+    frame, update = {"naive": (1.0, 0.0)}, {"naive": 0.0}
     by_scene = {(r["dataset"], r["tf"]): r["static_ms_min"] for r in naive}
     for m in _scenes.SKIPPING:
         sel = [r for r in rows if r["method"] == m]
-        x = np.array([auto.remaining_fraction(m, r) for r in sel])
-        y = np.array([r["static_ms_min"] / by_scene[(r["dataset"], r["tf"])] for r in sel])
-        A = np.stack([np.ones_like(x), x], axis=1)
-        # Relative error is what the pick depends on: weight each scene by 1 / its ratio.
-        w = 1.0 / np.maximum(y, 1e-3)
-        (a, b), *_ = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)
-        if b < 0:
-            a, b = float(np.average(y, weights=w)), 0.0
-        # Where nothing can be skipped (x = 1) a structure costs at least naive's frame.
-        a = max(float(a), 1.0 - float(b))
-        frame[m] = (round(max(0.0, float(a)), 4), round(max(0.0, float(b)), 4))
-        upd = [r["update_ms"] * 1e6 * r["threads"] / r["voxels"] for r in sel]
+        lx = np.log(np.maximum([auto.remaining_fraction(m, r) for r in sel], 1e-6))
+        ly = np.log([r["static_ms_min"] / by_scene[(r["dataset"], r["tf"])] for r in sel])
+        # ratio = c * x^p, least squares in log space (relative errors are what a pick hinges on).
+        (lc, q), *_ = np.linalg.lstsq(np.stack([np.ones_like(lx), lx], axis=1), ly, rcond=None)
+        if lc < 0:
+            # Where nothing can be skipped (x = 1) a structure costs at least naive's frame.
+            lc = 0.0
+            q = float(lx @ ly / (lx @ lx)) if lx @ lx > 0 else 0.0
+        frame[m] = (round(float(np.exp(lc)), 4), round(max(0.0, float(q)), 4))
+        upd = [r["update_ms"] * 1e6 * r["threads"] / (r["voxels"] * max(r["cell_fraction"], 1e-3)) for r in sel]
         update[m] = round(float(statistics.median(upd)), 3)
-    return {"ns_per_sample": round(ns, 4), "frame": frame, "update_ns_per_voxel_thread": update}
+    return {"ns_per_sample": (round(float(np.exp(ls0)), 4), round(float(s1), 4)), "frame": frame,
+            "update_ns_per_voxel_thread": update}
 
 
 def run(args) -> int:

@@ -38,7 +38,6 @@ def gpu_used_mb():
 def session(vol, tf, method, args, res) -> tuple[list[dict], dict]:
     """Per-event rows and a summary row of one scripted session."""
     import hyvol
-    from .build import _shifted
     events = []
     mem0 = (host_rss_mb(), gpu_used_mb())
     t0 = time.perf_counter()
@@ -47,7 +46,7 @@ def session(vol, tf, method, args, res) -> tuple[list[dict], dict]:
     r.render(cam)                                  # warm-up: kernels, caches, first upload
     setup_ms = (time.perf_counter() - t0) * 1e3
     mem1 = (host_rss_mb(), gpu_used_mb())
-    edited = _shifted(tf)
+    edited = _scenes.tf_edit(tf)
     for k in range(args.edits):
         t = time.perf_counter()
         r.set_tf(edited if k % 2 == 0 else tf)
@@ -96,7 +95,8 @@ def run(args) -> int:
               f"{summary.get('camera-move_ms_median', float('nan')):.1f} ms, host RSS growth "
               f"{summary['host_mb_growth']:.1f} MB, GPU growth {summary['gpu_mb_growth']}", flush=True)
         del vol
-    _scenes.write(args, "interactive", rows + per_event, fields)
+    _scenes.write(args, "interactive", rows, fields)
+    _scenes.write(args, "interactive", per_event, fields, stem="interactive_events")
     if not args.no_plot and per_event:
         _plot(per_event, _scenes.png_path(args, "interactive", fields), fields)
     return 0

@@ -58,7 +58,8 @@ def replot(path: pathlib.Path) -> pathlib.Path | None:
         accuracy._plot(rows, png, fields)
     elif suite == "stability":
         stability._plot(rows, png, fields, methods)
-    elif suite == "interactive":
+    elif suite == "interactive" and any(r["row"] == "event" for r in rows):
+        png = png.with_name(png.name.replace("interactive_events_", "interactive_"))
         interactive._plot([r for r in rows if r["row"] == "event"], png, fields)
     elif suite == "auto" and "workload" in rows[0]:
         auto._plot(rows, png, fields)
