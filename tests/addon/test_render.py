@@ -93,6 +93,11 @@ def test_animation_and_cancellation(shots):
     assert shots["cancelled"] is True
 
 
+def test_volumes_composite_front_to_back(shots):
+    assert shots["two_volumes_overlap"] > 0.01          # they do overlap on screen
+    assert shots["two_volumes_error"] <= 1e-6
+
+
 def test_preferences_device_and_cache_size(shots):
     assert shots["prefs_backend"] == "cpu"
     assert shots["cache_max_bytes"] == 128 << 20

@@ -144,6 +144,32 @@ try:
 except frame.Cancelled:
     R["cancelled"] = True
 
+# 8b. two volumes, one behind the other: the nearer lies over the farther.
+bpy.ops.hyvol.add_generated(kind="nbody", size=40, seed=5)
+far = bpy.context.active_object
+far.hyvol.tf_range = (0.0, 60.0)
+far.matrix_world = vol.matrix_world.copy()
+far.location = vol.matrix_world.translation - 0.8 * (cam.matrix_world.to_3x3() @ mathutils.Vector((0, 0, 1)))
+bpy.context.view_layer.update()
+scene.camera = cam
+
+
+def exr_pixels(name):
+    _boot.exr_settings(scene, W / f"{name}.exr")
+    bpy.ops.render.render(write_still=True)
+    return rgba_of(read_exr(W / f"{name}.exr"))
+
+
+both = exr_pixels("two_volumes")
+far.hide_render = True
+near_only = exr_pixels("near_only")
+far.hide_render, vol.hide_render = False, True
+far_only = exr_pixels("far_only")
+vol.hide_render = False
+R["two_volumes_error"] = float(np.abs(both - (near_only + (1 - near_only[..., 3:4]) * far_only)).max())
+R["two_volumes_overlap"] = float((near_only[..., 3] * far_only[..., 3]).max())
+bpy.data.objects.remove(far)
+
 # 9. the preferences' device and cache size.
 prefs = bpy.context.preferences.addons[_boot.ADDON].preferences
 prefs.device, scene.hyvol.device = "CPU", "PREFS"
