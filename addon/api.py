@@ -56,7 +56,7 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
     s.is_volume, s.kind, s.source = True, kind, source
     s.dims, s.dtype, s.spacing = vol.dims, vol.dtype, vol.spacing
     s.grid = grid or ""
-    cache.CACHE.volume(hscene._key(obj), lambda: vol)
+    cache.CACHE.volume(hscene.cache_key(obj), lambda: vol)
     s.tf_range = hyvol.tf.value_range_for(vol)
     tframp.set_preset(obj, hyvol.tf.preset_for(vol))
     return obj

@@ -22,13 +22,14 @@ def source_path(obj) -> str:
     return bpy.path.abspath(s.source, library=obj.library)
 
 
-def _key(obj) -> tuple:
+def cache_key(obj) -> tuple:
+    """What identifies the object's voxels in the cache: its source, reading settings and file stamp."""
     s = obj.hyvol
     path = source_path(obj)
     if s.kind == "RAW":
         return ("RAW", path, cache.file_stamp(path), tuple(s.dims), s.dtype, tuple(round(x, 9) for x in s.spacing))
     if s.kind == "VDB":
-        return ("VDB", path, cache.file_stamp(path), s.grid)
+        return ("VDB", path, cache.file_stamp(path), s.grid, tuple(round(x, 9) for x in s.spacing))
     return (s.kind, path, cache.file_stamp(path), tuple(round(x, 9) for x in s.spacing))
 
 
@@ -38,14 +39,14 @@ def load_settings(obj) -> dict:
     if s.kind == "RAW":
         return dict(dims=tuple(s.dims), dtype=s.dtype, spacing=tuple(s.spacing))
     if s.kind == "VDB":
-        return dict(grid=s.grid or None)
+        return dict(grid=s.grid or None, spacing=tuple(s.spacing))
     return dict(spacing=tuple(s.spacing))
 
 
 def volume(obj) -> hyvol.Volume:
     """The object's volume from the cache, read from its source on the first use after a (re)load."""
     obj = getattr(obj, "original", obj)
-    return cache.CACHE.volume(_key(obj), lambda: hyvol.load(source_path(obj), **load_settings(obj)))
+    return cache.CACHE.volume(cache_key(obj), lambda: hyvol.load(source_path(obj), **load_settings(obj)))
 
 
 def transfer_function(obj) -> hyvol.TransferFunction:
@@ -58,7 +59,7 @@ def index(obj, tf=None, build=None):
     vol = volume(obj)
     tf = tf or transfer_function(obj)
     method = obj.hyvol.method
-    return cache.CACHE.index(_key(obj), tf, method, build or (lambda: hyvol.build(vol, tf, method)))
+    return cache.CACHE.index(cache_key(obj), tf, method, build or (lambda: hyvol.build(vol, tf, method)))
 
 
 def resolved_backend(scene) -> str:
@@ -80,13 +81,13 @@ def renderer(obj, tf, backend: str):
     # naive skips nothing and needs no index; auto renders with the method its index chose.
     src = volume(obj) if method == "naive" else index(obj, tf)
     filt = obj.hyvol.filter if backend == "cuda" else "sw"
-    return cache.CACHE.renderer(_key(obj), tf, method, backend, filt,
+    return cache.CACHE.renderer(cache_key(obj), tf, method, backend, filt,
                                 lambda: hyvol.Renderer(src, tf, getattr(src, "method", method), backend, filt))
 
 
 def cached_index(obj):
     obj = getattr(obj, "original", obj)
-    return cache.CACHE.peek_index(_key(obj), obj.hyvol.method)
+    return cache.CACHE.peek_index(cache_key(obj), obj.hyvol.method)
 
 
 def index_is_current(obj) -> bool:
