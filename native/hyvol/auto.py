@@ -40,11 +40,12 @@ PARAMS = {
     # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (Warp backend), 20 scenes
     # (bench/results/auto_fit_cpu-2c.json).
     "cpu": {
-        "ns_per_sample": (91.58, 0.4286),
-        "frame": {"naive": (1.0, 0.0), "grid": (1.1004, 0.7409), "kd-shallow": (1.0, 0.9303),
-                  "kd-deep": (1.0894, 0.7098), "hybrid-mm": (1.1896, 0.9226), "hybrid-pc": (1.1596, 0.8871)},
-        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.031, "kd-shallow": 30.77, "kd-deep": 89.85,
-                                       "hybrid-mm": 27.75, "hybrid-pc": 40.58},
+        "ns_per_sample": (57.2166, 0.2742),
+        "frame": {"naive": (1.0, 0.0), "grid": (1.2054, 0.7347), "kd-shallow": (1.0, 0.7499),
+                  "kd-deep": (1.0397, 0.5563), "hybrid-mm": (1.3729, 0.8865), "hybrid-pc": (1.2886, 0.9394)},
+        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.046, "kd-shallow": 27.092,
+                                       "kd-deep": 102.369, "hybrid-mm": 59.518,
+                                       "hybrid-pc": 46.428},
     },
 }
 PARAMS["cuda"] = {**PARAMS["cpu"], "ns_per_sample": (0.0125, 0.0)}     # ~80 G samples/s

@@ -2,6 +2,7 @@
 common command-line options, frame timing and the CSV rows (machine columns first)."""
 from __future__ import annotations
 
+import os
 import pathlib
 import re
 import statistics
@@ -158,8 +159,11 @@ def resolve_backend(args) -> str:
 
 
 def describe(vol) -> dict:
+    """The dataset columns, and the host's 1-minute load when the scene was measured (the
+    dev host's cores are shared, which is what makes its timings noisy)."""
     nx, ny, nz = vol.dims
-    return {"dataset": vol.name, "dims": f"{nx}x{ny}x{nz}", "dtype": vol.dtype, "bytes": int(vol.nbytes)}
+    return {"dataset": vol.name, "dims": f"{nx}x{ny}x{nz}", "dtype": vol.dtype, "bytes": int(vol.nbytes),
+            "load_avg": round(os.getloadavg()[0], 2)}
 
 
 def cam_text(cam) -> str:

@@ -102,7 +102,10 @@ def fit(rows: list[dict]) -> dict:
             lc = 0.0
             q = float(lx @ ly / (lx @ lx)) if lx @ lx > 0 else 0.0
         frame[m] = (round(float(np.exp(lc)), 4), round(max(0.0, float(q)), 4))
-        upd = [r["update_ms"] * 1e6 * r["threads"] / (r["voxels"] * max(r["cell_fraction"], 1e-3)) for r in sel]
+        # Updates from the scenes whose edit moves the threshold: an edit that keeps a dense TF
+        # dense changes no occupancy and costs next to nothing, which is not the case to plan for.
+        moved = [r for r in sel if r.get("tf_kind", "default") == "default"] or sel
+        upd = [r["update_ms"] * 1e6 * r["threads"] / (r["voxels"] * max(r["cell_fraction"], 1e-3)) for r in moved]
         update[m] = round(float(statistics.median(upd)), 3)
     return {"ns_per_sample": (round(float(np.exp(ls0)), 4), round(float(s1), 4)), "frame": frame,
             "update_ns_per_voxel_thread": update}

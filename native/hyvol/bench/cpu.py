@@ -6,8 +6,8 @@ from __future__ import annotations
 from . import _runner
 
 STEPS = [
-    ("table1", ["table1"], 20),
-    ("fig4", ["fig4", "--repeat", "3"], 20),
+    ("table1", ["table1", "--datasets", "aneurism,bonsai,smoke,nbody-256,nbody-512,nbody-1024"], 20),
+    ("fig4", ["fig4", "--datasets", "aneurism,bonsai,smoke,nbody-256,nbody-512,nbody-1024", "--repeat", "3"], 20),
     ("fig3", ["fig3", "--res", "256", "--backend", "cpu"], 30),
     ("fig5", ["fig5", "--n", "128", "--res", "256", "--backend", "cpu"], 30),
     ("fig1", ["fig1", "--datasets", "nbody-256,aneurism", "--res", "256", "--backend", "cpu"], 20),
