@@ -27,13 +27,18 @@ void minmax_cells(const T *data, const int n[3], int cell, const int g[3], float
         // Samples in cell c interpolate voxels [c*cell - 1, (c+1)*cell] (clamped).
         const int y0 = std::max(0, cy * cell - 1), y1 = std::min(n[1] - 1, (cy + 1) * cell);
         const int z0 = std::max(0, cz * cell - 1), z1 = std::min(n[2] - 1, (cz + 1) * cell);
-        std::vector<T> lo(n[0]), hi(n[0]);
-        std::fill(lo.begin(), lo.end(), std::numeric_limits<T>::max());
-        std::fill(hi.begin(), hi.end(), std::numeric_limits<T>::lowest());
+        std::vector<T> lo_v(data + (size_t(z0) * n[1] + y0) * n[0], data + (size_t(z0) * n[1] + y0 + 1) * n[0]);
+        std::vector<T> hi_v(lo_v);
+        T *__restrict lo = lo_v.data();
+        T *__restrict hi = hi_v.data();
+        const int nx = n[0];
         for (int z = z0; z <= z1; ++z)
             for (int y = y0; y <= y1; ++y) {
-                const T *row = data + (size_t(z) * n[1] + y) * n[0];
-                for (int x = 0; x < n[0]; ++x) { lo[x] = std::min(lo[x], row[x]); hi[x] = std::max(hi[x], row[x]); }
+                const T *__restrict row = data + (size_t(z) * n[1] + y) * n[0];
+                for (int x = 0; x < nx; ++x) {
+                    lo[x] = row[x] < lo[x] ? row[x] : lo[x];
+                    hi[x] = row[x] > hi[x] ? row[x] : hi[x];
+                }
             }
         for (int cx = 0; cx < g[0]; ++cx) {
             const int x0 = std::max(0, cx * cell - 1), x1 = std::min(n[0] - 1, (cx + 1) * cell);

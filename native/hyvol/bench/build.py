@@ -151,10 +151,12 @@ def _plot_times(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     builds = [r for r in rows if r["case"] == "build" and r["method"] != "naive"]
-    sets = sorted({(r["dataset"], r["threads"]) for r in builds}, key=lambda x: (x[1], x[0]))
-    fig, axes = plt.subplots(1, len(sets), figsize=(3.2 * len(sets), 4), squeeze=False)
+    datasets = list(dict.fromkeys(r["dataset"] for r in builds))
+    threads = sorted({r["threads"] for r in builds})
+    fig, axes = plt.subplots(len(threads), len(datasets), figsize=(2.8 * len(datasets), 3.4 * len(threads)),
+                             squeeze=False)
     colours = dict(zip(PHASES, ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3")))
-    for ax, (ds, th) in zip(axes[0], sets):
+    for ax, (th, ds) in zip(axes.ravel(), [(t, d) for t in threads for d in datasets]):
         rs = [r for r in builds if r["dataset"] == ds and r["threads"] == th]
         bottom = np.zeros(len(rs))
         for p in PHASES:
@@ -178,9 +180,10 @@ def _plot_study(rows, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    sets = sorted({(r["dataset"], r["tree"]) for r in rows})
-    fig, axes = plt.subplots(1, len(sets), figsize=(3.4 * len(sets), 3.6), squeeze=False)
-    for ax, (ds, tree) in zip(axes[0], sets):
+    datasets = list(dict.fromkeys(r["dataset"] for r in rows))
+    trees = ("kd-shallow", "kd-deep")
+    fig, axes = plt.subplots(2, len(datasets), figsize=(3.4 * len(datasets), 7), squeeze=False)
+    for ax, (tree, ds) in zip(axes.ravel(), [(t, d) for t in trees for d in datasets]):
         for (mb, axs), mk in zip([(b, a) for b in STUDY["max_bins"] for a in ("xyz", "longest")], "os^vDx"):
             rs = [r for r in rows if r["dataset"] == ds and r["tree"] == tree and r["max_bins"] == mb
                   and r["axes"] == axs]
