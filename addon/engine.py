@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 import bpy
+import gpu
 import hyvol
+from gpu_extras.presets import draw_texture_2d
 
 from . import camera as hcamera, frame, scene as hscene
 
@@ -100,15 +102,15 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
             try:
                 self._view_pixels = viewport_pixels(depsgraph, rv3d.view_matrix, rv3d.window_matrix,
                                                     rv3d.is_perspective, w, h)
-            except hyvol.HyvolError as e:
+            except (hyvol.HyvolError, OSError) as e:
                 self._view_pixels = None
                 self.report({"WARNING"}, f"HyVol: {e}")
             self._view_key = key
             self._texture = None
         if self._view_pixels is None:
             return
-        import gpu
-        from gpu_extras.presets import draw_texture_2d
+        # Textures exist only with a GPU context (never in background mode), so the pixels
+        # above stay separate from this upload.
         if self._texture is None:
             pix = np.ascontiguousarray(self._view_pixels[::-1], dtype=np.float32)
             buf = gpu.types.Buffer("FLOAT", pix.size, pix.ravel())
@@ -122,13 +124,17 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
 
 def viewport_pixels(depsgraph, view_matrix, window_matrix, is_perspective, width, height):
     """The viewport's picture (premultiplied RGBA, row 0 on top) for its view and projection."""
+    scene = depsgraph.scene
     objects = hscene.render_volumes(depsgraph)
-    if not objects:
-        return np.zeros((height, width, 4), np.float32)
-    eye = np.linalg.inv(np.array(view_matrix, dtype=np.float64))[:3, 3]
-    rgba, _, _ = frame.render(
-        objects, lambda m: hcamera.view_camera(view_matrix, window_matrix, width, height, m, is_perspective),
-        eye, hscene.resolved_backend(depsgraph.scene))
+    if objects:
+        eye = np.linalg.inv(np.array(view_matrix, dtype=np.float64))[:3, 3]
+        rgba, _, _ = frame.render(
+            objects, lambda m: hcamera.view_camera(view_matrix, window_matrix, width, height, m, is_perspective),
+            eye, hscene.resolved_backend(scene))
+    else:
+        rgba = np.zeros((height, width, 4), np.float32)
+    if not scene.render.film_transparent:
+        rgba = frame.over_background(rgba, world_color(scene))
     return rgba
 
 

@@ -83,8 +83,15 @@ def test_world_background_under_the_volume(shots, tmp_path):
     assert np.abs(got - want).max() <= TOL
 
 
-def test_viewport_pixel_path_equals_f12(shots):
-    assert shots["viewport_vs_f12"] <= TOL
+def test_viewport_pixel_path(shots, tmp_path):
+    # The viewport's pixels are the engine's render of the viewport's camera ...
+    ref, _ = hyvol_render(shots, "viewport", tmp_path)
+    assert np.abs(np.load(shots["_work"] / "viewport_rgba.npy") - ref).max() <= TOL
+    # ... and that camera, made from Blender's float32 view and projection matrices, is
+    # the scene camera up to float32 rounding of the rays (test_camera bounds it), so the
+    # pictures agree to about that, with and without the world background.
+    assert shots["viewport_vs_f12"] <= 1e-3
+    assert shots["viewport_vs_f12_world"] <= 1e-3
 
 
 def test_animation_and_cancellation(shots):

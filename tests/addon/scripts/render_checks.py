@@ -82,6 +82,10 @@ vol.hyvol.method = "hybrid-pc"
 dg = bpy.context.evaluated_depsgraph_get()
 proj = cam.calc_matrix_camera(dg, x=60, y=40)
 vp = engine.viewport_pixels(dg, cam.matrix_world.inverted(), proj, True, 60, 40)
+np.save(W / "viewport_rgba.npy", vp)
+hcam.view_camera(cam.matrix_world.inverted(), proj, 60, 40, vol.evaluated_get(dg).matrix_world,
+                 True).save(W / "viewport_cam.json")
+api.get_tf(vol).save(W / "viewport_tf.json")
 R["viewport_vs_f12"] = float(np.abs(vp - np.load(W / "persp_rgba.npy")).max())
 
 # 3. lens shift, orthographic, resolution % and a cropped border.
@@ -116,6 +120,9 @@ scene.world.use_nodes = False
 scene.world.color = (0.05, 0.1, 0.2)
 ch = shot("world")
 np.save(W / "world_rgba.npy", rgba_of(ch))
+dg = bpy.context.evaluated_depsgraph_get()
+vp = engine.viewport_pixels(dg, cam.matrix_world.inverted(), cam.calc_matrix_camera(dg, x=60, y=40), True, 60, 40)
+R["viewport_vs_f12_world"] = float(np.abs(vp - rgba_of(ch)).max())
 r.film_transparent = True
 
 # 6. save for the reopen check (another process, so the cache starts empty).
