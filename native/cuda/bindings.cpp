@@ -11,7 +11,8 @@ using namespace nb::literals;
 
 namespace {
 
-using HostArray = nb::ndarray<nb::numpy, nb::c_contig, nb::device::cpu>;
+// nb::ro: volumes are often read-only memory maps of raw files.
+using HostArray = nb::ndarray<nb::numpy, nb::ro, nb::c_contig, nb::device::cpu>;
 using FloatOut = nb::ndarray<float, nb::numpy, nb::c_contig, nb::device::cpu>;
 using IntOut = nb::ndarray<int, nb::numpy, nb::c_contig, nb::device::cpu>;
 

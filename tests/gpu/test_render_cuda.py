@@ -169,10 +169,19 @@ def test_state_persists_camera_moves_upload_only_the_leaf_order(vols):
     assert eng.bytes_uploaded - before == 2 * tf.rgba.nbytes   # table + texture, not the volume
 
 
-def test_out_of_gpu_memory_is_one_line(vols):
+def test_out_of_gpu_memory_is_one_line(vols, tmp_path):
     from hyvol import _cuda
-    # ~100 GiB of untouched zero pages: larger than any card here, never read.
-    huge = hyvol.Volume(np.zeros((3072, 4096, 8192), np.uint8), name="huge")
+    # 256 GiB, more than any card: a sparse file mapped read-only, so the host holds none of
+    # it; the engine allocates on the card before it reads a byte.
+    path = tmp_path / "huge.raw"
+    shape = (4096, 8192, 8192)
+    try:
+        with open(path, "wb") as f:
+            f.truncate(int(np.prod(shape, dtype=np.int64)))
+        data = np.memmap(path, dtype=np.uint8, mode="r", shape=shape)
+    except (OSError, ValueError) as e:
+        pytest.skip(f"no sparse file here: {e}")
+    huge = hyvol.Volume(data, name="huge")
     tf = hyvol.tf.default_for(huge)
     with pytest.raises(DeviceError) as e:
         hyvol.Renderer(huge, tf, "naive", backend="cuda")
