@@ -94,3 +94,16 @@ def test_bad_input_cancels_with_an_error_and_changes_nothing(ops, case, words):
 
 def test_operators_need_a_volume(ops):
     assert "not a HyVol volume" in ops["poll_without_volume"]
+
+
+def test_panels_draw_existing_properties_and_operators(ops):
+    p = ops["panels"]
+    ops_drawn = {x[1] for x in p["HYVOL_PT_load"] if x[0] == "operator"}
+    assert ops_drawn == {"hyvol.import_raw", "hyvol.import_vdb", "hyvol.from_volume_object", "hyvol.add_generated"}
+    assert ["ramp", "color_ramp"] in p["HYVOL_PT_tf"] and ["menu", "hyvol.tf_preset"] in p["HYVOL_PT_tf"]
+    props = {x[1] for x in p["HYVOL_PT_method"] if x[0] == "prop"}
+    assert props == {"method", "step", "ert", "filter", "device"}
+    assert ["operator", "hyvol.export_stats"] in p["HYVOL_PT_stats"]
+    assert any(x[0] == "label" and x[1].startswith("leaves:") for x in p["HYVOL_PT_stats"])
+    assert {x[1] for x in p["preferences"]} == {"device", "cache_mib"}
+    assert p["render_poll"] is True

@@ -160,3 +160,61 @@ failed("tf_malformed", lambda: ops.tf_import(filepath=str(W / "bad.json")))
 # Operators that need a volume say so when none is active.
 bpy.context.view_layer.objects.active = cam
 R["poll_without_volume"] = _boot.error_of(lambda: ops.build_index())
+
+
+# ----- panels: draw() runs against a recording layout (no UI in background mode) ----------
+class Layout:
+    """Stands in for UILayout: checks every property and operator a panel names."""
+    use_property_split = False
+
+    def __init__(self, log):
+        self.log = log
+
+    def _sub(self, *a, **k):
+        return Layout(self.log)
+
+    column = row = box = _sub
+
+    def prop(self, data, name, **k):
+        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
+        self.log.append(("prop", name))
+
+    def operator(self, idname, **k):
+        mod, op = idname.split(".")
+        assert hasattr(getattr(bpy.ops, mod), op) and getattr(getattr(bpy.ops, mod), op).get_rna_type(), idname
+        self.log.append(("operator", idname))
+
+    def operator_menu_enum(self, idname, prop, **k):
+        mod, op = idname.split(".")
+        assert prop in getattr(getattr(bpy.ops, mod), op).get_rna_type().properties, (idname, prop)
+        self.log.append(("menu", idname))
+
+    def template_color_ramp(self, data, name, **k):
+        assert getattr(data, name) is not None
+        self.log.append(("ramp", name))
+
+    def label(self, **k):
+        self.log.append(("label", k.get("text", "")))
+
+
+class FakePanel:
+    def __init__(self):
+        self.log = []
+        self.layout = Layout(self.log)
+
+
+drawn = {}
+bpy.context.view_layer.objects.active = bon
+for cls in (bpy.types.HYVOL_PT_load, bpy.types.HYVOL_PT_tf, bpy.types.HYVOL_PT_method,
+            bpy.types.HYVOL_PT_stats, bpy.types.HYVOL_PT_render):
+    fake = FakePanel()
+    cls.draw(fake, bpy.context)
+    drawn[cls.__name__] = fake.log
+scene.render.engine = "HYVOL"
+drawn["render_poll"] = bpy.types.HYVOL_PT_render.poll(bpy.context)
+real_prefs = bpy.context.preferences.addons[_boot.ADDON].preferences
+fake = FakePanel()
+fake.bl_rna = real_prefs.bl_rna
+type(real_prefs).draw(fake, bpy.context)
+drawn["preferences"] = fake.log
+R["panels"] = {k: (v if isinstance(v, bool) else [list(x) for x in v]) for k, v in drawn.items()}
