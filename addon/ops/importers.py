@@ -41,7 +41,7 @@ class HYVOL_OT_import_raw(bpy.types.Operator, ImportHelper):
             _, dims, dtype = parsed
             changed = tuple(self.dims) != dims or self.dtype != dtype
             self.dims = dims
-            if dtype in dict((t[0], t) for t in DTYPE_ITEMS):
+            if dtype in {item[0] for item in DTYPE_ITEMS}:
                 self.dtype = dtype
             return changed
         return False
