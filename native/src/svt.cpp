@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstring>
 #include <limits>
+#include <mutex>
 #include <omp.h>
 
 namespace nb = nanobind;
@@ -21,6 +22,31 @@ constexpr int D = kBrick + 1;  // dual cells a brick's cells touch
 constexpr int A = kBrick + 2;  // voxels those dual cells read (the one-voxel apron)
 
 using Clock = std::chrono::steady_clock;
+
+// Tables of finished BrickSets are kept (up to a cap) for the next one: a TF edit rebuilds
+// the SVTs of the same bricks, and fresh 64 KiB tables cost more in page faults than in
+// prefix sums.
+class TablePool {
+public:
+    static TablePool &get() { static TablePool p; return p; }
+    std::unique_ptr<uint16_t[]> take() {
+        {
+            std::lock_guard<std::mutex> lock(m_);
+            if (!free_.empty()) { auto t = std::move(free_.back()); free_.pop_back(); return t; }
+        }
+        return std::unique_ptr<uint16_t[]>(new uint16_t[C * C * C]);
+    }
+    void give(std::vector<std::unique_ptr<uint16_t[]>> &tables) {
+        std::lock_guard<std::mutex> lock(m_);
+        for (auto &t : tables)
+            if (t && free_.size() < kCap) free_.push_back(std::move(t));
+        tables.clear();
+    }
+private:
+    static constexpr size_t kCap = 4096;  // 256 MiB of tables at most
+    std::mutex m_;
+    std::vector<std::unique_ptr<uint16_t[]>> free_;
+};
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 template <class K>
@@ -331,7 +357,7 @@ BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, s
             state_[i] = kMixed;
             uint32_t masks[C * C];
             row_masks(occ, masks);
-            svt_[i].reset(new uint16_t[C * C * C]);
+            svt_[i] = TablePool::get().take();
             build_svt(masks, svt_[i].get());
             slices_[i].reset(new SliceBox[3 * C]);
             build_slices(masks, slices_[i].get());
@@ -346,6 +372,8 @@ BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, s
     times.svt_ms = times.wall_ms - times.classify_ms;
     for (auto k : counts) total_ += k;
 }
+
+BrickSet::~BrickSet() { TablePool::get().give(svt_); }
 
 BuildTimes BrickSet::mask(const VolumeView &vol, VoxelType type, const Classifier &c, uint8_t *out) {
     int bd[3];

@@ -24,6 +24,7 @@ public:
     // key_ranges: per brick the min and max key over its apron from an earlier BrickSet of the
     // same volume (skips bricks that are empty under this TF without reading them), or empty.
     BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, std::vector<int32_t> key_ranges = {});
+    ~BrickSet();
     BrickSet(const BrickSet &) = delete;
     BrickSet &operator=(const BrickSet &) = delete;
 
