@@ -28,7 +28,8 @@ using Clock = std::chrono::steady_clock;
 // prefix sums.
 class TablePool {
 public:
-    static TablePool &get() { static TablePool p; return p; }
+    // Never destroyed: brick sets that Python frees at interpreter exit may still give back.
+    static TablePool &get() { static TablePool *p = new TablePool; return *p; }
     std::unique_ptr<uint16_t[]> take() {
         {
             std::lock_guard<std::mutex> lock(m_);
@@ -73,28 +74,44 @@ int64_t classify_brick(const T *data, const int n[3], const int b[3], KeyF key, 
     const int x0 = b[0] * C - 1;
     const bool interior = x0 >= 0 && x0 + A <= n[0];
     for (int i = 0; i < A; ++i) xs[i] = std::clamp(x0 + i, 0, n[0] - 1);
-    K kmin = std::numeric_limits<K>::max(), kmax = 0;
-    for (int z = 0; z < A; ++z) {
-        const size_t gz = size_t(std::clamp(b[2] * C - 1 + z, 0, n[2] - 1));
-        for (int y = 0; y < A; ++y) {
-            const size_t gy = size_t(std::clamp(b[1] * C - 1 + y, 0, n[1] - 1));
-            const T *row = data + (gz * n[1] + gy) * n[0];
-            K *dst = &s.mn[(z * A + y) * A];
+    auto rows = [&](auto &&f) {
+        for (int z = 0; z < A; ++z) {
+            const size_t gz = size_t(std::clamp(b[2] * C - 1 + z, 0, n[2] - 1));
+            for (int y = 0; y < A; ++y) {
+                const size_t gy = size_t(std::clamp(b[1] * C - 1 + y, 0, n[1] - 1));
+                f(data + (gz * n[1] + gy) * n[0], (z * A + y) * A);
+            }
+        }
+    };
+    if (range[0] < 0) {
+        // First pass over this volume: the apron's key range, read straight from the volume
+        // (most bricks of a sparse volume end here).
+        K kmin = std::numeric_limits<K>::max(), kmax = 0;
+        rows([&](const T *row, int) {
+            K lo = kmin, hi = kmax;
             if (interior) {
                 const T *src = row + x0;
-                for (int x = 0; x < A; ++x) dst[x] = key(src[x]);
+                for (int x = 0; x < A; ++x) { K k = key(src[x]); lo = std::min(lo, k); hi = std::max(hi, k); }
             } else {
-                for (int x = 0; x < A; ++x) dst[x] = key(row[xs[x]]);
+                for (int x = 0; x < A; ++x) { K k = key(row[xs[x]]); lo = std::min(lo, k); hi = std::max(hi, k); }
             }
-            K lo = dst[0], hi = dst[0];
-            for (int x = 1; x < A; ++x) { lo = std::min(lo, dst[x]); hi = std::max(hi, dst[x]); }
-            kmin = std::min(kmin, lo);
-            kmax = std::max(kmax, hi);
-        }
+            kmin = lo;
+            kmax = hi;
+        });
+        range[0] = kmin;
+        range[1] = kmax;
+        if (!c.range_nonempty(kmin, kmax)) return 0;  // the whole apron's range is empty
     }
-    range[0] = kmin;
-    range[1] = kmax;
-    if (!c.range_nonempty(kmin, kmax)) return 0;  // the whole apron's range is empty
+    const K kmin = K(range[0]), kmax = K(range[1]);
+    rows([&](const T *row, int at) {
+        K *dst = &s.mn[at];
+        if (interior) {
+            const T *src = row + x0;
+            for (int x = 0; x < A; ++x) dst[x] = key(src[x]);
+        } else {
+            for (int x = 0; x < A; ++x) dst[x] = key(row[xs[x]]);
+        }
+    });
     // Which of the TF's non-zero runs the brick's values can reach decides how much work a
     // dual cell needs: none when the brick's whole range is non-empty, only the max of its 8
     // voxels under a threshold, min and max compares for a few runs (all vectorise), the
