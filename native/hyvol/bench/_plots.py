@@ -56,8 +56,9 @@ def stacked_bars(ax, labels: list[str], parts: dict[str, list[float]], ylabel: s
     ax.legend(fontsize=6)
 
 
-def tone(rgba: np.ndarray) -> np.ndarray:
-    """Premultiplied linear RGBA over white, sRGB-encoded, for looking (float [0, 1])."""
-    rgb = rgba[..., :3] + (1.0 - rgba[..., 3:4])
+def tone(rgba: np.ndarray, background: float = 1.0) -> np.ndarray:
+    """Premultiplied linear RGBA over a grey ``background`` (1: white), sRGB-encoded, for
+    looking (float [0, 1])."""
+    rgb = rgba[..., :3] + background * (1.0 - rgba[..., 3:4])
     rgb = np.clip(rgb, 0.0, 1.0)
     return np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * np.power(rgb, 1 / 2.4) - 0.055)

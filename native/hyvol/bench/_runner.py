@@ -16,17 +16,19 @@ def add_arguments(p, budget_s: float):
     p.add_argument("--dry-run", action="store_true", help="print the steps and exit")
 
 
-def run_steps(steps: list[tuple[str, list[str], float]], args) -> int:
-    """``steps``: (name, argv after ``hyvol bench``, the least seconds worth starting it with)."""
+def run_steps(steps: list[tuple], args) -> int:
+    """``steps``: (name, argv after ``hyvol bench``, the least seconds worth starting it with
+    [, the most seconds it may take]): a step past its cap is stopped so later ones still run."""
     only = set(s.strip() for s in args.only.split(",")) if args.only else None
     extra = (["--data", args.data] if args.data else []) + (["--results", args.results] if args.results else [])
     t0 = time.monotonic()
     failed, skipped = [], []
-    for name, argv, least in steps:
+    for name, argv, least, *cap in steps:
         if only is not None and name not in only:
             continue
         cmd = [sys.executable, "-m", "hyvol", "bench", *argv, *extra]
         left = args.budget - (time.monotonic() - t0)
+        limit = min(left, cap[0]) if cap else left
         if args.dry_run:
             print(" ".join(cmd[2:]), flush=True)
             continue
@@ -34,10 +36,10 @@ def run_steps(steps: list[tuple[str, list[str], float]], args) -> int:
             skipped.append(name)
             print(f"== {name}: skipped ({left:.0f} s left, needs about {least:.0f} s)", flush=True)
             continue
-        print(f"== {name}: {' '.join(cmd[3:])} (limit {left:.0f} s)", flush=True)
+        print(f"== {name}: {' '.join(cmd[3:])} (limit {limit:.0f} s)", flush=True)
         t = time.monotonic()
         try:
-            rc = subprocess.run(cmd, timeout=left, env=dict(os.environ, PYTHONUNBUFFERED="1")).returncode
+            rc = subprocess.run(cmd, timeout=limit, env=dict(os.environ, PYTHONUNBUFFERED="1")).returncode
         except subprocess.TimeoutExpired:
             rc = "timeout"
         print(f"== {name}: {'ok' if rc == 0 else f'FAILED ({rc})'} in {time.monotonic() - t:.1f} s", flush=True)

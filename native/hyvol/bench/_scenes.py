@@ -193,6 +193,28 @@ def write(args, suite: str, rows: list[dict], fields=None, stem: str | None = No
     return path
 
 
+class Sink:
+    """A suite's CSV written as it goes (rows added per dataset), so a run stopped by its time
+    limit keeps what it measured. Replaces the file unless ``--append``."""
+
+    def __init__(self, args, suite: str, fields, stem: str | None = None):
+        self.suite, self.fields = suite, fields
+        self.path = results_dir(args.results) / f"{stem or suite}_{tag(args, fields)}.csv"
+        if self.path.exists() and not getattr(args, "append", False):
+            self.path.unlink()
+        self.keys = None
+
+    def add(self, rows: list[dict]):
+        full = [{**self.fields, "suite": self.suite, **{k: _round(v) for k, v in r.items()}} for r in rows]
+        if not full:
+            return
+        if self.keys is None:
+            self.keys = list(full[0])
+        # One header for the whole file: later rows fill the same columns (missing ones empty).
+        write_csv(self.path, [{k: r.get(k, "") for k in self.keys} for r in full])
+        print(f"wrote {len(full)} rows to {self.path}", flush=True)
+
+
 def png_path(args, suite: str, fields, stem: str | None = None) -> pathlib.Path:
     return results_dir(args.results) / f"{stem or suite}_{tag(args, fields)}.png"
 

@@ -34,7 +34,7 @@ def run(args) -> int:
     import hyvol
     fields = machine_fields()
     _scenes.resolve_backend(args)
-    rows = []
+    rows, sink = [], _scenes.Sink(args, "accuracy", fields)
     for name in _scenes.names(args.datasets):
         vol = _scenes.load(name, args.data)
         tf = _scenes.tf_for(vol)
@@ -60,9 +60,9 @@ def run(args) -> int:
         front = set(pareto([(r["ms"], -r["psnr_db"]) for r in sel]))
         for i, r in enumerate(sel):
             r["pareto"] = int(i in front)
+        sink.add(sel)
         rows += sel
         del vol
-    _scenes.write(args, "accuracy", rows, fields)
     if not args.no_plot:
         _plot(rows, _scenes.png_path(args, "accuracy", fields), fields)
     return 0

@@ -64,15 +64,18 @@ def _plot(image, maps, path, fields, name, res):
         return
     k = 1 + len(maps)
     fig, axes = plt.subplots(1, k, figsize=(2.9 * k, 3.3))
-    axes[0].imshow(_plots.tone(image))
+    from matplotlib.colors import LogNorm
+    axes[0].imshow(_plots.tone(image, background=0.0))
     axes[0].set_title("image", fontsize=8)
     vmax = max(int(m.max()) for m in maps.values()) or 1
+    cmap = plt.get_cmap("inferno").with_extremes(bad="black")   # bad: pixels without a sample
+    norm = LogNorm(vmin=1, vmax=max(vmax, 2))
     for ax, (label, m) in zip(axes[1:], maps.items()):
-        im = ax.imshow(m, cmap="inferno", vmin=0, vmax=vmax)
+        im = ax.imshow(np.ma.masked_less(m, 1), cmap=cmap, norm=norm)
         ax.set_title(f"{label}: {int(m.sum()):,} samples", fontsize=7)
     for ax in axes:
         ax.axis("off")
-    fig.colorbar(im, ax=list(axes), shrink=0.7, label="samples per pixel")
+    fig.colorbar(im, ax=list(axes), shrink=0.7, label="samples per pixel (log, one scale for all)")
     fig.suptitle(f"Fig. 1: samples per pixel, {name} at {res}² — "
                  f"{fields['card'] if fields['card'] != 'none' else fields['cpu']}, {fields['date'][:10]}", fontsize=9)
     fig.savefig(path, dpi=110)

@@ -54,14 +54,15 @@ def run(args) -> int:
     fields = machine_fields()
     _scenes.resolve_backend(args)
     methods = _scenes.names(args.methods)
-    rows = []
+    rows, sink = [], _scenes.Sink(args, "fig3", fields)
     for name in _scenes.names(args.datasets):
         vol = _scenes.load(name, args.data)
         cam = _scenes.camera(vol, args.res)
         for kind in _scenes.names(args.tfs):
-            rows += scene_rows(vol, _scenes.tf_for(vol, kind), cam, methods, args, kind)
+            new = scene_rows(vol, _scenes.tf_for(vol, kind), cam, methods, args, kind)
+            sink.add(new)
+            rows += new
         del vol
-    _scenes.write(args, "fig3", rows, fields)
     if not args.no_plot:
         _plot(rows, _scenes.png_path(args, "fig3", fields), fields, methods)
     return 0

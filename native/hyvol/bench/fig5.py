@@ -28,17 +28,18 @@ def run(args) -> int:
     fields = machine_fields()
     _scenes.resolve_backend(args)
     methods = _scenes.names(args.methods)
-    rows = []
+    rows, sink = [], _scenes.Sink(args, "fig5", fields)
     for name in _scenes.names(args.datasets) or sweep(args):
         vol = _scenes.load(name, args.data)
         tf = _scenes.tf_for(vol)
         occ = build(vol, tf, "hybrid-pc").stats
         cam = _scenes.camera(vol, args.res)
-        for r in scene_rows(vol, tf, cam, methods, args):
-            rows.append({**r, "benchmark": name.rsplit("-", 2)[0], "param": name.rsplit("-", 1)[1],
-                         "occupancy": occ["occupancy"], "empty_cell_fraction": occ["empty_cell_fraction"]})
+        new = [{**r, "benchmark": name.rsplit("-", 2)[0], "param": name.rsplit("-", 1)[1],
+                "occupancy": occ["occupancy"], "empty_cell_fraction": occ["empty_cell_fraction"]}
+               for r in scene_rows(vol, tf, cam, methods, args)]
+        sink.add(new)
+        rows += new
         del vol
-    _scenes.write(args, "fig5", rows, fields)
     if not args.no_plot:
         _plot(rows, _scenes.png_path(args, "fig5", fields), fields, methods)
     return 0

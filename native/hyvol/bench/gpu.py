@@ -9,19 +9,19 @@ from . import _runner
 
 CUDA_HW = ["--res", "2160", "--backend", "cuda", "--filter", "hw"]
 
-STEPS = [
-    ("build", ["build", "--sizes", "256,512,1024,2048", "--repeat", "2", "--no-study"], 60),
-    ("table1", ["table1", "--datasets", "aneurism,bonsai,smoke,nbody-256,nbody-512,nbody-1024,nbody-2048"], 30),
-    ("fig3", ["fig3", "--datasets", "aneurism,bonsai,smoke,nbody-1024", *CUDA_HW], 45),
-    ("fig1", ["fig1", "--datasets", "nbody-1024", "--res", "512", "--oracle-stride", "2", "--backend", "cuda"], 40),
+STEPS = [   # name, argv, least seconds worth starting with, most seconds it may take
+    ("build", ["build", "--sizes", "256,512,1024,2048", "--repeat", "2", "--no-study"], 60, 150),
+    ("table1", ["table1", "--datasets", "aneurism,bonsai,smoke,nbody-256,nbody-512,nbody-1024,nbody-2048"], 30, 90),
+    ("fig3", ["fig3", "--datasets", "aneurism,bonsai,smoke,nbody-1024", *CUDA_HW], 45, 120),
+    ("fig1", ["fig1", "--datasets", "nbody-1024", "--res", "512", "--oracle-stride", "2", "--backend", "cuda"], 40, 90),
     ("accuracy", ["accuracy", "--datasets", "bonsai,nbody-512", "--res", "512", "--stride", "4",
-                  "--backend", "cuda"], 40),
-    ("fig5", ["fig5", "--n", "1024", *CUDA_HW], 40),
-    ("fig3-2048", ["fig3", "--datasets", "nbody-2048", "--append", *CUDA_HW], 45),
-    ("interactive", ["interactive", "--datasets", "nbody-1024", "--edits", "100", "--moves", "100", *CUDA_HW], 30),
-    ("fig4", ["fig4", "--datasets", "smoke,nbody-1024", "--repeat", "2"], 20),
-    ("fig5-2048", ["fig5", "--n", "2048", "--grow", "0.03,0.2", "--many", "1,512", "--append", *CUDA_HW], 60),
-    ("auto", ["auto", *CUDA_HW, "--edits", "2", "--fit"], 60),
+                  "--backend", "cuda"], 40, 90),
+    ("fig5", ["fig5", "--n", "1024", *CUDA_HW], 40, 120),
+    ("fig3-2048", ["fig3", "--datasets", "nbody-2048", "--append", *CUDA_HW], 45, 90),
+    ("interactive", ["interactive", "--datasets", "nbody-1024", "--edits", "100", "--moves", "100", *CUDA_HW], 30, 90),
+    ("fig4", ["fig4", "--datasets", "smoke,nbody-1024", "--repeat", "2"], 20, 60),
+    ("fig5-2048", ["fig5", "--n", "2048", "--grow", "0.03,0.2", "--many", "1,512", "--append", *CUDA_HW], 60, 120),
+    ("auto", ["auto", *CUDA_HW, "--edits", "2", "--fit"], 60, 150),
 ]
 
 

@@ -32,12 +32,13 @@ def rows_for(name, vol, tf) -> list[dict]:
 
 def run(args) -> int:
     fields = machine_fields()
-    rows = []
+    rows, sink = [], _scenes.Sink(args, "table1", fields)
     for name in _scenes.names(args.datasets):
         vol = _scenes.load(name, args.data)
-        rows += rows_for(name, vol, _scenes.tf_for(vol))
+        new = rows_for(name, vol, _scenes.tf_for(vol))
+        sink.add(new)
+        rows += new
         del vol
-    _scenes.write(args, "table1", rows, fields)
     if not args.no_plot:
         _plot(rows, _scenes.png_path(args, "table1", fields), fields)
     return 0
