@@ -75,6 +75,7 @@ def _render_one(r, cam, step_voxels, ert, bands, progress, cancelled, i, n):
         stats = st if stats is None else _merge(stats, st)
         if progress is not None:
             progress((i + (min(y + step, y1) - y0) / (y1 - y0)) / n)
+    stats = {**stats, "width": x1 - x0, "height": y1 - y0}
     return np.concatenate(parts, axis=0), np.concatenate(counts, axis=0), stats
 
 
