@@ -1,7 +1,7 @@
 """The GPU set as one command (``hyvol bench gpu``, within 8 minutes on one H100 and 16
 cores): the index build at 16 cores up to 2048^3 (``hyvol bench build``), Table 1, Figs. 3,
-1, 5 and 4, accuracy, the interactive session and auto, each at full size as far as the
-budget allows — a step starts only with the time it needs left, and runs in its own process
+1, 5 and 4, accuracy, the interactive session, auto and the hard scenes, each at full size as
+far as the budget allows — a step starts only with the time it needs left, and runs in its own process
 under what remains."""
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ STEPS = [   # name, argv, least seconds worth starting with, most seconds it may
     ("fig4", ["fig4", "--datasets", "smoke,nbody-1024", "--repeat", "2"], 20, 60),
     ("fig5-2048", ["fig5", "--n", "2048", "--grow", "0.03,0.2", "--many", "1,512", "--append", *CUDA_HW], 60, 120),
     ("auto", ["auto", *CUDA_HW, "--edits", "2", "--fit"], 60, 150),
+    ("stability", ["stability", "--n", "128", "--res", "256", "--backend", "cuda"], 20, 60),
 ]
 
 
