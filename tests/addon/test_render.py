@@ -52,6 +52,9 @@ def test_samples_pass_holds_the_sample_counts(shots, tmp_path):
     assert got.shape == samples.shape
     assert np.array_equal(got, samples.astype(np.float32))
     assert got.max() > 0
+    st = shots["persp_stats"]           # the stats the sidebar shows for the last render
+    assert st["samples"] == int(samples.sum()) and (st["width"], st["height"]) == (60, 40)
+    assert st["method"] == "hybrid-pc" and st["backend"] == "cpu"
 
 
 def test_shift_orthographic_percentage_and_border(shots, tmp_path):

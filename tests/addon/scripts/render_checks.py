@@ -70,6 +70,7 @@ ch = shot("persp", multilayer=True)
 R["persp_channels"] = sorted(ch)
 np.save(W / "persp_rgba.npy", rgba_of(ch, "ViewLayer.Combined."))
 np.save(W / "persp_samples.npy", ch[f"ViewLayer.{engine.SAMPLES_PASS}.X"])
+R["persp_stats"] = frame.LAST_STATS["Vol"]
 
 # 1b. method auto: the index picks a method; the render matches hyvol render --method auto.
 vol.hyvol.method = "auto"
