@@ -224,6 +224,8 @@ void row_masks(const uint8_t *occ, uint32_t *m) {
 
 inline int lowest(uint32_t v) { return __builtin_ctz(v); }
 inline int highest(uint32_t v) { return 31 - __builtin_clz(v); }
+// Boxes spanning at most this many rows of a brick take a row-mask scan, not the SVT search.
+constexpr int kRowScan = 512;
 
 // Slice boxes of a brick (see BrickSet::slices_): out[a * C + s], from its row masks.
 template <class SliceBox>
@@ -355,6 +357,7 @@ BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, s
     tight_.assign(nb_, Box::empty());
     svt_.resize(nb_);
     slices_.resize(nb_);
+    rows_.resize(nb_);
     std::vector<int64_t> counts(nb_, 0);
     const int threads = omp_get_max_threads();
     std::vector<double> t_class(threads, 0.0), t_svt(threads, 0.0);
@@ -372,7 +375,8 @@ BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, s
             if (count == cells) { state_[i] = kFull; return; }
             auto t1 = Clock::now();
             state_[i] = kMixed;
-            uint32_t masks[C * C];
+            rows_[i].reset(new uint32_t[C * C]);
+            uint32_t *masks = rows_[i].get();
             row_masks(occ, masks);
             svt_[i] = TablePool::get().take();
             build_svt(masks, svt_[i].get());
@@ -422,7 +426,7 @@ Box BrickSet::bounds() const {
 size_t BrickSet::table_bytes() const {
     size_t bytes = state_.size() * (sizeof(uint8_t) + sizeof(Box) + sizeof(void *));
     for (const auto &s : svt_)
-        if (s) bytes += sizeof(uint16_t) * C * C * C + sizeof(SliceBox) * 3 * C;
+        if (s) bytes += sizeof(uint16_t) * C * C * C + sizeof(SliceBox) * 3 * C + sizeof(uint32_t) * C * C;
     return bytes;
 }
 
@@ -453,6 +457,29 @@ Box BrickSet::tight_from_slices(int b, const Box &r, int a) const {
         x.lo[v] = o[v] + q.lo[1]; x.hi[v] = o[v] + q.hi[1] + 1;
         out.unite(x);
     }
+    return out;
+}
+
+Box BrickSet::tight_from_rows(int b, const Box &r) const {
+    const int o[3] = {(b % bd_[0]) * C, ((b / bd_[0]) % bd_[1]) * C, (b / (bd_[0] * bd_[1])) * C};
+    const int x0 = r.lo[0] - o[0], x1 = r.hi[0] - o[0];
+    const uint32_t xm = (x1 - x0 == 32 ? 0xffffffffu : ((1u << (x1 - x0)) - 1u)) << x0;
+    const uint32_t *m = rows_[b].get();
+    uint32_t any = 0;
+    int ylo = C, yhi = -1, zlo = C, zhi = -1;
+    for (int z = r.lo[2] - o[2]; z < r.hi[2] - o[2]; ++z)
+        for (int y = r.lo[1] - o[1]; y < r.hi[1] - o[1]; ++y) {
+            const uint32_t v = m[z * C + y] & xm;
+            if (!v) continue;
+            any |= v;
+            ylo = std::min(ylo, y); yhi = std::max(yhi, y);
+            zlo = std::min(zlo, z); zhi = std::max(zhi, z);
+        }
+    if (!any) return Box::empty();
+    Box out;
+    out.lo[0] = o[0] + lowest(any); out.hi[0] = o[0] + highest(any) + 1;
+    out.lo[1] = o[1] + ylo; out.hi[1] = o[1] + yhi + 1;
+    out.lo[2] = o[2] + zlo; out.hi[2] = o[2] + zhi + 1;
     return out;
 }
 
@@ -541,7 +568,9 @@ Box BrickSet::tight(const Box &q0) const {
                 int cut = -1, cuts = 0;
                 for (int a = 0; a < 3; ++a)
                     if (r.lo[a] != t.lo[a] || r.hi[a] != t.hi[a]) { cut = a; ++cuts; }
-                out.unite(cuts == 1 ? tight_from_slices(b, r, cut) : tight_in_brick(b, r));
+                if (cuts == 1) out.unite(tight_from_slices(b, r, cut));
+                else if (r.extent(1) * r.extent(2) <= kRowScan) out.unite(tight_from_rows(b, r));
+                else out.unite(tight_in_brick(b, r));
             }
     return out;
 }

@@ -49,6 +49,8 @@ private:
     Box tight_in_brick(int b, const Box &r) const;                            // r global, inside brick
     // r cut from the brick's tight box along axis a only: the union of that axis's slice boxes.
     Box tight_from_slices(int b, const Box &r, int a) const;
+    // r spanning few rows: a scan of the brick's row masks.
+    Box tight_from_rows(int b, const Box &r) const;
 
     int n_[3], bd_[3];
     int64_t total_ = 0;
@@ -61,6 +63,8 @@ private:
     // Slab queries of the sweep that cut a brick only along their own axis read these.
     struct SliceBox { int8_t lo[2], hi[2]; };
     std::vector<std::unique_ptr<SliceBox[]>> slices_;
+    // Per mixed brick, one 32-bit mask of non-empty cells per row (z, y).
+    std::vector<std::unique_ptr<uint32_t[]>> rows_;
 };
 
 }  // namespace hyvol
