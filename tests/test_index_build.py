@@ -67,6 +67,18 @@ def test_update_tf_equals_fresh_build(data_dir):
         assert "update_ms" in ix.stats
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.int16])
+def test_update_tf_equals_fresh_build_on_other_types(dtype):
+    data = blobs((45, 38, 70), dtype=dtype, seed=48, scale=900.0, offset=-300.0)
+    vol = Volume(data)
+    tf1 = from_points(STEP_TF, (-300.0, 600.0), n=1000)
+    tf2 = from_points(STEP_TF, (-200.0, 500.0), n=64)
+    for method in ("kd-deep", "hybrid-mm", "hybrid-pc"):
+        ix = hyvol.build(vol, tf1, method)
+        ix.update_tf(tf2)
+        same_index(ix, hyvol.build(vol, tf2, method))
+
+
 def test_update_tf_skips_the_volume_when_the_occupancy_cannot_change():
     data = blobs((64, 64, 64), seed=42)
     tf = from_points(STEP_TF, (0, 255))
