@@ -72,17 +72,22 @@ def run(args) -> int:
                     del r
             del index
         del vol
-    for x in rows:
-        base = next((y["ms"] for y in rows if y["dataset"] == x["dataset"] and y["method"] == "naive"
-                     and y["filter"] == x["filter"] and y["threads"] == x["threads"]), None)
-        x["speedup_vs_naive"] = base / x["ms"] if base and x["ms"] else ""
+        _speedups(rows)
+        if rows:   # after every dataset, so a run cut short keeps what it measured
+            path = _scenes.write(args, "render", rows, fields)
     if not rows:
         return 1
-    path = _scenes.write(args, "render", rows, fields)
     if not args.no_plot:
         _plot(rows, _scenes.png_path(args, "render", fields), fields)
     print(f"wrote {path}")
     return 0
+
+
+def _speedups(rows):
+    for x in rows:
+        base = next((y["ms"] for y in rows if y["dataset"] == x["dataset"] and y["method"] == "naive"
+                     and y["filter"] == x["filter"] and y["threads"] == x["threads"]), None)
+        x["speedup_vs_naive"] = base / x["ms"] if base and x["ms"] else ""
 
 
 def _plot(rows, path, fields):
