@@ -19,10 +19,10 @@ def shots(blender):
     return blender.run("render_checks.py", timeout=600)
 
 
-def hyvol_render(shots, name, tmp_path, method="hybrid-pc"):
+def hyvol_render(shots, name, tmp_path, method="hybrid-pc", source=None):
     work = shots["_work"]
     out, counts = tmp_path / f"{name}.npy", tmp_path / f"{name}_counts.npy"
-    p = subprocess.run([sys.executable, "-m", "hyvol", "render", shots["source"], "--tf", work / f"{name}_tf.json",
+    p = subprocess.run([sys.executable, "-m", "hyvol", "render", source or shots["source"], "--tf", work / f"{name}_tf.json",
                         "--camera", work / f"{name}_cam.json", "--method", method, "--backend", "cpu",
                         "--out", out, "--counts", counts],
                        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONWARNINGS": "ignore"})
@@ -101,6 +101,13 @@ def test_animation_and_cancellation(shots):
     assert shots["anim_files"] == ["anim_0001.exr", "anim_0002.exr"]
     assert shots["anim_alpha"] > 0.3 and shots["anim_diff"] > 1e-3
     assert shots["cancelled"] is True
+
+
+def test_blender_volume_object_renders_like_hyvol_render_of_its_vdb(shots, tmp_path):
+    ref, _ = hyvol_render(shots, "smoke", tmp_path, source=shots["smoke_source"])
+    got = np.load(shots["_work"] / "smoke_rgba.npy")
+    assert ref[..., 3].max() > 0.1
+    assert np.abs(got - ref).max() <= TOL
 
 
 def test_volumes_composite_front_to_back(shots):

@@ -143,6 +143,7 @@ if len(frames) == 2:
     a, b = (rgba_of(read_exr(f)) for f in frames)
     R["anim_diff"] = float(np.abs(a - b).max())
     R["anim_alpha"] = float(a[..., 3].max())
+cam.animation_data_clear()          # later shots place the camera themselves
 
 # 8. cancellation is honoured between bands.
 try:
@@ -177,6 +178,31 @@ vol.hide_render = False
 R["two_volumes_error"] = float(np.abs(both - (near_only + (1 - near_only[..., 3:4]) * far_only)).max())
 R["two_volumes_overlap"] = float((near_only[..., 3] * far_only[..., 3]).max())
 bpy.data.objects.remove(far)
+
+# 8c. an existing Blender Volume object (smoke.vdb), moved and turned, rendered through the
+# HyVol volume that follows it.
+vdata = bpy.data.volumes.new("SmokeData")
+vdata.filepath = str(_boot.DATA / "smoke.vdb")
+vobj = bpy.data.objects.new("Smoke", vdata)
+scene.collection.objects.link(vobj)
+vobj.location, vobj.rotation_euler, vobj.scale = (0.2, -0.1, 0.0), (0.0, 0.3, 0.8), (0.004,) * 3
+bpy.context.view_layer.objects.active = vobj
+bpy.ops.hyvol.from_volume_object()
+smoke = bpy.context.active_object
+vol.hide_render = True
+bpy.context.view_layer.update()
+api.look_at(cam, smoke, direction=(0.5, -1.0, 0.4))
+dg = bpy.context.evaluated_depsgraph_get()
+_boot.exr_settings(scene, W / "smoke.exr")
+bpy.ops.render.render(write_still=True)
+np.save(W / "smoke_rgba.npy", rgba_of(read_exr(W / "smoke.exr")))
+api.get_tf(smoke).save(W / "smoke_tf.json")
+hcam.scene_camera(scene, cam, smoke.evaluated_get(dg).matrix_world).save(W / "smoke_cam.json")
+R["smoke_source"] = smoke.hyvol.source
+bpy.data.objects.remove(smoke)
+bpy.data.objects.remove(vobj)
+vol.hide_render = False
+api.look_at(cam, vol, direction=(0.8, -1.0, 0.5))
 
 # 9. the preferences' device and cache size.
 prefs = bpy.context.preferences.addons[_boot.ADDON].preferences
