@@ -4,7 +4,7 @@ import pytest
 
 
 @pytest.fixture(scope="module")
-def ops(blender):
+def ops(blender, data_dir):
     return blender.run("ops_checks.py", timeout=600)
 
 

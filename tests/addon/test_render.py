@@ -15,7 +15,7 @@ TOL = 1e-4
 
 
 @pytest.fixture(scope="module")
-def shots(blender):
+def shots(blender, data_dir):
     return blender.run("render_checks.py", timeout=600)
 
 
