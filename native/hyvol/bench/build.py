@@ -94,22 +94,31 @@ def _times(base, name, vol, tf, repeat):
     rows = []
     tf2, tf3 = _shifted(tf), _recoloured(tf)
     for method in METHODS:
-        builds = [index.build(vol, tf, method).stats for _ in range(repeat)]
+        builds, cpu = [], []
+        for _ in range(repeat):
+            c0 = time.process_time()
+            builds.append(index.build(vol, tf, method).stats)
+            cpu.append((time.process_time() - c0) * 1e3)
         s = _median_stats(builds)
         row = {**base, "dataset": name, "dims": "x".join(map(str, vol.dims)), "method": method, "case": "build",
                "ms": round(s["build_ms"], 3), **{p: round(s[p], 3) for p in PHASES},
                "index_bytes": s["index_bytes"], "index_pct_of_volume": round(100 * s["index_bytes"] / vol.nbytes, 4),
                "occupancy": s["occupancy"], "empty_cell_fraction": s["empty_cell_fraction"],
-               "leaf_fraction": s["leaf_fraction"]}
+               "leaf_fraction": s["leaf_fraction"],
+               # CPU time of all threads: on a shared host it is less disturbed than wall time.
+               "cpu_ms": round(statistics.median(cpu), 3)}
         rows.append(row)
         ix = index.build(vol, tf, method)
         for case, other in (("update_tf", tf2), ("update_tf-recolour", tf3)):
-            ups = []
+            ups, cpu = [], []
             for i in range(repeat):
+                c0 = time.process_time()
                 ix.update_tf(other if i % 2 == 0 else tf)
+                cpu.append((time.process_time() - c0) * 1e3)
                 ups.append(dict(ix.stats))
             u = _median_stats(ups)
-            rows.append({**row, "case": case, "ms": round(u["update_ms"], 3), **{p: round(u[p], 3) for p in PHASES}})
+            rows.append({**row, "case": case, "ms": round(u["update_ms"], 3), **{p: round(u[p], 3) for p in PHASES},
+                         "cpu_ms": round(statistics.median(cpu), 3)})
     return rows
 
 
