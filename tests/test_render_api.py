@@ -198,3 +198,12 @@ def test_cli_never_overwrites_an_input(tmp_path, nbody):
     rc, _, err = run_cli("render", "gen:nbody:64", "--camera", cam, "--backend", "cpu", "--out",
                          tmp_path / "x.npy", "--stats", cam)
     assert rc == 2 and "overwrite" in err and cam.read_text() == before
+
+
+def test_auto_renders_with_the_method_it_picks_and_equals_naive(nbody):
+    tf = hyvol.tf.default_for(nbody)
+    cam = Camera.orbit(nbody, width=20, height=20)
+    img, st, _ = hyvol.render(nbody, tf, cam, method="auto", backend="cpu")
+    assert st["method"] in ("naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
+    ref, _, _ = hyvol.render(nbody, tf, cam, method="naive", backend="cpu")
+    assert np.abs(img - ref).max() <= 1e-5
