@@ -40,12 +40,12 @@ PARAMS = {
     # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (Warp backend), 20 scenes
     # (bench/results/auto_fit_cpu-2c.json).
     "cpu": {
-        "ns_per_sample": (57.2166, 0.2742),
-        "frame": {"naive": (1.0, 0.0), "grid": (1.2054, 0.7347), "kd-shallow": (1.0, 0.7499),
-                  "kd-deep": (1.0397, 0.5563), "hybrid-mm": (1.3729, 0.8865), "hybrid-pc": (1.2886, 0.9394)},
-        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.046, "kd-shallow": 27.092,
-                                       "kd-deep": 102.369, "hybrid-mm": 59.518,
-                                       "hybrid-pc": 46.428},
+        "ns_per_sample": (21.0124, 0.1993),
+        "frame": {"naive": (1.0, 0.0), "grid": (1.2289, 0.6236), "kd-shallow": (1.0, 0.6574),
+                  "kd-deep": (1.0073, 0.502), "hybrid-mm": (1.1836, 0.6746), "hybrid-pc": (1.1345, 0.6629)},
+        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.039, "kd-shallow": 3.703,
+                                       "kd-deep": 7.316, "hybrid-mm": 4.732,
+                                       "hybrid-pc": 4.327},
     },
 }
 PARAMS["cuda"] = {**PARAMS["cpu"], "ns_per_sample": (0.0125, 0.0)}     # ~80 G samples/s
