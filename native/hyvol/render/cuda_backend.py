@@ -51,7 +51,8 @@ class CudaBackend:
                    "hw" in self._filters, "sw" in self._filters)
         nx, ny, nz = volume.dims
         self._gdims = tuple(-(-n // _CELL) for n in (nx, ny, nz))
-        self._tree_p = 1
+        # A second upload (another filter mode) keeps the range tree already on the card.
+        self._tree_p = getattr(self, "_tree_p", 1)
         self._call(self.engine.set_grid, *self._gdims, self._tree_p)
         self.uploads.append("volume")
 
