@@ -4,6 +4,12 @@ Per dataset and method: the median kernel time of ``--repeat`` frames after a wa
 samples a frame takes, the oracle (lattice samples with alpha > 0) and their ratio, and
 G samples / s. One index per (dataset, method) serves every filter mode. On the CPU
 ``--threads`` lists the pool sizes to measure Warp's scaling with.
+
+On the GPU machine (no Warp, no OpenVDB; smoke travels as smoke.npy)::
+
+    CMAKE_ARGS=-DCMAKE_CUDA_ARCHITECTURES=90 pip install --no-build-isolation --no-deps ./native
+    HYVOL_DATA=DIR python -m pytest tests/gpu
+    python -m hyvol bench render --data DIR            # 2160x2160, hw and sw
 """
 from __future__ import annotations
 
