@@ -69,6 +69,8 @@ def check_grids(vol, tf):
     holds = cells_of(mask)
     mm = hyvol.build(vol, tf, "hybrid-mm")
     empty = mm.cells_empty()
+    # the native query the index uses equals the numpy walk of the range tree
+    assert np.array_equal(empty, index.grid_cells_empty(mm.cell_minmax, mm.range_tree, tf))
     assert not np.any(empty & holds), "min-max grid skips a cell with a non-empty voxel cell"
     # an empty cell's whole value range has zero alpha (what the renderer relies on)
     assert np.all(tf.max_alpha(mm.cell_minmax[empty][:, 0], mm.cell_minmax[empty][:, 1]) == 0)

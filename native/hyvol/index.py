@@ -154,7 +154,8 @@ class Index:
             self.cell_minmax = _core.cell_minmax(self.volume.data, CELL)
             self._times["grid_ms"] = _ms(t)
         self._apply_tf(self.tf, force=True)
-        self._finish_stats(build_ms=_ms(t0))
+        self._finish_stats()
+        self.stats["build_ms"] = _ms(t0)
 
     # ----- TF-dependent parts -------------------------------------------------------------
     def _apply_tf(self, tf: TransferFunction, force: bool) -> None:
@@ -208,8 +209,11 @@ class Index:
         self.tf = _as_tf(tf)
         if self.method in _MINMAX:
             self._times["grid_ms"] = 0.0       # the min-max grid depends on the volume only
+        build_ms = self.stats["build_ms"]
         self._apply_tf(self.tf, force=False)
-        self._finish_stats(build_ms=self.stats["build_ms"], update_ms=_ms(t0))
+        self._finish_stats()
+        self.stats["build_ms"] = build_ms
+        self.stats["update_ms"] = _ms(t0)
         return self
 
     # ----- queries ------------------------------------------------------------------------
@@ -229,7 +233,8 @@ class Index:
         if self.cell_occupied is not None:
             return self.cell_occupied == 0
         if self.cell_minmax is not None:
-            return grid_cells_empty(self.cell_minmax, self.range_tree, self.tf)
+            return _core.grid_cells_empty(self.cell_minmax, self.range_tree, self.tf.range[0], self.tf.range[1],
+                                          self.tf.n).view(bool)
         return None
 
     @property
@@ -237,13 +242,13 @@ class Index:
         parts = (self.leaves, self.nodes, self.cell_minmax, self.range_tree, self.cell_occupied)
         return int(sum(p.nbytes for p in parts if p is not None and p.size))
 
-    def _finish_stats(self, build_ms: float, update_ms: float | None = None) -> None:
+    def _finish_stats(self) -> None:
         n_cells = self.volume.data.size
         leaf_cells = int(np.prod((self.leaves[:, 3:] - self.leaves[:, :3]).astype(np.int64), axis=1).sum())
         empty = self.cells_empty()
         self.stats = {
             "method": self.method,
-            "build_ms": build_ms,
+            "build_ms": 0.0,           # set by the caller, stats included
             "leaves": int(len(self.leaves)),
             "nodes": int(len(self.nodes)),
             "height_tree": int(self._height),
@@ -256,8 +261,6 @@ class Index:
             "threads": int(_core.omp_max_threads()),
             **self._svt,
         }
-        if update_ms is not None:
-            self.stats["update_ms"] = update_ms
 
     def __repr__(self):
         return (f"Index({self.method}, {self.volume!r}, leaves={len(self.leaves)}, nodes={len(self.nodes)}, "

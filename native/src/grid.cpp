@@ -90,6 +90,48 @@ void export_grid(nb::module_ &m) {
           },
           nb::arg("alpha"), "Wald's iterative range tree: float32 (2P - 1).");
 
+    m.def("grid_cells_empty",
+          [](nb::ndarray<const float, nb::ndim<4>, nb::c_contig, nb::device::cpu> minmax,
+             nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu> tree, double vmin, double vmax,
+             int entries) {
+              if (minmax.shape(3) != 2) throw std::invalid_argument("cell_minmax must end in (min, max)");
+              const size_t cells = minmax.shape(0) * minmax.shape(1) * minmax.shape(2);
+              const size_t p = (tree.shape(0) + 1) / 2;
+              if (entries < 1 || size_t(entries) > p) throw std::invalid_argument("entries does not fit the tree");
+              std::vector<uint8_t> out(cells);
+              const float *mm = minmax.data(), *t = tree.data();
+              {
+                  nb::gil_scoped_release release;
+                  const double scale = double(entries) / (vmax - vmin);
+#pragma omp parallel for schedule(static)
+                  for (long c = 0; c < long(cells); ++c) {
+                      // ARCHITECTURE.md: entries [clamp(floor(x(lo))), clamp(ceil(x(hi)))], x(v) = u(v) N - 0.5
+                      auto entry = [&](double v, bool up) {
+                          double x = (v - vmin) * scale - 0.5;
+                          x = up ? std::ceil(x) : std::floor(x);
+                          return long(std::clamp(x, 0.0, double(entries - 1)));
+                      };
+                      long lo = entry(mm[2 * c], false), hi = entry(mm[2 * c + 1], true);
+                      float best = 0.0f;
+                      size_t off = 0, width = p;
+                      // The iterative query; it stops before halving once lo > hi.
+                      while (lo <= hi) {
+                          if (lo & 1) best = std::max(best, t[off + lo++]);
+                          if (lo <= hi && !(hi & 1)) best = std::max(best, t[off + hi--]);
+                          if (lo > hi) break;
+                          off += width;
+                          width >>= 1;
+                          lo >>= 1;
+                          hi >>= 1;
+                      }
+                      out[c] = best == 0.0f;
+                  }
+              }
+              return to_numpy(std::move(out), {minmax.shape(0), minmax.shape(1), minmax.shape(2)});
+          },
+          nb::arg("cell_minmax"), nb::arg("range_tree"), nb::arg("vmin"), nb::arg("vmax"), nb::arg("entries"),
+          "uint8 (gz, gy, gx): 1 where the range tree proves the cell's value range empty.");
+
     m.def("cell_occupied",
           [](const BrickSet &bs, int cell) {
               if (cell < 1) throw std::invalid_argument("cell size must be positive");
