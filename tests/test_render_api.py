@@ -7,6 +7,7 @@ import pytest
 import hyvol
 from conftest import run_cli
 from hyvol.camera import Camera
+from hyvol.render import cuda_status
 from hyvol.errors import CameraError, DeviceError, MethodError
 
 
@@ -21,7 +22,7 @@ def bonsai(data_dir):
 
 
 def test_auto_falls_back_to_the_cpu_with_one_warning_line(nbody, capfd):
-    ok, why = hyvol.render.cuda_status()
+    ok, why = cuda_status()
     if ok:
         pytest.skip("a CUDA device works here")
     tf = hyvol.tf.default_for(nbody)
@@ -179,7 +180,7 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, nbody, change, words):
     (tmp_path / "bad.json").write_text(json.dumps({"eye": [1, 1, 1], "center": [1, 1, 1], "up": [0, 0, 1],
                                                    "width": 4, "height": 4, "fovy_deg": 40}))
     _write_camera(tmp_path / "cam.json", nbody)
-    if change.get("--backend") == "cuda" and hyvol.render.cuda_status()[0]:
+    if change.get("--backend") == "cuda" and cuda_status()[0]:
         pytest.skip("a CUDA device works here")
     args = {"--camera": "cam.json", "--out": "img.npy", "--backend": "cpu", **change}
     argv = ["render", "gen:nbody:64"]
@@ -207,3 +208,28 @@ def test_auto_renders_with_the_method_it_picks_and_equals_naive(nbody):
     assert st["method"] in ("naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
     ref, _, _ = hyvol.render(nbody, tf, cam, method="naive", backend="cpu")
     assert np.abs(img - ref).max() <= 1e-5
+
+
+def test_a_crop_renders_the_same_pixels_as_the_full_frame(bonsai):
+    tf = hyvol.tf.default_for(bonsai)
+    full_cam = Camera.orbit(bonsai, width=40, height=30, azimuth_deg=80)
+    d = full_cam.to_dict()
+    d["crop"] = [7, 5, 29, 23]
+    d["shift"] = [0.0, 0.0]
+    full, _, _ = hyvol.render(bonsai, tf, full_cam, method="hybrid-pc", backend="cpu")
+    part, st, _ = hyvol.render(bonsai, tf, Camera.from_dict(d), method="hybrid-pc", backend="cpu")
+    assert part.shape == (18, 22, 4) and (st["width"], st["height"]) == (22, 18)
+    assert np.array_equal(part, full[5:23, 7:29])
+    # a lens shift of half the larger side moves the picture by half the frame's width
+    d = full_cam.to_dict()
+    d["shift"] = [0.25, 0.0]
+    shifted, _, _ = hyvol.render(bonsai, tf, Camera.from_dict(d), method="hybrid-pc", backend="cpu")
+    assert not np.array_equal(shifted, full) and shifted[..., 3].max() > 0.1
+
+
+def test_bands_over_threads_render_the_same_image(bonsai):
+    tf = hyvol.tf.default_for(bonsai)
+    cam = Camera.orbit(bonsai, width=24, height=37)
+    one, _, c1 = hyvol.Renderer(bonsai, tf, "grid", backend="cpu", threads=1).render(cam, counters=True)
+    many, _, c3 = hyvol.Renderer(bonsai, tf, "grid", backend="cpu", threads=3).render(cam, counters=True)
+    assert np.array_equal(one, many) and np.array_equal(c1["samples"], c3["samples"])
