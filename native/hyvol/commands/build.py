@@ -57,5 +57,7 @@ def run(args) -> int:
         _write_json(args.stats, s)
     if args.leaves:
         leaves = ix.sorted_leaves(eye if eye is not None else index.default_eye(vol))
-        _write_json(args.leaves, leaves.tolist())
+        # one leaf per line: readable, and still plain JSON
+        with open(args.leaves, "w") as f:
+            f.write("[" + ",\n ".join(json.dumps(leaf) for leaf in leaves.tolist()) + "]\n")
     return 0
