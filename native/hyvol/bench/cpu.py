@@ -1,5 +1,5 @@
 """The CPU-sized set of every suite (what ``make bench`` runs): each suite in its own process
-at sizes this 2-core host finishes in about a quarter of an hour, CSV + PNG under
+at sizes this 2-core host finishes in 3-10 minutes (by its load), CSV + PNG under
 bench/results/."""
 from __future__ import annotations
 
