@@ -191,8 +191,11 @@ __device__ inline void march_interval(Acc &acc, const Ray &r, float ta, float tb
 
 // Max TF alpha over the entries a value in [lo, hi] can interpolate (Wald's range tree).
 __device__ inline float range_max(const TfDesc &tf, const float *tree, int P, float lo, float hi) {
-    int a = min(max(int(floorf((lo - tf.vmin) * tf.scale - 0.5f)), 0), tf.n - 1);
-    int b = min(max(int(ceilf((hi - tf.vmin) * tf.scale - 0.5f)), 0), tf.n - 1);
+    // Clamp in float first: for values near the type's extremes the product overflows to
+    // inf, and converting inf to int is undefined.
+    const float top = float(tf.n - 1);
+    int a = int(floorf(fminf(fmaxf((lo - tf.vmin) * tf.scale - 0.5f, 0.0f), top)));
+    int b = int(ceilf(fminf(fmaxf((hi - tf.vmin) * tf.scale - 0.5f, 0.0f), top)));
     float m = 0.0f;
     int off = 0, size = P;
     while (a <= b) {

@@ -213,8 +213,11 @@ class Grid:
 @wp.func
 def range_max(tf: Tf, g: Grid, lo: float, hi: float):
     """Max TF alpha over the entries a value in [lo, hi] can interpolate (Wald's range tree)."""
-    a = wp.clamp(int(wp.floor((lo - tf.vmin) * tf.scale - 0.5)), 0, tf.n - 1)
-    b = wp.clamp(int(wp.ceil((hi - tf.vmin) * tf.scale - 0.5)), 0, tf.n - 1)
+    # Clamp in float first: near the type's extremes the product overflows to inf, and
+    # converting inf to int is undefined.
+    top = float(tf.n - 1)
+    a = int(wp.floor(wp.clamp((lo - tf.vmin) * tf.scale - 0.5, 0.0, top)))
+    b = int(wp.ceil(wp.clamp((hi - tf.vmin) * tf.scale - 0.5, 0.0, top)))
     m = float(0.0)
     off = int(0)
     size = g.tree_p
