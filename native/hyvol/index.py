@@ -42,7 +42,7 @@ _MINMAX = ("grid", "hybrid-mm")
 class KdOptions:
     """How the plane sweep looks for splits (docs/INDEX.md has the measurements behind the defaults)."""
     raster: int = 4         # candidate planes at multiples of this many voxels
-    max_bins: int = 32      # top levels: coarser raster so no axis has more slabs than this (0: off)
+    max_bins: int = 64      # top levels: coarser raster so no axis has more slabs than this (0: off)
     all_axes: bool = True   # sweep x, y and z (else the node's longest axis only)
 
 
