@@ -28,7 +28,8 @@ def main(argv=None) -> int:
     out = os.path.join(OUT_DIR, "nbody.png")
     stats = os.path.join(OUT_DIR, "nbody_stats.json")
     print(f"== hyvol render {VOLUME} --camera {cam_path} --out {out}", flush=True)
-    rc = cli_main(["render", VOLUME, "--camera", cam_path, "--out", out, "--stats", stats])
+    rc = cli_main(["render", VOLUME, "--camera", cam_path, "--out", out, "--stats", stats,
+                   "--background", "0.02,0.02,0.03"])
     if rc:
         return rc
     with open(stats) as f:

@@ -22,6 +22,8 @@ def add_parser(sub):
     p.add_argument("--step", type=float, default=1.0, help="sample distance in voxels (default 1)")
     p.add_argument("--ert", type=float, default=0.99, help="early ray termination opacity (1 turns it off)")
     p.add_argument("--out", required=True, metavar="IMG", help="output image: .npy, .exr or .png")
+    p.add_argument("--background", metavar="R,G,B",
+                   help="composite over this opaque linear colour (default: transparent black)")
     p.add_argument("--stats", metavar="S.json", help="write the stats JSON here")
     p.add_argument("--counts", metavar="C.npy",
                    help="write per-pixel counters here: int32 (2, H, W), [samples, steps]")
@@ -30,6 +32,16 @@ def add_parser(sub):
 
 def _inputs(args):
     return {os.path.realpath(str(x)) for x in (args.volume, args.tf, args.camera) if x and os.path.exists(str(x))}
+
+
+def _colour(text):
+    try:
+        c = np.array([float(x) for x in text.split(",")], dtype=np.float32)
+    except ValueError:
+        c = np.zeros(0)
+    if c.shape != (3,) or not np.all((c >= 0) & (c <= 1)):
+        raise HyvolError(f"--background must be three numbers in [0, 1] like 0.02,0.02,0.03, got {text!r}")
+    return c
 
 
 def run(args) -> int:
@@ -43,12 +55,18 @@ def run(args) -> int:
         raise OutputError(f"output {clash[0]} would overwrite an input file")
     if args.counts and not args.counts.lower().endswith(".npy"):
         raise OutputError(f"--counts must end in .npy, got {os.path.basename(args.counts)!r}")
+    background = _colour(args.background) if args.background else None
     camera = Camera.load(args.camera)
     vol = load_volume(args)
     tf = load_tf(args, vol)
     renderer = Renderer(vol, tf, args.method, backend=args.backend, filter=args.filter)
     counters = bool(args.stats or args.counts)
     rgba, stats, counts = renderer.render(camera, step=args.step, ert=args.ert, counters=counters)
+    if background is not None:
+        # Premultiplied colour composites over an opaque background as C + (1 - A)·B.
+        rgba = rgba.copy()
+        rgba[..., :3] += (1.0 - rgba[..., 3:4]) * background
+        rgba[..., 3] = 1.0
     try:
         save_image(args.out, rgba)
         if args.counts:
