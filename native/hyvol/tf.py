@@ -126,7 +126,9 @@ class TransferFunction:
         return t[i0] * (1.0 - w) + t[i0 + 1] * w
 
     def alpha_at(self, v) -> np.ndarray:
-        return self.lookup(v)[..., 3]
+        # np.interp is the same clamped linear lookup, on the alpha channel alone.
+        x = self.entry_coord(v)
+        return np.interp(x, np.arange(self.n, dtype=np.float64), self.alpha.astype(np.float64))
 
     def max_alpha(self, lo, hi) -> np.ndarray:
         """Exact maximum of the classified alpha over the value intervals ``[lo, hi]``.
