@@ -99,3 +99,10 @@ def test_presets_exist_and_default_follows_the_data_kind():
     assert tfmod.default_for(v).name == "angiography"
     v = Volume(np.zeros((4, 4, 4), np.float32), source="x/smoke.vdb")
     assert tfmod.default_for(v).name == "smoke"
+
+
+def test_alpha_lookup_equals_the_full_rgba_lookup():
+    rng = np.random.default_rng(5)
+    t = TransferFunction(rng.random((37, 4)), (-3.0, 11.0))
+    v = rng.uniform(-10, 20, 5000)
+    assert np.allclose(t.alpha_at(v), t.lookup(v)[:, 3], atol=1e-12, rtol=0)
