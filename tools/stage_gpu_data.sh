@@ -7,5 +7,4 @@ src=${1:-../shared/data}
 mkdir -p gpu-data
 cp -f "$src"/aneurism_256x256x256_uint8.raw "$src"/bonsai_256x256x256_uint8.raw gpu-data/
 .venv/bin/python -c "import sys, numpy as np, hyvol; np.save('gpu-data/smoke.npy', np.asarray(hyvol.load(sys.argv[1]).data))" "$src/smoke.vdb"
-grep -qx '/gpu-data/' .git/info/exclude 2>/dev/null || echo '/gpu-data/' >> .git/info/exclude
 du -sh gpu-data
