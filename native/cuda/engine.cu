@@ -192,6 +192,10 @@ void Engine::set_tf(const float *rgba, int n, float vmin, float vmax) {
 void Engine::set_buffer(int which, const void *data, size_t bytes) {
     if (which < 0 || which >= N_BUFFERS) throw DeviceFailure("unknown buffer id");
     if (bytes > buffer_bytes_[which] || !buffers_[which]) {
+        // Until the new contents are in, the counts that index this buffer must not reach
+        // past it (a failed allocation leaves it null).
+        if (which == NODES) node_bytes_ = 0;
+        if (which == LEAVES) n_leaves_ = 0;
         cudaFree(buffers_[which]);
         buffers_[which] = nullptr;
         buffer_bytes_[which] = 0;
@@ -220,6 +224,11 @@ size_t Engine::device_bytes() const {
 float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int *samples, int *steps,
                      int *nonempty) {
     if (hw ? !vol_tex_ : !voxels_) throw DeviceFailure("the volume is not on the device for this filter");
+    if (!tf_table_ || !tf_tex_) throw DeviceFailure("the transfer function is not on the device");
+    if ((method == GRID || method == HYBRID_MM) && (!buffers_[MINMAX] || !buffers_[TREE]))
+        throw DeviceFailure("the min-max grid and range tree are not on the device");
+    if (method == HYBRID_PC && !buffers_[OCCUPIED]) throw DeviceFailure("the occupancy grid is not on the device");
+    if (n_leaves_ > 0 && !buffers_[LEAVES]) throw DeviceFailure("the leaves are not on the device");
     bool count = samples && steps && nonempty;
     size_t px = size_t(f.width) * f.height;
     size_t need = px * (sizeof(float4) + (count ? 3 * sizeof(int) : 0));
