@@ -21,6 +21,21 @@ def data_dir():
     return DATA
 
 
+def openvdb_or_skip():
+    """The OpenVDB module hyvol finds (bundled with bpy), or skip where there is none."""
+    from hyvol import vdb
+    from hyvol.errors import VolumeError
+    try:
+        return vdb.openvdb_module()
+    except VolumeError as e:
+        pytest.skip(str(e))
+
+
+@pytest.fixture(scope="session")
+def ov():
+    return openvdb_or_skip()
+
+
 def run_cli(*args, timeout=600):
     """Run `python -m hyvol ARGS` in a subprocess: exit code, stdout, stderr."""
     p = subprocess.run([sys.executable, "-m", "hyvol", *map(str, args)], capture_output=True,

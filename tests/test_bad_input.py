@@ -8,17 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import openvdb_or_skip, run_cli
 from hyvol import io
 from hyvol.errors import VolumeError
-
-
-def _ov():
-    from hyvol import vdb
-    try:
-        return vdb.openvdb_module()
-    except VolumeError as e:
-        pytest.skip(str(e))
 
 
 # Each maker writes its bad input into a folder and returns (path, extra CLI args, API kwargs).
@@ -110,7 +102,7 @@ def unknown_suffix(d):
 
 
 def vdb_no_float_grid(d):
-    ov = _ov()
+    ov = openvdb_or_skip()
     b = ov.BoolGrid()
     b.name = "mask"
     b.getAccessor().setValueOn((1, 1, 1), True)
@@ -123,7 +115,7 @@ def vdb_no_float_grid(d):
 
 
 def vdb_unknown_grid(d):
-    ov = _ov()
+    ov = openvdb_or_skip()
     grids = []
     for name in ("density", "heat"):
         g = ov.FloatGrid()
@@ -136,7 +128,7 @@ def vdb_unknown_grid(d):
 
 
 def vdb_empty(d):
-    ov = _ov()
+    ov = openvdb_or_skip()
     g = ov.FloatGrid()
     g.name = "density"
     p = d / "empty.vdb"

@@ -13,15 +13,6 @@ from hyvol.errors import VolumeError
 from hyvol.volume import DTYPES
 
 
-@pytest.fixture(scope="module")
-def ov():
-    from hyvol import vdb
-    try:
-        return vdb.openvdb_module()
-    except VolumeError as e:
-        pytest.skip(str(e))
-
-
 # ----- raw ------------------------------------------------------------------------------------
 def test_raw_from_name_is_memory_mapped_and_byte_exact(data_dir):
     path = data_dir / "bonsai_256x256x256_uint8.raw"

@@ -6,11 +6,4 @@ from . import render_panels, sidebar
 CLASSES = (*sidebar.CLASSES, *render_panels.CLASSES)
 
 
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(CLASSES)
