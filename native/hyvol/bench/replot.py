@@ -29,7 +29,7 @@ def read_rows(path) -> list[dict]:
 
 
 def replot(path: pathlib.Path) -> pathlib.Path | None:
-    from . import accuracy, auto, fig1, fig3, fig4, fig5, interactive, stability, table1
+    from . import accuracy, auto, fig1, fig3, fig4, fig5, interactive, render, stability, table1
     from ._common import machine_fields
     png = path.with_suffix(".png")
     if path.suffix == ".npz":
@@ -48,6 +48,8 @@ def replot(path: pathlib.Path) -> pathlib.Path | None:
     methods = list(dict.fromkeys(r["method"] for r in rows if r.get("method")))
     if suite == "table1":
         table1._plot(rows, png, fields)
+    elif suite == "render":
+        render._plot(rows, png, fields)
     elif suite == "fig3":
         fig3._plot(rows, png, fields, methods)
     elif suite == "fig5":

@@ -6,6 +6,7 @@ A suite module defines ``add_arguments(parser)`` and ``run(args) -> int`` and wr
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import pkgutil
 
 
@@ -25,4 +26,8 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    if hasattr(args, "no_plot") and not args.no_plot and importlib.util.find_spec("matplotlib") is None:
+        # The GPU machine has no matplotlib: write the CSVs, draw later with `hyvol bench replot`.
+        print("matplotlib is missing: no plots (draw them later with `hyvol bench replot`)", flush=True)
+        args.no_plot = True
     return args.suite_module.run(args)
