@@ -11,6 +11,7 @@ STEPS = [
     ("fig3", ["fig3", "--res", "256", "--backend", "cpu"], 30),
     ("fig5", ["fig5", "--n", "128", "--res", "256", "--backend", "cpu"], 30),
     ("fig1", ["fig1", "--datasets", "nbody-256,aneurism", "--res", "256", "--backend", "cpu"], 20),
+    ("cells", ["cells", "--datasets", "aneurism,bonsai,smoke,nbody-256,nbody-512,nbody-1024"], 20),
     ("accuracy", ["accuracy", "--res", "192", "--backend", "cpu"], 30),
     ("stability", ["stability", "--n", "96", "--res", "128", "--backend", "cpu"], 30),
     ("interactive", ["interactive", "--datasets", "nbody-256", "--edits", "30", "--moves", "30",
