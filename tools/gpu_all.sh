@@ -17,7 +17,7 @@ CMAKE_ARGS="-DCMAKE_CUDA_ARCHITECTURES=${arch:-90}" CMAKE_BUILD_PARALLEL_LEVEL=$
   python3 -m pip install -q --no-build-isolation --no-deps ./native > "$R/build.log" 2>&1 \
   || { tail -40 "$R/build.log"; exit 1; }
 echo "== built in $(( $(date +%s) - t0 )) s"
-(cd /tmp && timeout "$(cap "${TEST_S:-120}" 200)" python3 -m pytest -q -p no:cacheprovider -rs --durations=8 \
+(cd /tmp && timeout "$(cap "${TEST_S:-120}" 200)" python3 -m pytest -q -p no:cacheprovider -rsP --durations=8 \
   "$OLDPWD/tests/gpu" 2>&1 | tee "$R/gpu_tests_$card.log" | tail -40)
 echo "== tests done at $(( $(date +%s) - t0 )) s"
 timeout "$(cap "${BUILD_S:-110}" 90)" python3 -m hyvol bench build --sizes 256,512,1024,2048 --repeat 2 --no-study \

@@ -13,7 +13,9 @@ file(GLOB HYVOL_CUDA_KERNELS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cu)
 add_library(hyvol_cuda_engine STATIC ${HYVOL_CUDA_KERNELS})
 target_include_directories(hyvol_cuda_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 set_target_properties(hyvol_cuda_engine PROPERTIES POSITION_INDEPENDENT_CODE ON CUDA_RUNTIME_LIBRARY Static)
-target_compile_options(hyvol_cuda_engine PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-O3 -lineinfo>)
+# No FMA contraction: the lattice t_k, the ray set-up and the sample positions must round
+# as the Warp CPU kernels round them, or a ray's last sample can come and go between backends.
+target_compile_options(hyvol_cuda_engine PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-O3 -lineinfo -fmad=false>)
 # cudart is linked statically: the wheel then needs only the NVIDIA driver at run time.
 target_link_libraries(hyvol_cuda_engine PUBLIC CUDA::cudart_static)
 

@@ -47,7 +47,7 @@ NB_MODULE(_cuda, m) {
         .def(nb::init<>())
         .def("set_volume", [](hyvol::Engine &e, HostArray data, nb::handle spacing, bool texture, bool linear) {
             if (data.ndim() != 3) throw nb::value_error("volume must be 3-D (nz, ny, nx)");
-            float sp[3] = {nb::cast<float>(spacing[0]), nb::cast<float>(spacing[1]), nb::cast<float>(spacing[2])};
+            double sp[3] = {nb::cast<double>(spacing[0]), nb::cast<double>(spacing[1]), nb::cast<double>(spacing[2])};
             int type = voxel_type(data);
             nb::gil_scoped_release release;
             e.set_volume(data.data(), type, int(data.shape(2)), int(data.shape(1)), int(data.shape(0)), sp,

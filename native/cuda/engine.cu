@@ -108,15 +108,16 @@ void Engine::release_tf() {
     tf_array_ = tf_table_ = nullptr;
 }
 
-void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, const float spacing[3],
+void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, const double spacing[3],
                         bool texture, bool linear) {
     release_volume();
     vol_.nx = nx;
     vol_.ny = ny;
     vol_.nz = nz;
     vol_.type = type;
-    vol_.extent = {nx * spacing[0], ny * spacing[1], nz * spacing[2]};
-    vol_.inv_spacing = {1.0f / spacing[0], 1.0f / spacing[1], 1.0f / spacing[2]};
+    vol_.extent = {float(nx * spacing[0]), float(ny * spacing[1]), float(nz * spacing[2])};
+    vol_.inv_spacing = {float(1.0 / spacing[0]), float(1.0 / spacing[1]), float(1.0 / spacing[2])};
+    for (int a = 0; a < 3; ++a) spacing_[a] = float(spacing[a]);
     // Normalised reads return v / 255, v / 65535, v / 32767 (int16: -32768 reads as -1).
     vol_.hw_scale = type == U8 ? 255.0f : type == U16 ? 65535.0f : type == I16 ? 32767.0f : 1.0f;
     size_t bytes = size_t(nx) * ny * nz * voxel_size(type);
@@ -211,7 +212,8 @@ void Engine::set_grid(int gx, int gy, int gz, int tree_p) {
     grid_.gx = gx;
     grid_.gy = gy;
     grid_.gz = gz;
-    grid_.cell = {kCell / vol_.inv_spacing.x, kCell / vol_.inv_spacing.y, kCell / vol_.inv_spacing.z};
+    // 16 * spacing, as the Warp backend has it: exact in float, so both put the faces on the same floats.
+    grid_.cell = {kCell * spacing_[0], kCell * spacing_[1], kCell * spacing_[2]};
     grid_.tree_p = tree_p;
 }
 

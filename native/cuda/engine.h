@@ -33,8 +33,9 @@ public:
     Engine &operator=(const Engine &) = delete;
 
     // Volume (nz, ny, nx), x fastest. `texture` keeps a 3-D texture (hw filter),
-    // `linear` a copy in linear memory (sw filter).
-    void set_volume(const void *data, int type, int nx, int ny, int nz, const float spacing[3],
+    // `linear` a copy in linear memory (sw filter). The spacing comes in double so that the
+    // extent, 1 / spacing and the cell size round to the floats the Warp backend gets.
+    void set_volume(const void *data, int type, int nx, int ny, int nz, const double spacing[3],
                     bool texture, bool linear);
     void set_tf(const float *rgba, int n, float vmin, float vmax);
     void set_buffer(int which, const void *data, size_t bytes);
@@ -55,6 +56,7 @@ private:
     VolumeDesc vol_{};
     TfDesc tf_{};
     GridDesc grid_{};
+    float spacing_[3] = {1.0f, 1.0f, 1.0f};
     int n_leaves_ = 0;
     void *voxels_ = nullptr;         // linear copy
     void *vol_array_ = nullptr;      // cudaArray_t

@@ -32,13 +32,16 @@ class CudaBackend:
         except self._cuda.DeviceFailure as e:
             raise DeviceError(str(e).splitlines()[0]) from None
 
-    def _same(self, name, host):
+    def _upload(self, name, host, fn, *args):
+        """Run the upload ``fn(*args)`` unless ``host`` is what went up last time under ``name``.
+        The copy is kept only once the upload succeeded, so a failed one is retried."""
         old = self._host.get(name)
         if old is not None and old.shape == host.shape and old.dtype == host.dtype and np.array_equal(old, host):
-            return True
+            return
+        self._host.pop(name, None)
+        self._call(fn, *args)
         self._host[name] = host.copy()
         self.uploads.append(name)
-        return False
 
     def set_volume(self, volume, filters=("sw",)):
         data = volume.data
@@ -58,13 +61,12 @@ class CudaBackend:
 
     def set_tf(self, tf):
         rgba = np.ascontiguousarray(tf.rgba, dtype=np.float32)
-        if not self._same("tf", np.concatenate([rgba.ravel(), np.asarray(tf.range, np.float32)])):
-            self._call(self.engine.set_tf, rgba, float(tf.range[0]), float(tf.range[1]))
+        self._upload("tf", np.concatenate([rgba.ravel(), np.asarray(tf.range, np.float32)]),
+                     self.engine.set_tf, rgba, float(tf.range[0]), float(tf.range[1]))
 
     def _buffer(self, name, which, host):
         host = np.ascontiguousarray(host)
-        if not self._same(name, host):
-            self._call(self.engine.set_buffer, which, host)
+        self._upload(name, host, self.engine.set_buffer, which, host)
 
     def set_index(self, index, method):
         if method in ("grid", "hybrid-mm"):

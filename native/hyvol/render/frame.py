@@ -22,6 +22,10 @@ FILTERS = ("sw", "hw")
 # samples sit at least half a voxel inside every leaf and occupied cell (the exact
 # classification's apron), so this only has to cover float rounding at shared faces.
 EPS_VOXELS = 1e-3
+# ... and that rounding grows with t: float32 face crossings far from the eye (a 2048^3
+# volume seen from afar, t ~ 1e4) are off by a few ulp(t), about 1e-3 there. 2^-18 of the
+# farthest t is 32 ulps, still far below half a voxel.
+EPS_OF_T = 2.0 ** -18
 
 
 @dataclass
@@ -68,12 +72,15 @@ def frame_params(camera, volume, step: float, ert: float) -> FrameParams:
     spacing = np.asarray(volume.spacing, dtype=np.float64)
     u, v, w = camera.frame
     h = float(min(spacing))
+    eye = np.asarray(camera.eye, dtype=np.float64)
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * np.asarray(volume.extent)
+    t_far = float(np.linalg.norm(corners - eye, axis=1).max())
     return FrameParams(
-        eye=np.asarray(camera.eye, dtype=np.float64), u=u, v=v, w=w, plane=camera.plane(),
+        eye=eye, u=u, v=v, w=w, plane=camera.plane(),
         ortho=camera.projection == "orthographic", window=camera.window,
         extent=np.asarray(volume.extent, dtype=np.float64), inv_spacing=1.0 / spacing,
         dims=volume.dims, dt=step * h, step=step, ert=ert if ert < 1.0 else 2.0,
-        eps=EPS_VOXELS * h)
+        eps=max(EPS_VOXELS * h, EPS_OF_T * t_far))
 
 
 def sorted_leaf_boxes(index, camera, volume) -> np.ndarray:
