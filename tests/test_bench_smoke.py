@@ -49,6 +49,24 @@ def test_table1(tmp_path, data_dir):
     assert list(tmp_path.glob("table1_*.png"))
 
 
+def test_cells_cover_the_non_empty_volume_and_shrink_with_the_edge(tmp_path, data_dir):
+    import hyvol
+    _run("cells", tmp_path, "--datasets", "nbody-64,bonsai", "--data", data_dir)
+    rows = _csv(tmp_path, "cells")
+    for d in ("nbody-64", "bonsai"):
+        rs = sorted((r for r in rows if r["dataset"] == d), key=lambda r: -int(r["cell"]))
+        ratios = [float(r["cell_volume_over_nonempty"]) for r in rs]
+        # Halving the edge nests the grids: occupied cells never cover less than the non-empty
+        # voxel cells, and never more than the coarser grid did.
+        assert all(x >= 1.0 for x in ratios) and all(a >= b for a, b in zip(ratios, ratios[1:])), ratios
+    from hyvol.bench import _scenes
+    vol = _scenes.load("bonsai", data_dir)
+    index = hyvol.build(vol, _scenes.tf_for(vol), "hybrid-pc")
+    row16 = next(r for r in rows if r["dataset"] == "bonsai" and int(r["cell"]) == 16)
+    assert int(row16["occupied_cells"]) == int(index.cell_occupied.sum())
+    assert list(tmp_path.glob("cells_*.png"))
+
+
 def test_fig4(tmp_path):
     _run("fig4", tmp_path, "--datasets", "nbody-32", "--repeat", "1")
     rows = _csv(tmp_path, "fig4")
