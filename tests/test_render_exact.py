@@ -133,3 +133,20 @@ def test_every_method_equals_naive_cpu(volumes, scene):
         assert st["method"] == method and st["backend"] == "cpu"
         if tf_kind == "clear":
             assert not c["samples"].any() and not img.any()
+
+
+def test_every_method_equals_naive_from_far_away(volumes):
+    # Tens of thousands of voxels from the eye, float32 face crossings are off by several
+    # 1e-3 voxel: the widening must grow with t so that no leaf or cell face drops a sample.
+    vol = volumes["nbody"]
+    tf = spike_tf(vol)
+    c = np.asarray(vol.extent) / 2
+    d = np.array([0.71, -0.55, 0.43]) / np.linalg.norm([0.71, -0.55, 0.43])
+    for dist in (1e4, 6e4):
+        cam = Camera.look_at(c + d * dist, c, (0, 0, 1), 48, 48, fovy_deg=float(np.degrees(2 * np.arctan(70 / dist))))
+        naive, _, nc = hyvol.render(vol, tf, cam, method="naive", backend="cpu", ert=1.0, counters=True)
+        assert naive[..., 3].max() > 0.01
+        for method in SKIPPING:
+            img, _, cnt = hyvol.render(vol, tf, cam, method=method, backend="cpu", ert=1.0, counters=True)
+            assert np.abs(img - naive).max() <= 1e-5, (dist, method)
+            assert np.array_equal(cnt["nonempty"], nc["nonempty"]), (dist, method)

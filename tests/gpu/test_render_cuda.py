@@ -197,3 +197,21 @@ def test_out_of_gpu_memory_is_one_line(vols, tmp_path):
                              Camera.orbit(vols["nbody"], width=16, height=16), method="naive", backend="cuda")
     assert img.shape == (16, 16, 4)
     assert _cuda.device_status()[0]
+
+
+@pytest.mark.parametrize("filt", ["sw", "hw"])
+def test_every_method_equals_naive_from_far_away_on_cuda(vols, filt):
+    from test_render_exact import spike_tf
+    vol = vols["nbody"]
+    tf = spike_tf(vol)
+    c = np.asarray(vol.extent) / 2
+    d = np.array([0.71, -0.55, 0.43]) / np.linalg.norm([0.71, -0.55, 0.43])
+    for dist in (1e4, 6e4):
+        cam = Camera.look_at(c + d * dist, c, (0, 0, 1), 64, 64, fovy_deg=float(np.degrees(2 * np.arctan(90 / dist))))
+        naive, _, nc = hyvol.render(vol, tf, cam, method="naive", backend="cuda", filter=filt, ert=1.0, counters=True)
+        assert naive[..., 3].max() > 0.01
+        for method in SKIPPING:
+            img, _, cnt = hyvol.render(vol, tf, cam, method=method, backend="cuda", filter=filt, ert=1.0,
+                                       counters=True)
+            assert np.abs(img - naive).max() <= 1e-5, (dist, method)
+            assert np.array_equal(cnt["nonempty"], nc["nonempty"]), (dist, method)
