@@ -72,6 +72,24 @@ def test_sparse_scene_skips_and_edits_favour_cheap_updates(nbody):
     assert c1["grid"] - c0["grid"] < 0.01 * (c1["hybrid-pc"] - c0["hybrid-pc"])
 
 
+def test_edited_workloads_pay_the_probes_own_update(nbody):
+    tf = T.default_for(nbody)
+    probe = hyvol.build(nbody, tf, "hybrid-pc")
+    before = {k: np.array(getattr(probe, k)) for k in ("leaves", "nodes", "cell_occupied")}
+    ms = auto.probe_update_ms(probe)
+    assert ms > 0
+    # the forced update re-derives the occupancy and lands where the build did
+    for k, v in before.items():
+        assert np.array_equal(getattr(probe, k), v), k
+    f, samples = auto.features(probe), auto.frame_samples(nbody)
+    static = auto.costs(f, samples, 0.0, "cpu", ms)
+    edited = auto.costs(f, samples, 1.0, "cpu", ms)
+    u = auto.PARAMS["cpu"]["update_ns_per_voxel_thread"]
+    for m in METHODS:
+        assert edited[m] - static[m] == pytest.approx(ms * u[m] / u["hybrid-pc"]), m
+    assert edited["naive"] == static["naive"]
+
+
 def test_pick_prefers_the_simpler_on_a_near_tie():
     cost = {m: 10.0 for m in auto.ORDER}
     cost["kd-deep"] = 10.0 * (1 - auto.SIMPLER_WITHIN / 2)

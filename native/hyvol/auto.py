@@ -19,7 +19,8 @@ time of ``update_tf`` times the TF changes per frame::
   that are not empty; the range tree alone for ``grid``.
 
 Every feature comes from one probe build of ``hybrid-pc`` (classification, SVTs, shallow
-tree, occupancy bits), which is kept when it is the pick. The constants were fitted by
+tree, occupancy bits), which is kept when it is the pick; for an edited workload the probe
+also times one forced ``update_tf``, which replaces the per-voxel update model. The constants were fitted by
 ``hyvol bench auto --fit`` on this project's benchmark scenes (bench/results/auto_*.csv);
 ``cuda`` uses the CPU fit's structure costs with the GPU's sample rate.
 Ties within ``SIMPLER_WITHIN`` go to the simpler structure.
@@ -92,16 +93,26 @@ def frame_samples(volume, camera=None, step: float = 1.0) -> float:
     return float(chord.sum() / dt) * 64.0
 
 
-def costs(f: dict, samples: float, edits_per_frame: float = 0.0, backend: str = "cpu") -> dict:
-    """Predicted ms per frame of every method for this workload."""
+def costs(f: dict, samples: float, edits_per_frame: float = 0.0, backend: str = "cpu",
+          probe_update_ms: float | None = None) -> dict:
+    """Predicted ms per frame of every method for this workload.
+
+    ``probe_update_ms``: the probe's own ``update_tf`` time, measured on this scene. Where it is
+    given, each method's update is that time scaled by the fitted ratio of the method's update
+    cost to ``hybrid-pc``'s, in place of the per-voxel model (which misses the volume's type:
+    float volumes classify every voxel, 8-bit ones look up their bricks' value ranges)."""
     p = PARAMS[backend]
     s0, s1 = p["ns_per_sample"]
     naive_ms = s0 * (f["voxels"] / 256 ** 3) ** s1 * samples * 1e-6
+    u = p["update_ns_per_voxel_thread"]
     out = {}
     for m in ORDER:
         c, q = p["frame"][m]
         frame = naive_ms * c * max(remaining_fraction(m, f), 1e-6) ** q
-        upd = p["update_ns_per_voxel_thread"][m] * f["voxels"] * f["cell_fraction"] / max(1, f["threads"]) * 1e-6
+        if probe_update_ms is not None:
+            upd = probe_update_ms * u[m] / u["hybrid-pc"]
+        else:
+            upd = u[m] * f["voxels"] * f["cell_fraction"] / max(1, f["threads"]) * 1e-6
         out[m] = frame + edits_per_frame * upd
     return out
 
@@ -140,8 +151,17 @@ def choose_with_probe(volume, tf, camera=None, edits_per_frame: float = 0.0, bac
     e = _edits(edits_per_frame)
     backend = _backend(backend)
     probe = build(volume, tf, "hybrid-pc")
-    cost = costs(features(probe), frame_samples(probe.volume, camera, step), e, backend)
+    # With edits, time one on the probe itself (a few ms to a few hundred at 2048^3): the
+    # update is what an edited workload pays on top of its frames.
+    update_ms = probe_update_ms(probe) if e > 0 else None
+    cost = costs(features(probe), frame_samples(probe.volume, camera, step), e, backend, update_ms)
     return pick(cost), probe, cost
+
+
+def probe_update_ms(probe) -> float:
+    """One forced ``update_tf`` of the probe with its own TF: what an edit that moves the
+    occupancy costs on this scene (the probe ends as it was)."""
+    return float(probe.update_tf(probe.tf, force=True).stats["update_ms"])
 
 
 def choose(volume, tf, camera=None, edits_per_frame: float = 0.0, backend=None, step: float = 1.0) -> str:

@@ -203,14 +203,17 @@ class Index:
             self.cell_occupied = _core.cell_occupied(bricks, CELL)
             times["grid_ms"] = _ms(t)
 
-    def update_tf(self, tf: TransferFunction) -> "Index":
-        """Re-derive what depends on the TF, nothing else; the result equals a fresh build."""
+    def update_tf(self, tf: TransferFunction, force: bool = False) -> "Index":
+        """Re-derive what depends on the TF, nothing else; the result equals a fresh build.
+
+        ``force``: re-derive the occupancy even where the edit leaves it as it is (which times
+        what an edit that moves it costs, as ``auto`` does on its probe)."""
         t0 = time.perf_counter()
         self.tf = _as_tf(tf)
         if self.method in _MINMAX:
             self._times["grid_ms"] = 0.0       # the min-max grid depends on the volume only
         build_ms = self.stats["build_ms"]
-        self._apply_tf(self.tf, force=False)
+        self._apply_tf(self.tf, force=force)
         self._finish_stats()
         self.stats["build_ms"] = build_ms
         self.stats["update_ms"] = _ms(t0)

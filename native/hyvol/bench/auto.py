@@ -35,6 +35,7 @@ def measure(vol, tf, cam, args) -> list[dict]:
     edited = _scenes.tf_edit(tf)
     probe = hyvol.build(vol, tf, "hybrid-pc")
     f = auto.features(probe)
+    f["probe_update_ms"] = auto.probe_update_ms(probe)
     samples = auto.frame_samples(vol, cam)
     rows, r = [], None
     for method in _scenes.METHODS:
@@ -68,7 +69,8 @@ def evaluate(scene_rows: list[dict], backend: str) -> list[dict]:
     # Minima of the repeats: this host's cores are shared, and the minimum is what a frame
     # costs when nothing else runs.
     for workload, key, edits in (("static", "static_ms_min", 0.0), ("edited", "edited_ms_min", 1.0)):
-        cost = auto.costs(f, scene_rows[0]["samples_model"], edits, backend)
+        cost = auto.costs(f, scene_rows[0]["samples_model"], edits, backend,
+                          scene_rows[0].get("probe_update_ms") if edits > 0 else None)
         pick = auto.pick(cost)
         meas = {r["method"]: r[key] for r in scene_rows}
         best = min(meas, key=meas.get)
