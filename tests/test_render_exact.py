@@ -135,15 +135,21 @@ def test_every_method_equals_naive_cpu(volumes, scene):
             assert not c["samples"].any() and not img.any()
 
 
+def far_cameras(vol, res, half_width):
+    """``(distance, camera)``: 10^4 and 6*10^4 voxels from the centre, framing ``half_width``."""
+    c = np.asarray(vol.extent) / 2
+    d = np.array([0.71, -0.55, 0.43]) / np.linalg.norm([0.71, -0.55, 0.43])
+    for dist in (1e4, 6e4):
+        fov = float(np.degrees(2 * np.arctan(half_width / dist)))
+        yield dist, Camera.look_at(c + d * dist, c, (0, 0, 1), res, res, fovy_deg=fov)
+
+
 def test_every_method_equals_naive_from_far_away(volumes):
     # Tens of thousands of voxels from the eye, float32 face crossings are off by several
     # 1e-3 voxel: the widening must grow with t so that no leaf or cell face drops a sample.
     vol = volumes["nbody"]
     tf = spike_tf(vol)
-    c = np.asarray(vol.extent) / 2
-    d = np.array([0.71, -0.55, 0.43]) / np.linalg.norm([0.71, -0.55, 0.43])
-    for dist in (1e4, 6e4):
-        cam = Camera.look_at(c + d * dist, c, (0, 0, 1), 48, 48, fovy_deg=float(np.degrees(2 * np.arctan(70 / dist))))
+    for dist, cam in far_cameras(vol, 48, 70):
         naive, _, nc = hyvol.render(vol, tf, cam, method="naive", backend="cpu", ert=1.0, counters=True)
         assert naive[..., 3].max() > 0.01
         for method in SKIPPING:

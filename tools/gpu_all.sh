@@ -14,11 +14,7 @@ left() { echo $(( total - ($(date +%s) - t0) )); }
 cap() { local l; l=$(( $(left) - ${2:-0} )); (( l < 1 )) && l=1; (( l < $1 )) && echo "$l" || echo "$1"; }
 nvidia-smi --query-gpu=name,driver_version,memory.total,compute_cap --format=csv,noheader | tee "$R/card.txt"
 card=$(head -1 "$R/card.txt" | tr 'A-Z' 'a-z' | grep -o 'h[0-9]00' || echo gpu)
-arch=$(nvidia-smi --query-gpu=compute_cap --format=csv,noheader | head -1 | tr -d .)
-CMAKE_ARGS="-DCMAKE_CUDA_ARCHITECTURES=${arch:-90}" CMAKE_BUILD_PARALLEL_LEVEL=$(nproc) \
-  python3 -m pip install -q --no-build-isolation --no-deps ./native > "$R/build.log" 2>&1 \
-  || { tail -40 "$R/build.log"; exit 1; }
-echo "== built in $(( $(date +%s) - t0 )) s"
+bash tools/gpu_build.sh "$R/build.log" || exit 1
 (cd /tmp && timeout "$(cap "${TEST_S:-120}" "${TEST_RESERVE:-200}")" python3 -m pytest -q -p no:cacheprovider -rsP --durations=8 \
   "$OLDPWD/tests/gpu" 2>&1 | tee "$R/gpu_tests_$card.log" | tail -40)
 echo "== tests done at $(( $(date +%s) - t0 )) s"

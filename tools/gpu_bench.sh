@@ -7,12 +7,7 @@ cd "$(dirname "$0")/.."
 export PYTHONUNBUFFERED=1 HYVOL_DATA=${HYVOL_DATA:-$PWD/gpu-data}
 OUT=${OUT:-$PWD/gpu-out}; mkdir -p "$OUT/results"
 if ! (cd /tmp && python3 -c "import sys; from hyvol.render import cuda_status; sys.exit(not cuda_status()[0])") 2>/dev/null; then
-  arch=$(nvidia-smi --query-gpu=compute_cap --format=csv,noheader | head -1 | tr -d .)
-  t0=$(date +%s)
-  CMAKE_ARGS="-DCMAKE_CUDA_ARCHITECTURES=${arch:-90}" CMAKE_BUILD_PARALLEL_LEVEL=$(nproc) \
-    python3 -m pip install -q --no-build-isolation --no-deps ./native > "$OUT/build.log" 2>&1 \
-    || { tail -40 "$OUT/build.log"; exit 1; }
-  echo "build $(( $(date +%s) - t0 )) s"
+  bash tools/gpu_build.sh "$OUT/build.log" || exit 1
 fi
 python3 -m hyvol bench gpu --data "$HYVOL_DATA" --results "$OUT/results" --budget "${BUDGET:-470}" ${ONLY:+--only "$ONLY"} 2>&1 \
   | tee "$OUT/bench_gpu.log"

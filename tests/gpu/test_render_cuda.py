@@ -201,13 +201,10 @@ def test_out_of_gpu_memory_is_one_line(vols, tmp_path):
 
 @pytest.mark.parametrize("filt", ["sw", "hw"])
 def test_every_method_equals_naive_from_far_away_on_cuda(vols, filt):
-    from test_render_exact import spike_tf
+    from test_render_exact import far_cameras, spike_tf
     vol = vols["nbody"]
     tf = spike_tf(vol)
-    c = np.asarray(vol.extent) / 2
-    d = np.array([0.71, -0.55, 0.43]) / np.linalg.norm([0.71, -0.55, 0.43])
-    for dist in (1e4, 6e4):
-        cam = Camera.look_at(c + d * dist, c, (0, 0, 1), 64, 64, fovy_deg=float(np.degrees(2 * np.arctan(90 / dist))))
+    for dist, cam in far_cameras(vol, 64, 90):
         naive, _, nc = hyvol.render(vol, tf, cam, method="naive", backend="cuda", filter=filt, ert=1.0, counters=True)
         assert naive[..., 3].max() > 0.01
         for method in SKIPPING:

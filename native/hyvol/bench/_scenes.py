@@ -215,6 +215,22 @@ class Sink:
         print(f"wrote {len(full)} rows to {self.path}", flush=True)
 
 
+def run_per_dataset(args, suite: str, rows_for, plot) -> int:
+    """A suite whose rows come one dataset at a time from ``rows_for(name, volume, tf)``:
+    written as they come, then ``plot(rows, png, fields)`` unless ``--no-plot``."""
+    fields = machine_fields()
+    rows, sink = [], Sink(args, suite, fields)
+    for name in names(args.datasets):
+        vol = load(name, args.data)
+        new = rows_for(name, vol, tf_for(vol))
+        sink.add(new)
+        rows += new
+        del vol
+    if not args.no_plot:
+        plot(rows, png_path(args, suite, fields), fields)
+    return 0
+
+
 def png_path(args, suite: str, fields, stem: str | None = None) -> pathlib.Path:
     return results_dir(args.results) / f"{stem or suite}_{tag(args, fields)}.png"
 

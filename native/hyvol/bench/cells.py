@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 
 from . import _plots, _scenes
-from ._common import machine_fields
 
 EDGES = (32, 16, 8, 4, 2)
 
@@ -41,17 +40,7 @@ def rows_for(name, vol, tf) -> list[dict]:
 
 
 def run(args) -> int:
-    fields = machine_fields()
-    rows, sink = [], _scenes.Sink(args, "cells", fields)
-    for name in _scenes.names(args.datasets):
-        vol = _scenes.load(name, args.data)
-        new = rows_for(name, vol, _scenes.tf_for(vol))
-        sink.add(new)
-        rows += new
-        del vol
-    if not args.no_plot:
-        _plot(rows, _scenes.png_path(args, "cells", fields), fields)
-    return 0
+    return _scenes.run_per_dataset(args, "cells", rows_for, _plot)
 
 
 def _plot(rows, path, fields):

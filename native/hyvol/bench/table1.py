@@ -8,7 +8,6 @@ classification of docs/ARCHITECTURE.md), which is a little above the per-voxel f
 from __future__ import annotations
 
 from . import _plots, _scenes
-from ._common import machine_fields
 
 TREES = ("kd-shallow", "kd-deep")
 
@@ -31,17 +30,7 @@ def rows_for(name, vol, tf) -> list[dict]:
 
 
 def run(args) -> int:
-    fields = machine_fields()
-    rows, sink = [], _scenes.Sink(args, "table1", fields)
-    for name in _scenes.names(args.datasets):
-        vol = _scenes.load(name, args.data)
-        new = rows_for(name, vol, _scenes.tf_for(vol))
-        sink.add(new)
-        rows += new
-        del vol
-    if not args.no_plot:
-        _plot(rows, _scenes.png_path(args, "table1", fields), fields)
-    return 0
+    return _scenes.run_per_dataset(args, "table1", rows_for, _plot)
 
 
 def _plot(rows, path, fields):
