@@ -210,18 +210,20 @@ __device__ inline float range_max(const TfDesc &tf, const float *tree, int P, fl
 }
 
 template <int M>
-__device__ inline bool cell_full(const LaunchArgs &A, const float *tree, int cx, int cy, int cz) {
-    size_t i = (size_t(cz) * A.grid.gy + cy) * A.grid.gx + cx;
+__device__ inline bool cell_full(const LaunchArgs &A, const float *tree, int cell) {
     if constexpr (M == HYBRID_PC) {
-        return __ldg(A.occupied + i) != 0;
+        return __ldg(A.occupied + cell) != 0;
     } else {
-        float2 mm = __ldg(A.minmax + i);
+        float2 mm = __ldg(A.minmax + cell);
         return range_max(A.tf, tree, A.grid.tree_p, mm.x, mm.y) > 0.0f;
     }
 }
 
 // Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones.
-// Scalars per axis, not arrays, so the state stays in registers.
+// Scalars per axis, not arrays, so the state stays in registers. A step costs a multiply by
+// the ray's reciprocal direction (no division) and an add to the cell's flat index: the DDA
+// is most of a sparse frame's time. Its boundaries are off the exact ones by a few ulps of t,
+// far inside eps, which march_interval widens every interval by.
 template <int M, bool HW, bool COUNT, typename T>
 __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, const LaunchArgs &A,
                                    const float *tree) {
@@ -235,9 +237,13 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
     const int sx = d.x > 0.0f ? 1 : (d.x < 0.0f ? -1 : 0);
     const int sy = d.y > 0.0f ? 1 : (d.y < 0.0f ? -1 : 0);
     const int sz = d.z > 0.0f ? 1 : (d.z < 0.0f ? -1 : 0);
-    float tnx = sx ? (float(sx > 0 ? cx + 1 : cx) * ex - o.x) / d.x : 3.0e38f;
-    float tny = sy ? (float(sy > 0 ? cy + 1 : cy) * ey - o.y) / d.y : 3.0e38f;
-    float tnz = sz ? (float(sz > 0 ? cz + 1 : cz) * ez - o.z) / d.z : 3.0e38f;
+    const float rx = sx ? 1.0f / d.x : 0.0f, ry = sy ? 1.0f / d.y : 0.0f, rz = sz ? 1.0f / d.z : 0.0f;
+    float tnx = sx ? (float(sx > 0 ? cx + 1 : cx) * ex - o.x) * rx : 3.0e38f;
+    float tny = sy ? (float(sy > 0 ? cy + 1 : cy) * ey - o.y) * ry : 3.0e38f;
+    float tnz = sz ? (float(sz > 0 ? cz + 1 : cz) * ez - o.z) * rz : 3.0e38f;
+    // A cell count past 2^31 would need a volume of 2^43 voxels.
+    int cell = (cz * g.gy + cy) * g.gx + cx;
+    const int dy = sy * g.gx, dz = sz * g.gx * g.gy;
     float t = ta;
     while (t < tb && !acc.done) {
         int ax = 0;
@@ -246,20 +252,23 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
         if (tnz < tmin) { tmin = tnz; ax = 2; }
         float te = fminf(tmin, tb);
         if (COUNT) acc.steps++;
-        if (cell_full<M>(A, tree, cx, cy, cz)) march_interval<HW, COUNT, T>(acc, r, t, te, A);
+        if (cell_full<M>(A, tree, cell)) march_interval<HW, COUNT, T>(acc, r, t, te, A);
         t = te;
         if (ax == 0) {
             cx += sx;
             if (cx < 0 || cx >= g.gx) break;
-            tnx = (float(sx > 0 ? cx + 1 : cx) * ex - o.x) / d.x;
+            cell += sx;
+            tnx = (float(sx > 0 ? cx + 1 : cx) * ex - o.x) * rx;
         } else if (ax == 1) {
             cy += sy;
             if (cy < 0 || cy >= g.gy) break;
-            tny = (float(sy > 0 ? cy + 1 : cy) * ey - o.y) / d.y;
+            cell += dy;
+            tny = (float(sy > 0 ? cy + 1 : cy) * ey - o.y) * ry;
         } else {
             cz += sz;
             if (cz < 0 || cz >= g.gz) break;
-            tnz = (float(sz > 0 ? cz + 1 : cz) * ez - o.z) / d.z;
+            cell += dz;
+            tnz = (float(sz > 0 ? cz + 1 : cz) * ez - o.z) * rz;
         }
     }
 }

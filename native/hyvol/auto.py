@@ -49,7 +49,16 @@ PARAMS = {
                                        "hybrid-pc": 4.327},
     },
 }
-PARAMS["cuda"] = {**PARAMS["cpu"], "ns_per_sample": (0.0125, 0.0)}     # ~80 G samples/s
+# Fitted by `hyvol bench auto --fit` on one H100 with 16 host cores (CUDA backend, hw filter,
+# 2160^2), 20 scenes (bench/results/auto_fit_h100-16c.json): the frame costs.
+PARAMS["cuda"] = {
+    "ns_per_sample": (0.0062, 0.0268),
+    "frame": {"naive": (1.0, 0.0), "grid": (1.0074, 0.6095), "kd-shallow": (1.0, 0.8222),
+              "kd-deep": (1.0, 0.4942), "hybrid-mm": (1.0048, 0.6872), "hybrid-pc": (1.0, 0.7358)},
+    # A TF update runs on the host for either backend (the GPU adds only the upload), so it
+    # keeps the CPU's fitted ratios: the GPU run's 128^3 scenes are too small to separate them.
+    "update_ns_per_voxel_thread": PARAMS["cpu"]["update_ns_per_voxel_thread"],
+}
 
 
 def features(index) -> dict:

@@ -34,7 +34,7 @@ def _row(vol, cam, method, filt, threads, ms, st, cst, build_ms):
     samples, oracle = cst["samples"], cst["oracle"]
     return {**_scenes.describe(vol), "res": cam.width, "method": method, "backend": st["backend"],
             "filter": filt, "threads": threads or "", "step": st["step"], "ert": st["ert"], "ms": ms,
-            "ms_min": st["ms_min"], "fps": 1e3 / ms if ms > 0 else "", "samples": samples, "oracle": oracle,
+            "ms_min": st["ms_min"], "frame_ms": st["frame_ms"], "fps": 1e3 / ms if ms > 0 else "", "samples": samples, "oracle": oracle,
             "samples_per_oracle": samples / oracle if oracle else "", "steps": cst["steps"],
             "gsamples_per_s": samples / ms / 1e6 if ms > 0 else "", "build_ms": build_ms,
             "leaves": st["leaves"], "nodes": st["nodes"], "index_bytes": st["index_bytes"],

@@ -29,7 +29,7 @@ def read_rows(path) -> list[dict]:
 
 
 def replot(path: pathlib.Path) -> pathlib.Path | None:
-    from . import accuracy, auto, fig1, fig3, fig4, fig5, interactive, render, stability, table1
+    from . import accuracy, auto, build, fig1, fig3, fig4, fig5, interactive, render, stability, table1
     from ._common import machine_fields
     png = path.with_suffix(".png")
     if path.suffix == ".npz":
@@ -54,8 +54,10 @@ def replot(path: pathlib.Path) -> pathlib.Path | None:
         fig3._plot(rows, png, fields, methods)
     elif suite == "fig5":
         fig5._plot(rows, png, fields, methods)
-    elif suite in ("fig4", "build"):
+    elif suite == "fig4":
         fig4._plot(rows, png, fields)
+    elif suite == "build" and "case" in rows[0]:
+        build._plot_times(rows, png)
     elif suite == "accuracy":
         accuracy._plot(rows, png, fields)
     elif suite == "stability":

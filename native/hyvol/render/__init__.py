@@ -137,19 +137,24 @@ class Renderer:
         if not isinstance(camera, Camera):
             raise CameraError("camera must be a hyvol.Camera (Camera.load or Camera.from_json)")
         step, ert = check_options(self.method, self.filter, step, ert)
+        t0 = time.perf_counter()
         fp = frame_params(camera, self.volume, step, ert)
         if "leaves" in NEEDS[self.method]:
             self.backend.set_leaves(sorted_leaf_boxes(self.index, camera, self.volume))
         rgba, counts, ms = self.backend.render(fp, self.method, self.volume, counters, self.filter)
-        return rgba, self._stats(fp, ms, counts), counts
+        frame_ms = (time.perf_counter() - t0) * 1e3
+        return rgba, self._stats(fp, ms, counts, frame_ms), counts
 
-    def _stats(self, fp, ms, counts):
+    def _stats(self, fp, ms, counts, frame_ms):
         ist = dict(getattr(self.index, "stats", {}) or {}) if NEEDS[self.method] else {}
         h, w = fp.shape
         return {
             "method": self.method, "backend": self.backend.name, "filter": self.filter,
             "step": fp.step, "ert": fp.ert if fp.ert <= 1 else 1.0, "width": w, "height": h,
             "build_ms": float(self.build_ms), "render_ms": float(ms),
+            # beyond DESIGN.md §7: the whole call on the host clock (leaf order, upload, march,
+            # and on CUDA the image's copy to the host, which render_ms leaves out)
+            "frame_ms": float(frame_ms),
             "samples": int(counts["samples"].sum(dtype=np.int64)) if counts else None,
             "steps": int(counts["steps"].sum(dtype=np.int64)) if counts else None,
             # beyond DESIGN.md §7: samples with alpha > 0, the oracle an exact method meets

@@ -247,13 +247,17 @@ def cell_full(method: int, tf: Tf, g: Grid, cx: int, cy: int, cz: int):
 @wp.func
 def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g: Grid,
                 vol: wp.array3d(dtype=Any), tf: Tf, table: wp.array(dtype=wp.vec4)):
-    """Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones."""
+    """Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones.
+
+    A step multiplies by the ray's reciprocal direction instead of dividing, as the CUDA
+    kernel does: the boundaries are off the exact ones by a few ulps of t, far inside eps."""
     out = acc
     if ta >= tb or out.done == 1:
         return out
     p = r.o + r.d * ta
     c = wp.vec3i(0, 0, 0)
     stp = wp.vec3i(0, 0, 0)
+    rd = wp.vec3(0.0, 0.0, 0.0)
     tn = wp.vec3(3.0e38, 3.0e38, 3.0e38)
     for ax in range(3):
         ci = wp.clamp(int(wp.floor(p[ax] / g.cell[ax])), 0, g.dims[ax] - 1)
@@ -261,10 +265,12 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
         d = r.d[ax]
         if d > 0.0:
             stp[ax] = 1
-            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) / d
+            rd[ax] = 1.0 / d
+            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) * rd[ax]
         elif d < 0.0:
             stp[ax] = -1
-            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) / d
+            rd[ax] = 1.0 / d
+            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) * rd[ax]
     t = ta
     while t < tb and out.done == 0:
         ax = int(0)
@@ -282,9 +288,9 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
             break
         c[ax] = ci
         if stp[ax] > 0:
-            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) / r.d[ax]
+            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) * rd[ax]
         else:
-            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) / r.d[ax]
+            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) * rd[ax]
     return out
 
 
