@@ -33,6 +33,7 @@ struct LaunchArgs {
 
 struct Ray {
     float3 o, d;
+    float3 inv;    // 1 / d per axis (0 where d is 0): boxes and cell walls cost a multiply
     float t0, t1;  // t_enter, t_exit
 };
 
@@ -45,6 +46,10 @@ struct Acc {
 
 __device__ inline float3 f3(Vec3 v) { return make_float3(v.x, v.y, v.z); }
 __device__ inline float comp(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y : v.z); }
+
+// Below 1e-30 a direction is taken as parallel to the axis: its 1/d would overflow, and no
+// crossing it could reach lies within float range of the volume.
+__device__ inline float inverse(float d) { return fabsf(d) >= 1e-30f ? 1.0f / d : 0.0f; }
 
 __device__ inline Ray make_ray(const FrameDesc &f, const VolumeDesc &vol, int px, int py) {
     float a = (float(px) + 0.5f) * f.sx + f.ox;
@@ -75,19 +80,22 @@ __device__ inline Ray make_ray(const FrameDesc &f, const VolumeDesc &vol, int px
     }
     r.t0 = t0;
     r.t1 = t1;
+    r.inv = make_float3(inverse(r.d.x), inverse(r.d.y), inverse(r.d.z));
     return r;
 }
 
-// The ray's interval inside [lo, hi], clipped to the volume's [t0, t1].
+// The ray's interval inside [lo, hi], clipped to the volume's [t0, t1]. Multiplying by 1/d
+// puts its ends a few ulps of t off the exact ones, far inside eps (the volume's own
+// [t0, t1], which fixes the sample lattice, is divided exactly in make_ray).
 __device__ inline float2 box_hit(const Ray &r, const float *lo, const float *hi) {
     float t0 = r.t0, t1 = r.t1;
 #pragma unroll
     for (int ax = 0; ax < 3; ++ax) {
-        float o = comp(r.o, ax), d = comp(r.d, ax);
-        if (d == 0.0f) {
+        float o = comp(r.o, ax), iv = comp(r.inv, ax);
+        if (iv == 0.0f) {
             if (o < lo[ax] || o > hi[ax]) t1 = -1.0f;
         } else {
-            float ta = (lo[ax] - o) / d, tb = (hi[ax] - o) / d;
+            float ta = (lo[ax] - o) * iv, tb = (hi[ax] - o) * iv;
             t0 = fmaxf(t0, fminf(ta, tb));
             t1 = fminf(t1, fmaxf(ta, tb));
         }
@@ -234,10 +242,10 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
     int cx = min(max(int(floorf((o.x + d.x * ta) / ex)), 0), g.gx - 1);
     int cy = min(max(int(floorf((o.y + d.y * ta) / ey)), 0), g.gy - 1);
     int cz = min(max(int(floorf((o.z + d.z * ta) / ez)), 0), g.gz - 1);
-    const int sx = d.x > 0.0f ? 1 : (d.x < 0.0f ? -1 : 0);
-    const int sy = d.y > 0.0f ? 1 : (d.y < 0.0f ? -1 : 0);
-    const int sz = d.z > 0.0f ? 1 : (d.z < 0.0f ? -1 : 0);
-    const float rx = sx ? 1.0f / d.x : 0.0f, ry = sy ? 1.0f / d.y : 0.0f, rz = sz ? 1.0f / d.z : 0.0f;
+    const float rx = r.inv.x, ry = r.inv.y, rz = r.inv.z;
+    const int sx = rx > 0.0f ? 1 : (rx < 0.0f ? -1 : 0);
+    const int sy = ry > 0.0f ? 1 : (ry < 0.0f ? -1 : 0);
+    const int sz = rz > 0.0f ? 1 : (rz < 0.0f ? -1 : 0);
     float tnx = sx ? (float(sx > 0 ? cx + 1 : cx) * ex - o.x) * rx : 3.0e38f;
     float tny = sy ? (float(sy > 0 ? cy + 1 : cy) * ey - o.y) * ry : 3.0e38f;
     float tnz = sz ? (float(sz > 0 ? cz + 1 : cz) * ez - o.z) * rz : 3.0e38f;

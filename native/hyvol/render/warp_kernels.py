@@ -58,6 +58,7 @@ class Acc:
 class Ray:
     o: wp.vec3
     d: wp.vec3
+    inv: wp.vec3      # 1 / d per axis (0 where d is 0): boxes and cell walls cost a multiply
     t0: float         # t_enter
     t1: float         # t_exit
 
@@ -90,23 +91,29 @@ def make_ray(f: Frame, px: int, py: int):
             t1 = wp.min(t1, wp.max(ta, tb))
     r.t0 = t0
     r.t1 = t1
+    # Below 1e-30 a direction is taken as parallel to the axis: its 1/d would overflow, and
+    # no crossing it could reach lies within float range of the volume.
+    r.inv = wp.vec3(0.0, 0.0, 0.0)
+    for ax in range(3):
+        if wp.abs(r.d[ax]) >= 1.0e-30:
+            r.inv[ax] = 1.0 / r.d[ax]
     return r
 
 
 @wp.func
 def box_hit(r: Ray, lo: wp.vec3, hi: wp.vec3):
-    """The ray's parameter interval inside the box, clipped to the volume's [t0, t1]."""
+    """The ray's parameter interval inside the box, clipped to the volume's [t0, t1]; its ends
+    are a few ulps of t off the exact ones (a multiply by 1/d), far inside eps."""
     t0 = r.t0
     t1 = r.t1
     for ax in range(3):
         o = r.o[ax]
-        d = r.d[ax]
-        if d == 0.0:
+        if r.inv[ax] == 0.0:
             if o < lo[ax] or o > hi[ax]:
                 t1 = -1.0
         else:
-            ta = (lo[ax] - o) / d
-            tb = (hi[ax] - o) / d
+            ta = (lo[ax] - o) * r.inv[ax]
+            tb = (hi[ax] - o) * r.inv[ax]
             t0 = wp.max(t0, wp.min(ta, tb))
             t1 = wp.min(t1, wp.max(ta, tb))
     return wp.vec2(t0, t1)
@@ -257,20 +264,17 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
     p = r.o + r.d * ta
     c = wp.vec3i(0, 0, 0)
     stp = wp.vec3i(0, 0, 0)
-    rd = wp.vec3(0.0, 0.0, 0.0)
     tn = wp.vec3(3.0e38, 3.0e38, 3.0e38)
     for ax in range(3):
         ci = wp.clamp(int(wp.floor(p[ax] / g.cell[ax])), 0, g.dims[ax] - 1)
         c[ax] = ci
-        d = r.d[ax]
-        if d > 0.0:
+        iv = r.inv[ax]
+        if iv > 0.0:
             stp[ax] = 1
-            rd[ax] = 1.0 / d
-            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) * rd[ax]
-        elif d < 0.0:
+            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) * r.inv[ax]
+        elif iv < 0.0:
             stp[ax] = -1
-            rd[ax] = 1.0 / d
-            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) * rd[ax]
+            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) * r.inv[ax]
     t = ta
     while t < tb and out.done == 0:
         ax = int(0)
@@ -288,9 +292,9 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
             break
         c[ax] = ci
         if stp[ax] > 0:
-            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) * rd[ax]
+            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) * r.inv[ax]
         else:
-            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) * rd[ax]
+            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) * r.inv[ax]
     return out
 
 
