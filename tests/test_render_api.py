@@ -44,6 +44,8 @@ def test_stats_have_the_design_keys(nbody):
     assert counts["samples"].shape == counts["steps"].shape == (10, 12)
     assert st["samples"] == counts["samples"].sum() and st["steps"] == counts["steps"].sum()
     assert st["leaves"] > 0 and st["nodes"] >= st["leaves"] and st["index_bytes"] > 0
+    # the whole call on the host clock holds the march
+    assert st["frame_ms"] >= st["render_ms"] > 0
     json.dumps(st)
 
 

@@ -170,7 +170,9 @@ def render(source, tf, camera, method: str = "hybrid-pc", backend: str = "auto",
 
     ``counts`` is ``{"samples", "steps", "nonempty"}``, each ``(H, W) int32``, when ``counters``:
     volume reconstructions, cells / nodes / leaves visited, and the samples whose alpha was > 0
-    (the oracle's count, which every exact method equals).
+    (the oracle's count, which every exact method equals). In ``stats``, ``render_ms`` is the
+    march alone (on CUDA the kernel, by CUDA events) and ``frame_ms`` the whole call on the
+    host clock, the image's copy back included.
     """
     check_options("naive", filter, step, ert)
     return Renderer(source, tf, method, backend, filter).render(camera, step, ert, counters)
