@@ -20,7 +20,8 @@ STEPS = [   # name, argv, least seconds worth starting with, most seconds it may
     ("fig3-2048", ["fig3", "--datasets", "nbody-2048", "--append", *CUDA_HW], 45, 90),
     ("interactive", ["interactive", "--datasets", "nbody-1024", "--edits", "100", "--moves", "100", *CUDA_HW], 30, 90),
     ("fig4", ["fig4", "--datasets", "smoke,nbody-1024", "--repeat", "2"], 20, 60),
-    ("fig5-2048", ["fig5", "--n", "2048", "--grow", "0.03,0.2", "--many", "1,512", "--append", *CUDA_HW], 60, 120),
+    # The paper's own sweep at 2048^3: about 8 s per scene on an H100 host (volume generation included).
+    ("fig5-2048", ["fig5", "--n", "2048", "--append", *CUDA_HW], 90, 150),
     ("auto", ["auto", *CUDA_HW, "--edits", "2", "--fit"], 60, 150),
     ("stability", ["stability", "--n", "128", "--res", "256", "--backend", "cuda"], 20, 60),
 ]
