@@ -21,8 +21,8 @@ time of ``update_tf`` times the TF changes per frame::
 Every feature comes from one probe build of ``hybrid-pc`` (classification, SVTs, shallow
 tree, occupancy bits), which is kept when it is the pick; for an edited workload the probe
 also times one forced ``update_tf``, which replaces the per-voxel update model. The constants were fitted by
-``hyvol bench auto --fit`` on this project's benchmark scenes (bench/results/auto_*.csv);
-``cuda`` uses the CPU fit's structure costs with the GPU's sample rate.
+``hyvol bench auto --fit`` on this project's benchmark scenes (bench/results/auto_*.csv):
+``cpu`` on the Warp backend, ``cuda`` on an H100 (its frame costs; updates keep the CPU's).
 Ties within ``SIMPLER_WITHIN`` go to the simpler structure.
 """
 from __future__ import annotations

@@ -271,10 +271,10 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
         iv = r.inv[ax]
         if iv > 0.0:
             stp[ax] = 1
-            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) * r.inv[ax]
+            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) * iv
         elif iv < 0.0:
             stp[ax] = -1
-            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) * r.inv[ax]
+            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) * iv
     t = ta
     while t < tb and out.done == 0:
         ax = int(0)
