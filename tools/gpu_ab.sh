@@ -3,13 +3,13 @@
 # with patches applied (names of PATCHES/NAME.patch joined by '+'; "base" is native/ as it is),
 # built into its own folder and benchmarked (`hyvol bench render`, hw filter) in its own
 # process; a name listed twice is benchmarked twice, which shows the run-to-run spread.
-#   VARIANTS="base bits bits+lb12 base" PATCHES=gpu-data/variants DS=nbody-1024 bash tools/gpu_ab.sh
+#   VARIANTS="base bits bits+lb12 base" DS=nbody-1024 bash tools/gpu_ab.sh
 # One log line per variant, method and dataset, prefixed [variant]; CSVs in $OUT/ab/.
 set -o pipefail
 cd "$(dirname "$0")/.."
 export HYVOL_DATA=${HYVOL_DATA:-$PWD/gpu-data} PYTHONUNBUFFERED=1
 OUT=${OUT:-$PWD/gpu-out}; mkdir -p "$OUT/ab"
-PATCHES=$(realpath "${PATCHES:-gpu-data/variants}")
+PATCHES=$(realpath "${PATCHES:-bench/variants}")
 arch=$(nvidia-smi --query-gpu=compute_cap --format=csv,noheader | head -1 | tr -d .)
 variants=${VARIANTS:-base bits base}
 unique=$(tr ' ' '\n' <<< "$variants" | awk 'NF && !seen[$0]++')

@@ -262,22 +262,20 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
         if (COUNT) acc.steps++;
         if (cell_full<M>(A, tree, cell)) march_interval<HW, COUNT, T>(acc, r, t, te, A);
         t = te;
-        if (ax == 0) {
-            cx += sx;
-            if (cx < 0 || cx >= g.gx) break;
-            cell += sx;
-            tnx = (float(sx > 0 ? cx + 1 : cx) * ex - o.x) * rx;
-        } else if (ax == 1) {
-            cy += sy;
-            if (cy < 0 || cy >= g.gy) break;
-            cell += dy;
-            tny = (float(sy > 0 ? cy + 1 : cy) * ey - o.y) * ry;
-        } else {
-            cz += sz;
-            if (cz < 0 || cz >= g.gz) break;
-            cell += dz;
-            tnz = (float(sz > 0 ? cz + 1 : cz) * ez - o.z) * rz;
-        }
+        // One path for the three axes (selects, no divergent branch): the same walls and
+        // cells as stepping each axis in its own branch.
+        const bool mx = ax == 0, my = ax == 1;
+        cx += mx ? sx : 0;
+        cy += my ? sy : 0;
+        cz += (mx || my) ? 0 : sz;
+        if (unsigned(cx) >= unsigned(g.gx) || unsigned(cy) >= unsigned(g.gy) || unsigned(cz) >= unsigned(g.gz)) break;
+        cell += mx ? sx : (my ? dy : dz);
+        const int c = mx ? cx : (my ? cy : cz), s = mx ? sx : (my ? sy : sz);
+        const float e = mx ? ex : (my ? ey : ez), oo = mx ? o.x : (my ? o.y : o.z), rr = mx ? rx : (my ? ry : rz);
+        const float tn = (float(s > 0 ? c + 1 : c) * e - oo) * rr;
+        tnx = mx ? tn : tnx;
+        tny = my ? tn : tny;
+        tnz = (mx || my) ? tnz : tn;
     }
 }
 
