@@ -37,27 +37,34 @@ def measure(vol, tf, cam, args) -> list[dict]:
     f = auto.features(probe)
     f["probe_update_ms"] = auto.probe_update_ms(probe)
     samples = auto.frame_samples(vol, cam)
-    rows, r = [], None
-    for method in _scenes.METHODS:
-        if r is None:
-            r = hyvol.Renderer(vol, tf, method, backend=args.backend, filter=args.filter)
-        else:
-            r.set_tf(tf)
-            r.set_method(method)
-        ms, st, _ = _scenes.frame_ms(r, cam, args.repeat)
-        per, upd = [], []
-        for k in range(max(1, args.edits)):
+    # One renderer per method, timed in turn frame by frame: on a shared host the load drifts
+    # over a scene's seconds, and timing method after method would hand the drift to
+    # whichever method ran in the quiet moment.
+    rs = {m: hyvol.Renderer(vol, tf, m, backend=args.backend, filter=args.filter) for m in _scenes.METHODS}
+    static = {m: [] for m in rs}
+    per = {m: [] for m in rs}
+    upd = {m: [] for m in rs}
+    st = {m: r.render(cam)[1] for m, r in rs.items()}   # warm-up: kernels, caches
+    for _ in range(max(1, args.repeat)):
+        for m, r in rs.items():
+            st[m] = r.render(cam)[1]
+            static[m].append(st[m]["render_ms"])
+    for k in range(max(1, args.edits)):
+        for m, r in rs.items():
             t = time.perf_counter()
             r.set_tf(edited if k % 2 == 0 else tf)
             r.render(cam)
-            per.append((time.perf_counter() - t) * 1e3)
-            if r.index is not None and method != "naive":
-                upd.append(r.index.stats.get("update_ms", 0.0))
-        deep = r.index.stats.get("leaf_fraction") if method == "kd-deep" else None
-        rows.append({"method": method, "static_ms": ms, "static_ms_min": st["ms_min"],
-                     "edited_ms": statistics.median(per), "edited_ms_min": min(per), "update_ms": statistics.median(upd) if upd else 0.0,
-                     "deep_leaf_fraction": deep, "samples_model": samples, **f, "backend": st["backend"]})
-    del r
+            per[m].append((time.perf_counter() - t) * 1e3)
+            if r.index is not None and m != "naive":
+                upd[m].append(r.index.stats.get("update_ms", 0.0))
+    rows = []
+    for m, r in rs.items():
+        deep = r.index.stats.get("leaf_fraction") if m == "kd-deep" else None
+        rows.append({"method": m, "static_ms": statistics.median(static[m]), "static_ms_min": min(static[m]),
+                     "edited_ms": statistics.median(per[m]), "edited_ms_min": min(per[m]),
+                     "update_ms": statistics.median(upd[m]) if upd[m] else 0.0,
+                     "deep_leaf_fraction": deep, "samples_model": samples, **f, "backend": st[m]["backend"]})
+    del rs
     return rows
 
 
