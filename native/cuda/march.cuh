@@ -1,5 +1,6 @@
 // The ray marcher's device code: one integral for every method (DESIGN.md §5).
-// Every function mirrors its namesake in hyvol/render/warp_kernels.py; a method only
+// Every function mirrors its namesake in hyvol/render/warp_kernels.py (march_interval here
+// fetches two samples at a time, and composites the same ones in the same order); a method only
 // chooses the lattice intervals [ta, tb) it marches. march_interval takes lattice indices
 // k >= cursor whose t_k lies in the interval widened by eps (the robustness rule of
 // docs/ARCHITECTURE.md), so no sample is dropped or taken twice.
@@ -165,7 +166,31 @@ __device__ inline float4 sample_classify(const LaunchArgs &A, float3 p) {
     }
 }
 
+// Composite one sample; true when early ray termination ends the ray.
+template <bool COUNT>
+__device__ inline bool composite(Acc &acc, float4 c, const FrameDesc &f) {
+    if (COUNT) acc.samples++;
+    if (c.w > 0.0f) {
+        if (COUNT) acc.nonempty++;
+        // alpha = 1 - (1 - a)^step, which is a itself at step 1 (no pow in the common case)
+        float alpha = f.step == 1.0f ? c.w : 1.0f - powf(1.0f - c.w, f.step);
+        float wgt = (1.0f - acc.a) * alpha;
+        acc.r += c.x * wgt;
+        acc.g += c.y * wgt;
+        acc.b += c.z * wgt;
+        acc.a += wgt;
+        if (acc.a >= f.ert) {
+            acc.done = true;
+            return true;
+        }
+    }
+    return false;
+}
+
 // Composite the lattice samples with ta - eps <= t_k < tb + eps (and t_k < t_exit).
+// Two samples are fetched before either is composited: a sparse frame's few samples each wait
+// out the texture latency, and two in flight halve the wait. The second is composited only if
+// it lies in the interval and the first did not end the ray, so the image is the same.
 template <bool HW, bool COUNT, typename T>
 __device__ inline void march_interval(Acc &acc, const Ray &r, float ta, float tb, const LaunchArgs &A) {
     if (acc.done) return;
@@ -173,25 +198,19 @@ __device__ inline void march_interval(Acc &acc, const Ray &r, float ta, float tb
     int k = int(ceilf((ta - f.eps - r.t0) / f.dt - 0.5f));
     k = max(k, acc.k);
     float tend = fminf(r.t1, tb + f.eps);
-    for (;; ++k) {
-        float t = r.t0 + (float(k) + 0.5f) * f.dt;
-        if (t >= tend) break;
-        float4 c = sample_classify<HW, T>(A, make_float3(r.o.x + r.d.x * t, r.o.y + r.d.y * t, r.o.z + r.d.z * t));
-        if (COUNT) acc.samples++;
-        if (c.w > 0.0f) {
-            if (COUNT) acc.nonempty++;
-            // alpha = 1 - (1 - a)^step, which is a itself at step 1 (no pow in the common case)
-            float alpha = f.step == 1.0f ? c.w : 1.0f - powf(1.0f - c.w, f.step);
-            float wgt = (1.0f - acc.a) * alpha;
-            acc.r += c.x * wgt;
-            acc.g += c.y * wgt;
-            acc.b += c.z * wgt;
-            acc.a += wgt;
-            if (acc.a >= f.ert) {
-                acc.done = true;
-                ++k;
-                break;
-            }
+    for (;; k += 2) {
+        float t0 = r.t0 + (float(k) + 0.5f) * f.dt;
+        if (t0 >= tend) break;
+        float t1 = r.t0 + (float(k + 1) + 0.5f) * f.dt;
+        float4 c0 = sample_classify<HW, T>(A, make_float3(r.o.x + r.d.x * t0, r.o.y + r.d.y * t0, r.o.z + r.d.z * t0));
+        float4 c1 = sample_classify<HW, T>(A, make_float3(r.o.x + r.d.x * t1, r.o.y + r.d.y * t1, r.o.z + r.d.z * t1));
+        if (composite<COUNT>(acc, c0, f) || t1 >= tend) {
+            k += 1;
+            break;
+        }
+        if (composite<COUNT>(acc, c1, f)) {
+            k += 2;
+            break;
         }
     }
     acc.k = k;
