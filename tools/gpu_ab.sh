@@ -4,7 +4,8 @@
 # built into its own folder and benchmarked (`hyvol bench render`, hw filter) in its own
 # process; a name listed twice is benchmarked twice, which shows the run-to-run spread.
 #   VARIANTS="base bits bits+lb12 base" DS=nbody-1024 bash tools/gpu_ab.sh
-# One log line per variant, method and dataset, prefixed [variant]; CSVs in $OUT/ab/.
+# One log line per variant, method and dataset, prefixed [variant]; the CSVs packed as $OUT/ab.tgz
+# (a copy back carries few files).
 set -o pipefail
 cd "$(dirname "$0")/.."
 export HYVOL_DATA=${HYVOL_DATA:-$PWD/gpu-data} PYTHONUNBUFFERED=1
@@ -35,3 +36,4 @@ for v in $variants; do
     | grep -E " ms " | sed "s/^/[$v] /")
 done
 echo "== done at $(( $(date +%s) - t0 )) s"
+(cd "$OUT" && tar czf ab.tgz ab && rm -rf ab)
