@@ -189,7 +189,7 @@ __device__ inline bool composite(Acc &acc, float4 c, const FrameDesc &f) {
 
 // Composite the lattice samples with ta - eps <= t_k < tb + eps (and t_k < t_exit).
 // Two samples are fetched before either is composited: a sparse frame's few samples each wait
-// out the texture latency, and two in flight halve the wait. The second is composited only if
+// out the texture latency, and two in flight overlap their waits. The second is composited only if
 // it lies in the interval and the first did not end the ray, so the image is the same.
 template <bool HW, bool COUNT, typename T>
 __device__ inline void march_interval(Acc &acc, const Ray &r, float ta, float tb, const LaunchArgs &A) {
