@@ -18,8 +18,9 @@ bash tools/gpu_build.sh "$R/build.log" || exit 1
 (cd /tmp && timeout "$(cap "${TEST_S:-120}" "${TEST_RESERVE:-200}")" python3 -m pytest -q -p no:cacheprovider -rsP --durations=8 \
   "$OLDPWD/tests/gpu" 2>&1 | tee "$R/gpu_tests_$card.log" | tail -40)
 echo "== tests done at $(( $(date +%s) - t0 )) s"
-timeout "$(cap "${BUILD_S:-110}" "${BUILD_RESERVE:-90}")" python3 -m hyvol bench build --sizes 256,512,1024,2048 --repeat 2 --no-study \
-  --results "$R" --data "$HYVOL_DATA" 2>&1 | tee "$R/bench_build.log" | tail -25
+# NO_BENCH_BUILD=1 leaves the index build out (it does not change with the kernels).
+[[ -n $NO_BENCH_BUILD ]] || timeout "$(cap "${BUILD_S:-110}" "${BUILD_RESERVE:-90}")" python3 -m hyvol bench build \
+  --sizes 256,512,1024,2048 --repeat 2 --no-study --results "$R" --data "$HYVOL_DATA" 2>&1 | tee "$R/bench_build.log" | tail -25
 echo "== bench build done at $(( $(date +%s) - t0 )) s"
 timeout "$(cap 600 15)" python3 -m hyvol bench render --data "$HYVOL_DATA" --results "$R" --repeat 2 \
   --datasets "${DS:-aneurism,bonsai,smoke,nbody-256,nbody-512,nbody-1024,nbody-2048}" 2>&1 \

@@ -246,6 +246,11 @@ __device__ inline bool cell_full(const LaunchArgs &A, const float *tree, int cel
     }
 }
 
+// The ray's t at the next wall of cell c on one axis, walking with sign s (cells of size e).
+__device__ inline float next_wall(int c, int s, float e, float o, float rinv) {
+    return (float(s > 0 ? c + 1 : c) * e - o) * rinv;
+}
+
 // Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones.
 // Scalars per axis, not arrays, so the state stays in registers. A step costs a multiply by
 // the ray's reciprocal direction (no division) and an add to the cell's flat index: the DDA
@@ -265,9 +270,9 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
     const int sx = rx > 0.0f ? 1 : (rx < 0.0f ? -1 : 0);
     const int sy = ry > 0.0f ? 1 : (ry < 0.0f ? -1 : 0);
     const int sz = rz > 0.0f ? 1 : (rz < 0.0f ? -1 : 0);
-    float tnx = sx ? (float(sx > 0 ? cx + 1 : cx) * ex - o.x) * rx : 3.0e38f;
-    float tny = sy ? (float(sy > 0 ? cy + 1 : cy) * ey - o.y) * ry : 3.0e38f;
-    float tnz = sz ? (float(sz > 0 ? cz + 1 : cz) * ez - o.z) * rz : 3.0e38f;
+    float tnx = sx ? next_wall(cx, sx, ex, o.x, rx) : 3.0e38f;
+    float tny = sy ? next_wall(cy, sy, ey, o.y, ry) : 3.0e38f;
+    float tnz = sz ? next_wall(cz, sz, ez, o.z, rz) : 3.0e38f;
     // A cell count past 2^31 would need a volume of 2^43 voxels.
     int cell = (cz * g.gy + cy) * g.gx + cx;
     const int dy = sy * g.gx, dz = sz * g.gx * g.gy;
@@ -291,7 +296,7 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
         cell += mx ? sx : (my ? dy : dz);
         const int c = mx ? cx : (my ? cy : cz), s = mx ? sx : (my ? sy : sz);
         const float e = mx ? ex : (my ? ey : ez), oo = mx ? o.x : (my ? o.y : o.z), rr = mx ? rx : (my ? ry : rz);
-        const float tn = (float(s > 0 ? c + 1 : c) * e - oo) * rr;
+        const float tn = next_wall(c, s, e, oo, rr);
         tnx = mx ? tn : tnx;
         tny = my ? tn : tny;
         tnz = (mx || my) ? tnz : tn;
