@@ -47,6 +47,11 @@ struct Acc {
 
 __device__ inline float3 f3(Vec3 v) { return make_float3(v.x, v.y, v.z); }
 __device__ inline float comp(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y : v.z); }
+// The ray's point at t, and the t of lattice sample k (DESIGN.md §5: t_k = t_enter + (k + 0.5) dt).
+__device__ inline float3 point_at(const Ray &r, float t) {
+    return make_float3(r.o.x + r.d.x * t, r.o.y + r.d.y * t, r.o.z + r.d.z * t);
+}
+__device__ inline float lattice_t(const Ray &r, float dt, int k) { return r.t0 + (float(k) + 0.5f) * dt; }
 
 // Below 1e-30 a direction is taken as parallel to the axis: its 1/d would overflow, and no
 // crossing it could reach lies within float range of the volume.
@@ -199,11 +204,11 @@ __device__ inline void march_interval(Acc &acc, const Ray &r, float ta, float tb
     k = max(k, acc.k);
     float tend = fminf(r.t1, tb + f.eps);
     for (;; k += 2) {
-        float t0 = r.t0 + (float(k) + 0.5f) * f.dt;
+        float t0 = lattice_t(r, f.dt, k);
         if (t0 >= tend) break;
-        float t1 = r.t0 + (float(k + 1) + 0.5f) * f.dt;
-        float4 c0 = sample_classify<HW, T>(A, make_float3(r.o.x + r.d.x * t0, r.o.y + r.d.y * t0, r.o.z + r.d.z * t0));
-        float4 c1 = sample_classify<HW, T>(A, make_float3(r.o.x + r.d.x * t1, r.o.y + r.d.y * t1, r.o.z + r.d.z * t1));
+        float t1 = lattice_t(r, f.dt, k + 1);
+        float4 c0 = sample_classify<HW, T>(A, point_at(r, t0));
+        float4 c1 = sample_classify<HW, T>(A, point_at(r, t1));
         if (composite<COUNT>(acc, c0, f) || t1 >= tend) {
             k += 1;
             break;
