@@ -5,10 +5,10 @@ import inside it is relative.
 """
 import atexit
 
-from . import engine, ops, preferences, props, ui
+from . import engine, ops, preferences, props, ui, watch
 
 # Properties come first (panels and operators read them); unregister runs in reverse.
-_MODULES = (preferences, props, ops, ui, engine)
+_MODULES = (preferences, props, watch, ops, ui, engine)
 _registered = False
 
 

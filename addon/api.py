@@ -36,30 +36,61 @@ def _kind(source: str) -> str:
 
 
 def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=None,
-               parent=None, context=None) -> bpy.types.Object:
+               parent=None, relative=None, context=None, file_data=None) -> bpy.types.Object:
     """Load a volume and add it to the scene as a hyvol volume object (made active).
 
     ``source`` is a .raw, .vdb or .npy path or ``gen:KIND[:N[:SEED]]``. The volume is read
     before anything in the scene changes, so a bad file leaves the scene untouched. The
     object's world matrix maps volume space into the scene; a VDB's index origin becomes
     its location (relative to ``parent`` when given).
+
+    A file's path is kept as Blender keeps its own: relative to the saved .blend (``//``)
+    when ``relative`` is true (default: the Relative Paths preference), else absolute;
+    ``file_data`` names an existing Volume datablock to read the path from instead.
     """
     context = context or bpy.context
     source = str(source)
     kind = _kind(source)
-    path = source if kind == "GENERATED" else bpy.path.abspath(source)
+    path = source if kind == "GENERATED" else os.path.normpath(bpy.path.abspath(source))
     if kind == "VDB" and not grid:
         grid = first_float_grid(path)
     vol = hyvol.load(path, dims=dims, dtype=dtype, spacing=spacing, grid=grid)
     obj = _new_volume_object(context, name or vol.name or "HyVol", vol, parent)
     s = obj.hyvol
-    s.is_volume, s.kind, s.source = True, kind, source
+    s.is_volume, s.kind = True, kind
+    if kind == "GENERATED":
+        s.source = source
+    else:
+        s.source_file = file_data or _file_datablock(source, relative, context)
     s.dims, s.dtype, s.spacing = vol.dims, vol.dtype, vol.spacing
     s.grid = grid or ""
-    cache.CACHE.volume(hscene.cache_key(obj), lambda: vol)
+    hscene.data_cache().volume(hscene.cache_key(obj), lambda: vol)
     s.tf_range = hyvol.tf.value_range_for(vol)
     tframp.set_preset(obj, hyvol.tf.preset_for(vol))
     return obj
+
+
+def blend_path(path: str, relative=None, context=None) -> str:
+    """``path`` as Blender stores a file path: ``//`` + relative to the .blend when the file is
+    saved and ``relative`` (default: the Relative Paths preference), else absolute. An
+    unsaved file's paths stay absolute until the first save makes them relative."""
+    if path.startswith("//"):
+        return path
+    path = os.path.abspath(path)
+    if relative is None:
+        relative = (context or bpy.context).preferences.filepaths.use_relative_paths
+    if relative and bpy.data.is_saved:
+        try:
+            return bpy.path.relpath(path)
+        except ValueError:   # another drive than the .blend's
+            return path
+    return path
+
+
+def _file_datablock(source, relative, context) -> bpy.types.Volume:
+    data = bpy.data.volumes.new(os.path.basename(source))
+    data.filepath = blend_path(source, relative, context)
+    return data
 
 
 def first_float_grid(path) -> str:
@@ -92,16 +123,19 @@ def _new_volume_object(context, name, vol, parent):
 
 
 def from_volume_object(vobj, grid=None, context=None) -> bpy.types.Object:
-    """A hyvol volume for a Blender Volume object's .vdb, parented to it so it follows it."""
+    """A hyvol volume for a Blender Volume object's .vdb, parented to it so it follows it.
+
+    It reads the path from the Volume's own datablock, so the two share one path.
+    """
     if vobj is None or vobj.type != "VOLUME":
         raise hyvol.errors.VolumeError("select a Blender Volume object (one that shows a .vdb file)")
     vdata = vobj.data
     if vdata.is_sequence:
         raise hyvol.errors.VolumeError(f"{vobj.name} plays a VDB sequence; hyvol renders single files")
-    path = bpy.path.abspath(vdata.filepath, library=vdata.library)
-    if not path:
+    if not vdata.filepath:
         raise hyvol.errors.VolumeError(f"{vobj.name} has no .vdb file")
-    return add_volume(path, grid=grid, name=f"{vobj.name} hyvol", parent=vobj, context=context)
+    path = bpy.path.abspath(vdata.filepath, library=vdata.library)
+    return add_volume(path, grid=grid, name=f"{vobj.name} hyvol", parent=vobj, context=context, file_data=vdata)
 
 
 def data_range(obj) -> tuple[float, float]:

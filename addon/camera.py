@@ -1,8 +1,13 @@
 """Blender cameras and viewports as hyvol cameras in a volume object's space.
 
-A hyvol volume object's world matrix maps volume space into the scene, so a camera is
-carried into volume space through its inverse. That keeps angles only when the matrix is
-a rotation, translation and uniform scale; other matrices are refused with a clear error.
+A hyvol volume object's world matrix places volume space in the scene: a scale along the
+volume's own axes, then a rotation (a reflection too, for a mirrored object) and a
+translation. The scale folds into the voxel spacing (``Placement.scale``; the renderer
+takes ``spacing * scale``), so a scaled object renders exactly as the same volume with
+that spacing; the camera is carried into the rest of the placement's frame by its rigid
+inverse, which keeps lengths and angles. A mirrored placement makes the camera's frame
+left-handed there, which the engine's camera takes as ``mirror``. Shear (a rotated child of
+a non-uniformly scaled parent) has no spacing to fold into and is refused in one line.
 Blender's conventions followed here (as in its camera view-plane code): the sensor fits
 the larger image side under AUTO; the fitted side spans ``sensor / lens`` (perspective) or
 ``ortho_scale`` (orthographic) and is the unit of lens shift; a render border is
@@ -11,6 +16,7 @@ the larger image side under AUTO; the fitted side spans ``sensor / lens`` (persp
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import hyvol
@@ -39,29 +45,40 @@ def border_crop(render, width: int, height: int):
     return [x0, height - y1, x1, height - y0]
 
 
-def _similarity(matrix_world) -> tuple[np.ndarray, float]:
-    """The inverse of a volume object's world matrix and its uniform scale, or an error."""
+@dataclass
+class Placement:
+    """A volume object's world matrix taken apart: ``world = rigid @ diag(scale) @ volume``."""
+    to_local: np.ndarray   # (4, 4) the inverse of ``rigid``: world -> the scaled volume's space
+    scale: np.ndarray      # (3,) positive scale along the volume's x, y, z (folds into the spacing)
+    mirrored: bool         # ``rigid`` is a reflection
+
+
+def placement(matrix_world) -> Placement:
+    """The placement of a volume object with world matrix ``matrix_world``, or a CameraError."""
     m = np.array(matrix_world, dtype=np.float64)
     if not np.allclose(m[3], (0, 0, 0, 1)):
         raise CameraError("the volume object's world matrix is projective")
     a = m[:3, :3]
-    det = float(np.linalg.det(a))
-    if not det > 0:
-        raise CameraError("the volume object's world matrix is mirrored or degenerate (negative or zero scale)")
-    s = det ** (1.0 / 3.0)
-    if not np.allclose(a.T @ a, (s * s) * np.eye(3), rtol=0.0, atol=1e-5 * s * s):
-        raise CameraError("the volume object must have a uniform scale and no shear to be rendered "
-                          "(apply the scale to the volume's spacing instead)")
-    return np.linalg.inv(m), s
+    scale = np.linalg.norm(a, axis=0)
+    if not np.all(np.isfinite(scale)) or not scale.min() > 1e-12 * max(scale.max(), 1e-300):
+        raise CameraError("the volume object's world matrix is degenerate (a zero scale)")
+    rot = a / scale
+    if not np.allclose(rot.T @ rot, np.eye(3), rtol=0.0, atol=1e-5):
+        raise CameraError("the volume object is sheared (a rotated child of a non-uniformly scaled parent): "
+                          "apply the parent's scale or clear the parent, keeping the transform")
+    to_local = np.eye(4)
+    to_local[:3, :3] = rot.T
+    to_local[:3, 3] = -rot.T @ m[:3, 3]
+    return Placement(to_local, scale, bool(np.linalg.det(rot) < 0))
 
 
-def _to_volume(eye, forward, up, matrix_world):
-    inv, s = _similarity(matrix_world)
-    eye_v = inv[:3, :3] @ np.asarray(eye, np.float64) + inv[:3, 3]
-    fwd = inv[:3, :3] @ np.asarray(forward, np.float64)
-    up_v = inv[:3, :3] @ np.asarray(up, np.float64)
+def _to_volume(eye, forward, up, place: Placement):
+    r, t = place.to_local[:3, :3], place.to_local[:3, 3]
+    eye_v = r @ np.asarray(eye, np.float64) + t
+    fwd = r @ np.asarray(forward, np.float64)
+    up_v = r @ np.asarray(up, np.float64)
     fwd /= np.linalg.norm(fwd)
-    return eye_v, eye_v + fwd, up_v / np.linalg.norm(up_v), s
+    return eye_v, eye_v + fwd, up_v / np.linalg.norm(up_v)
 
 
 def scene_camera(scene, cam_obj, matrix_world) -> hyvol.Camera:
@@ -84,18 +101,19 @@ def scene_camera(scene, cam_obj, matrix_world) -> hyvol.Camera:
     fitted = W if fit == "HORIZONTAL" else H
     cw = np.array(cam_obj.matrix_world, dtype=np.float64)
     rot = cw[:3, :3] / np.linalg.norm(cw[:3, :3], axis=0)
-    eye, center, up, s = _to_volume(cw[:3, 3], -rot[:, 2], rot[:, 1], matrix_world)
+    place = placement(matrix_world)
+    eye, center, up = _to_volume(cw[:3, 3], -rot[:, 2], rot[:, 1], place)
     # Half of the fitted side on the image plane (at distance 1 for perspective).
     if cam.type == "PERSP":
         sensor = cam.sensor_height if cam.sensor_fit == "VERTICAL" else cam.sensor_width
         half_fit = sensor / (2.0 * cam.lens)
     else:
-        half_fit = cam.ortho_scale / 2.0 / s
+        half_fit = cam.ortho_scale / 2.0
     half_h = half_fit * H / fitted
     half_max = half_fit * max(W, H) / fitted
     shift = (cam.shift_x * half_fit / half_max, cam.shift_y * half_fit / half_max)
     kw = dict(eye=tuple(eye), center=tuple(center), up=tuple(up), width=W, height=H,
-              shift=shift, crop=border_crop(render, W, H))
+              shift=shift, crop=border_crop(render, W, H), mirror=place.mirrored)
     if cam.type == "PERSP":
         return hyvol.Camera(projection="perspective", fovy_deg=math.degrees(2 * math.atan(half_h)), **kw)
     return hyvol.Camera(projection="orthographic", ortho_height=2 * half_h, **kw)
@@ -122,9 +140,10 @@ def view_camera(view_matrix, window_matrix, width: int, height: int, matrix_worl
         # Parallel rays: start them far behind the view point so nothing in front of the
         # view plane is cut away (the image does not change).
         eye_w = eye_w + rot[:, 2] * (1.0 / abs(p[2, 2]))
-    eye, center, up, s = _to_volume(eye_w, -rot[:, 2], rot[:, 1], matrix_world)
+    place = placement(matrix_world)
+    eye, center, up = _to_volume(eye_w, -rot[:, 2], rot[:, 1], place)
     kw = dict(eye=tuple(eye), center=tuple(center), up=tuple(up), width=int(width), height=int(height),
-              shift=(cx / side, cy / side))
+              shift=(cx / side, cy / side), mirror=place.mirrored)
     if is_perspective:
         return hyvol.Camera(projection="perspective", fovy_deg=math.degrees(2 * math.atan(half_h)), **kw)
-    return hyvol.Camera(projection="orthographic", ortho_height=2 * half_h / s, **kw)
+    return hyvol.Camera(projection="orthographic", ortho_height=2 * half_h, **kw)

@@ -12,22 +12,42 @@ from . import camera as hcamera, frame, scene as hscene
 SAMPLES_PASS = "HyVol Samples"
 
 
+def world_uses_nodes(world) -> bool:
+    # Blender 5 worlds always use nodes (``World.use_nodes`` is deprecated there).
+    return world.node_tree is not None and (bpy.app.version >= (5, 0) or world.use_nodes)
+
+
+def background_node(world):
+    """The Background node that feeds the world's active output with a plain colour, or None."""
+    if not world_uses_nodes(world):
+        return None
+    outputs = [n for n in world.node_tree.nodes if n.type == "OUTPUT_WORLD"]
+    out = next((n for n in outputs if n.is_active_output), outputs[0] if outputs else None)
+    links = out.inputs["Surface"].links if out is not None else ()
+    node = links[0].from_node if links else None
+    if node is None or node.type != "BACKGROUND" or node.inputs["Color"].is_linked or node.inputs["Strength"].is_linked:
+        return None
+    return node
+
+
 def world_color(scene):
-    """The world's background colour: its Background node's colour times strength, else its colour."""
+    """The colour put under the volume: a plain Background's colour times strength, else the
+    world's viewport colour (a world surface HyVol cannot evaluate), black without a world."""
     world = scene.world
     if world is None:
         return (0.0, 0.0, 0.0)
-    if world.use_nodes and world.node_tree is not None:
-        for node in world.node_tree.nodes:
-            if node.type == "BACKGROUND" and not node.inputs["Color"].is_linked:
-                c = node.inputs["Color"].default_value
-                k = node.inputs["Strength"].default_value
-                return (c[0] * k, c[1] * k, c[2] * k)
+    node = background_node(world)
+    if node is not None:
+        c = node.inputs["Color"].default_value
+        k = node.inputs["Strength"].default_value
+        return (c[0] * k, c[1] * k, c[2] * k)
     return tuple(world.color)
 
 
-def final_pixels(engine, depsgraph):
-    """The scene camera's frame: ``(rgba, samples)`` with row 0 on top, background applied."""
+def final_pixels(engine, depsgraph, warn=None):
+    """The scene camera's frame: ``(rgba, samples)`` with row 0 on top, background applied.
+
+    ``warn(message)`` hears of a CUDA device asked for and missing (the CPU renders then)."""
     scene = depsgraph.scene
     cam_obj = scene.camera
     if cam_obj is None:
@@ -40,7 +60,7 @@ def final_pixels(engine, depsgraph):
     if objects:
         rgba, samples, _ = frame.render(
             objects, lambda m: hcamera.scene_camera(scene, cam_eval, m),
-            np.array(cam_eval.matrix_world)[:3, 3], hscene.resolved_backend(scene), bands=True,
+            np.array(cam_eval.matrix_world)[:3, 3], hscene.resolved_backend(scene, warn), bands=True,
             progress=engine.update_progress if engine else None,
             cancelled=engine.test_break if engine else None)
     else:
@@ -66,7 +86,7 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
     def render(self, depsgraph):
         self.add_pass(SAMPLES_PASS, 1, "X")
         try:
-            rgba, samples = final_pixels(self, depsgraph)
+            rgba, samples = final_pixels(self, depsgraph, lambda msg: self.report({"WARNING"}, f"HyVol: {msg}"))
         except frame.Cancelled:
             return
         except hyvol.HyvolError as e:
@@ -101,7 +121,8 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
         if key != self._view_key:
             try:
                 self._view_pixels = viewport_pixels(depsgraph, rv3d.view_matrix, rv3d.window_matrix,
-                                                    rv3d.is_perspective, w, h)
+                                                    rv3d.is_perspective, w, h,
+                                                    lambda msg: self.report({"WARNING"}, f"HyVol: {msg}"))
             except (hyvol.HyvolError, OSError) as e:
                 self._view_pixels = None
                 self.report({"WARNING"}, f"HyVol: {e}")
@@ -122,7 +143,7 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
         gpu.state.blend_set("NONE")
 
 
-def viewport_pixels(depsgraph, view_matrix, window_matrix, is_perspective, width, height):
+def viewport_pixels(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn=None):
     """The viewport's picture (premultiplied RGBA, row 0 on top) for its view and projection."""
     scene = depsgraph.scene
     objects = hscene.render_volumes(depsgraph)
@@ -130,7 +151,7 @@ def viewport_pixels(depsgraph, view_matrix, window_matrix, is_perspective, width
         eye = np.linalg.inv(np.array(view_matrix, dtype=np.float64))[:3, 3]
         rgba, _, _ = frame.render(
             objects, lambda m: hcamera.view_camera(view_matrix, window_matrix, width, height, m, is_perspective),
-            eye, hscene.resolved_backend(scene))
+            eye, hscene.resolved_backend(scene, warn))
     else:
         rgba = np.zeros((height, width, 4), np.float32)
     if not scene.render.film_transparent:
@@ -138,21 +159,64 @@ def viewport_pixels(depsgraph, view_matrix, window_matrix, is_perspective, width
     return rgba
 
 
-def _compat_panels():
-    # Blender's own panels (dimensions, output, camera lens, colour management) show for
-    # an engine only when it is in their COMPAT_ENGINES.
-    skip = {"VIEWLAYER_PT_filter", "VIEWLAYER_PT_layer_passes"}
-    return [p for p in bpy.types.Panel.__subclasses__()
-            if "BLENDER_RENDER" in getattr(p, "COMPAT_ENGINES", ()) and p.__name__ not in skip]
+# Blender's panels for what HyVol does not use: lights and light probes, materials, Freestyle,
+# Grease Pencil, stereoscopy, Simplify, the Cycles/EEVEE settings of Blender's own volumes.
+# Custom-property panels stay everywhere.
+_NOT_FOR_HYVOL = ("DATA_PT_context_light", "DATA_PT_light", "DATA_PT_spot", "DATA_PT_preview",
+                  "NODE_DATA_PT_light", "DATA_PT_context_lightprobe", "DATA_PT_lightprobe",
+                  "DATA_PT_camera_stereoscopy", "RENDER_PT_stereoscopy", "RENDER_PT_output_views",
+                  "RENDER_PT_freestyle", "VIEWLAYER_PT_freestyle", "RENDER_PT_gpencil", "RENDER_PT_grease_pencil",
+                  "RENDER_PT_simplify", "DATA_PT_volume_render", "OBJECT_PT_shading", "EEVEE_")
+_added_to = []   # the panels register() made HyVol-compatible, for unregister()
+
+
+def applies_to_hyvol(panel) -> bool:
+    name = panel.__name__
+    if "_PT_custom_props" in name:
+        return True
+    if getattr(panel, "bl_context", "") == "material":
+        return False     # HyVol renders no surfaces
+    return not name.startswith(_NOT_FOR_HYVOL)
+
+
+def _blender_panels():
+    # Blender's own panels show for an engine only when it is in their COMPAT_ENGINES;
+    # those open to Blender's built-in engines are the candidates.
+    stack, seen = list(bpy.types.Panel.__subclasses__()), set()
+    while stack:
+        p = stack.pop()
+        if p in seen:
+            continue
+        seen.add(p)
+        stack.extend(p.__subclasses__())
+        if "BLENDER_RENDER" in getattr(p, "COMPAT_ENGINES", ()):
+            yield p
+
+
+def kernel_cache_dir():
+    """The extension's own user folder for the CPU kernels Warp compiles (None outside an
+    extension, e.g. the add-on registered from a checkout): never $HOME, which a farm
+    worker may not have writable."""
+    try:
+        return bpy.utils.extension_path_user(__package__, path="warp-kernels", create=True)
+    except (ValueError, OSError):
+        return None
 
 
 def register():
+    from hyvol.render.warp_backend import set_kernel_cache_dir
+    cache_dir = kernel_cache_dir()
+    if cache_dir:
+        set_kernel_cache_dir(cache_dir)
     bpy.utils.register_class(HyvolRenderEngine)
-    for p in _compat_panels():
-        p.COMPAT_ENGINES.add(HyvolRenderEngine.bl_idname)
+    for p in _blender_panels():
+        if applies_to_hyvol(p) and HyvolRenderEngine.bl_idname not in p.COMPAT_ENGINES:
+            p.COMPAT_ENGINES.add(HyvolRenderEngine.bl_idname)
+            _added_to.append(p)
 
 
 def unregister():
-    for p in _compat_panels():
+    for p in _added_to:
         p.COMPAT_ENGINES.discard(HyvolRenderEngine.bl_idname)
+    _added_to.clear()
     bpy.utils.unregister_class(HyvolRenderEngine)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import hyvol
 
-from . import scene as hscene
+from . import camera as hcam, scene as hscene
 
 # Rows per engine call in a final render: progress and cancellation between bands. Each
 # pixel samples through its centre in the full image, so bands join seamlessly.
@@ -21,36 +21,36 @@ class Cancelled(Exception):
     pass
 
 
-def _order(objects, eye_world):
+def _order(items, eye_world):
     """Volumes nearest the camera first (their box centres), for front-to-back compositing."""
-    def dist(obj):
-        c = np.array(obj.matrix_world, dtype=np.float64) @ np.r_[0.5 * np.asarray(_extent(obj)), 1.0]
+    def dist(item):
+        obj, matrix = item
+        c = np.array(matrix, dtype=np.float64) @ np.r_[0.5 * np.asarray(hscene.volume(obj).extent), 1.0]
         return float(np.linalg.norm(c[:3] - eye_world))
-    return sorted(objects, key=dist)
+    return sorted(items, key=dist)
 
 
-def _extent(obj):
-    return hscene.volume(obj).extent
+def render(items, camera_for, eye_world, backend: str, bands: bool = False, progress=None, cancelled=None):
+    """Render hyvol volumes and composite them front to back.
 
-
-def render(objects, camera_for, eye_world, backend: str, bands: bool = False, progress=None, cancelled=None):
-    """Render ``objects`` (hyvol volume objects) and composite them front to back.
-
-    ``camera_for(matrix_world)`` gives the hyvol Camera in a volume's space; ``backend``
-    is ``cuda`` or ``cpu``. Returns
-    premultiplied linear RGBA ``(h, w, 4)`` float32 with row 0 on top, the per-pixel
-    sample counts ``(h, w)`` and the stats of each volume.
+    ``items`` are ``(object, world matrix)`` pairs, one per instance (the depsgraph's
+    object instances: an object, its collection instances, geometry-node instances).
+    ``camera_for(matrix_world)`` gives the hyvol Camera in that placement's space; the
+    placement's scale folds into the renderer's spacing. ``backend`` is ``cuda`` or
+    ``cpu``. Returns premultiplied linear RGBA ``(h, w, 4)`` float32 with row 0 on top,
+    the per-pixel sample counts ``(h, w)`` and the stats of each volume.
     """
     rgba = samples = None
     stats = {}
-    objects = _order(objects, np.asarray(eye_world, dtype=np.float64))
-    for i, obj in enumerate(objects):
+    items = _order(items, np.asarray(eye_world, dtype=np.float64))
+    for i, (obj, matrix) in enumerate(items):
         orig = getattr(obj, "original", obj)
         s = orig.hyvol
-        cam = camera_for(obj.matrix_world)
+        cam = camera_for(matrix)
         tf = hscene.transfer_function(orig)
         r = hscene.renderer(orig, tf, backend)
-        img, cnt, st = _render_one(r, cam, s.step, s.ert, bands, progress, cancelled, i, len(objects))
+        r.set_spacing(np.asarray(hscene.volume(orig).spacing) * hcam.placement(matrix).scale)
+        img, cnt, st = _render_one(r, cam, s.step, s.ert, bands, progress, cancelled, i, len(items))
         if rgba is None:
             rgba, samples = img, cnt
         else:

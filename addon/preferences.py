@@ -1,11 +1,9 @@
-"""Add-on preferences: the default device and the size of the engine-side data cache."""
+"""Add-on preferences: the default device and the size of the engine-side data cache.
+
+No property here has an ``update=`` callback: in Blender 4.2 one makes the process crash
+at exit. The cache reads its size from here each time it is used (``scene.data_cache``).
+"""
 import bpy
-
-from . import cache
-
-
-def _cache_size_changed(self, context):
-    cache.CACHE.max_bytes = int(self.cache_mib) << 20
 
 
 class HYVOL_AP_preferences(bpy.types.AddonPreferences):
@@ -21,8 +19,7 @@ class HYVOL_AP_preferences(bpy.types.AddonPreferences):
     cache_mib: bpy.props.IntProperty(
         name="Cache Size (MiB)", default=4096, min=64, soft_max=65536,
         description="Memory the loaded volumes and their indexes may hold before the least recently "
-                    "used ones are dropped (they reload from their files on demand)",
-        update=_cache_size_changed)
+                    "used ones are dropped (they reload from their files on demand)")
 
     def draw(self, context):
         col = self.layout.column()
@@ -38,9 +35,6 @@ def get(context=None):
 
 def register():
     bpy.utils.register_class(HYVOL_AP_preferences)
-    prefs = get()
-    if prefs is not None:
-        cache.CACHE.max_bytes = int(prefs.cache_mib) << 20
 
 
 def unregister():

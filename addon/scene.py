@@ -5,10 +5,20 @@ box in volume space and its world matrix places volume space in the scene.
 """
 from __future__ import annotations
 
+import os
+
 import bpy
 import hyvol
 
 from . import cache, preferences, tframp
+
+
+def data_cache() -> cache.DataCache:
+    """The engine-side cache, sized as the preferences say now."""
+    prefs = preferences.get()
+    if prefs is not None:
+        cache.CACHE.max_bytes = int(prefs.cache_mib) << 20
+    return cache.CACHE
 
 
 def is_volume(obj) -> bool:
@@ -16,10 +26,14 @@ def is_volume(obj) -> bool:
 
 
 def source_path(obj) -> str:
+    """The absolute path of the object's file (its ``gen:`` recipe for a generated volume)."""
     s = obj.hyvol
     if s.kind == "GENERATED":
         return s.source
-    return bpy.path.abspath(s.source, library=obj.library)
+    data = s.source_file
+    if data is not None:
+        return os.path.normpath(bpy.path.abspath(data.filepath, library=data.library))
+    return os.path.normpath(bpy.path.abspath(s.source, library=obj.library))   # saved before source_file existed
 
 
 def cache_key(obj) -> tuple:
@@ -46,7 +60,7 @@ def load_settings(obj) -> dict:
 def volume(obj) -> hyvol.Volume:
     """The object's volume from the cache, read from its source on the first use after a (re)load."""
     obj = getattr(obj, "original", obj)
-    return cache.CACHE.volume(cache_key(obj), lambda: hyvol.load(source_path(obj), **load_settings(obj)))
+    return data_cache().volume(cache_key(obj), lambda: hyvol.load(source_path(obj), **load_settings(obj)))
 
 
 def transfer_function(obj) -> hyvol.TransferFunction:
@@ -59,15 +73,24 @@ def index(obj, tf=None, build=None):
     vol = volume(obj)
     tf = tf or transfer_function(obj)
     method = obj.hyvol.method
-    return cache.CACHE.index(cache_key(obj), tf, method, build or (lambda: hyvol.build(vol, tf, method)))
+    return data_cache().index(cache_key(obj), tf, method, build or (lambda: hyvol.build(vol, tf, method)))
 
 
-def resolved_backend(scene) -> str:
-    """``cuda`` or ``cpu``: what ``auto`` means on this machine, decided once per call."""
+def resolved_backend(scene, warn=None) -> str:
+    """``cuda`` or ``cpu`` for this render, decided once per call.
+
+    ``auto`` takes CUDA where a device works. ``cuda`` where none works renders on the CPU
+    too, as Cycles does with a missing GPU, and tells ``warn`` why (a farm's GPU-less
+    workers render the frames instead of failing them)."""
     b = backend(scene)
-    if b == "auto":
+    if b in ("auto", "cuda"):
         from hyvol.render import cuda_status
-        b = "cuda" if cuda_status()[0] else "cpu"
+        ok, why = cuda_status()
+        if ok:
+            return "cuda"
+        if b == "cuda" and warn is not None:
+            warn(f"no usable CUDA device ({why}); rendering on the CPU")
+        b = "cpu"
     return b
 
 
@@ -81,13 +104,13 @@ def renderer(obj, tf, backend: str):
     # naive skips nothing and needs no index; auto renders with the method its index chose.
     src = volume(obj) if method == "naive" else index(obj, tf)
     filt = obj.hyvol.filter if backend == "cuda" else "sw"
-    return cache.CACHE.renderer(cache_key(obj), tf, method, backend, filt,
+    return data_cache().renderer(cache_key(obj), tf, method, backend, filt,
                                 lambda: hyvol.Renderer(src, tf, getattr(src, "method", method), backend, filt))
 
 
 def cached_index(obj):
     obj = getattr(obj, "original", obj)
-    return cache.CACHE.peek_index(cache_key(obj), obj.hyvol.method)
+    return data_cache().peek_index(cache_key(obj), obj.hyvol.method)
 
 
 def index_is_current(obj) -> bool:
@@ -111,6 +134,7 @@ def backend(scene) -> str:
 
 
 def render_volumes(depsgraph) -> list:
-    """The evaluated hyvol volume objects the render shows."""
-    return [inst.object for inst in depsgraph.object_instances
-            if not inst.is_instance and is_volume(inst.object.original) and inst.show_self]
+    """``(evaluated object, world matrix)`` of every hyvol volume the render shows: the objects
+    themselves and their instances (collection instances, geometry nodes, particles)."""
+    return [(inst.object, inst.matrix_world.copy()) for inst in depsgraph.object_instances
+            if is_volume(inst.object.original) and inst.show_self]

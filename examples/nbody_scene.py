@@ -74,9 +74,12 @@ def main():
     scene.render.resolution_x = scene.render.resolution_y = args.res
     scene.render.resolution_percentage = 100
     scene.render.film_transparent = False
+    # HyVol puts the world's Background colour behind the volume (Blender 5 worlds always
+    # use nodes; Blender 4 needs them switched on).
     scene.world = bpy.data.worlds.new("World")
-    scene.world.use_nodes = False
-    scene.world.color = (0.02, 0.02, 0.03)
+    if bpy.app.version < (5, 0):
+        scene.world.use_nodes = True
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.02, 0.02, 0.03, 1.0)
     # PNGs pass through the view transform: Standard keeps the linear-to-sRGB mapping plain.
     scene.view_settings.view_transform = "Standard"
 

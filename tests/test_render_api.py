@@ -235,3 +235,42 @@ def test_bands_over_threads_render_the_same_image(bonsai):
     one, _, c1 = hyvol.Renderer(bonsai, tf, "grid", backend="cpu", threads=1).render(cam, counters=True)
     many, _, c3 = hyvol.Renderer(bonsai, tf, "grid", backend="cpu", threads=3).render(cam, counters=True)
     assert np.array_equal(one, many) and np.array_equal(c1["samples"], c3["samples"])
+
+
+@pytest.mark.parametrize("method", ["naive", "grid", "kd-deep", "hybrid-pc"])
+def test_set_spacing_renders_what_a_volume_of_that_spacing_renders(nbody, method):
+    # The add-on folds an object's scale into the spacing of the renderer it keeps.
+    tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 0.1 * nbody.value_range[1]))
+    spacing = (2.0, 1.0, 0.5)
+    scaled = hyvol.Volume(nbody.data, spacing=spacing)
+    cam = Camera.orbit(scaled, width=24, height=20, azimuth_deg=60)
+    r = hyvol.Renderer(nbody, tf, method, backend="cpu")
+    r.render(Camera.orbit(nbody, width=8, height=8))
+    r.set_spacing(spacing)
+    assert r.volume.spacing == spacing and r.volume.data is nbody.data    # no copy of the voxels
+    got, st, counts = r.render(cam, counters=True)
+    want, _, want_counts = hyvol.Renderer(scaled, tf, method, backend="cpu").render(cam, counters=True)
+    assert want[..., 3].max() > 0.2
+    assert np.abs(got - want).max() <= 1e-6 and np.array_equal(counts["samples"], want_counts["samples"])
+    with pytest.raises(hyvol.errors.VolumeError, match="spacing"):
+        r.set_spacing((1.0, 0.0, 1.0))
+
+
+def test_a_mirrored_camera_sees_the_mirror_image(nbody):
+    # The camera of a mirrored volume's space (frame left-handed) on the volume equals the
+    # plain camera, mirrored through x = X/2, on the volume flipped along x.
+    tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 0.1 * nbody.value_range[1]))
+    X = nbody.extent[0]
+    cam = Camera.look_at((X * 1.7, -40.0, 30.0), (X * 0.4, 30.0, 28.0), (0.1, 0.2, 1.0), width=26, height=19)
+    flip = lambda p: (X - p[0], p[1], p[2])  # noqa: E731
+    mirrored = Camera.from_dict({**cam.to_dict(), "eye": flip(cam.eye), "center": flip(cam.center),
+                                 "up": (-cam.up[0], cam.up[1], cam.up[2]), "mirror": True})
+    assert Camera.from_json(mirrored.to_json()).mirror is True
+    flipped = hyvol.Volume(np.ascontiguousarray(nbody.data[:, :, ::-1]))
+    for method in ("naive", "hybrid-pc"):
+        got, _, _ = hyvol.render(flipped, tf, mirrored, method=method, backend="cpu")
+        want, _, _ = hyvol.render(nbody, tf, cam, method=method, backend="cpu")
+        assert want[..., 3].max() > 0.2
+        assert np.abs(got - want).max() <= 1e-4, method
+    with pytest.raises(CameraError, match="mirror"):
+        Camera.from_dict({**cam.to_dict(), "mirror": "yes"})

@@ -1,16 +1,19 @@
 """`make extension`: build the HyVol extension zip with Blender's own extension builder.
 
-Steps: build the engine wheel from native/ (incremental, no build isolation), collect the
-runtime dependency wheels the manifest lists (warp-lang, at the version requirements.txt
-pins), assemble the extension folder (the add-on's package, the manifest, wheels/), then
-let Blender's ``blender_ext.py`` validate the folder, build the zip under dist/ and
-validate the zip. numpy is not bundled: Blender ships its own (1.26 in 4.2-4.5) and a
-second copy would conflict with it.
+Steps: build the engine wheels from native/ (incremental, no build isolation): a cp311
+wheel with this interpreter for Blender 4.2-5.0 and a cp313 wheel with Python 3.13
+for Blender 5.1 and later; collect the runtime dependency wheels the manifest lists
+(warp-lang, at the version requirements/common.txt pins); assemble the extension folder
+(the add-on's package, the manifest, wheels/); then let Blender's ``blender_ext.py``
+validate the folder, build the zip under dist/ and validate the zip. Blender installs the
+wheels that match its Python. numpy is not bundled: Blender ships its own (1.26 up to
+5.0, 2.x from 5.1), the engine works with either, and a second copy would conflict.
 
-Usage: python tools/build_extension.py [--out DIR] [--stage DIR] [--engine-wheel WHL]
+Usage: python tools/build_extension.py [--out DIR] [--stage DIR] [--python313 PY]
+                                       [--engine-wheel WHL ...]
 
 ``--engine-wheel`` bundles an engine wheel built elsewhere (e.g. on a machine with a CUDA
-compiler, so the extension carries the CUDA engine) instead of building one here.
+compiler, so the extension carries the CUDA engine) instead of building that tag here.
 """
 from __future__ import annotations
 
@@ -25,8 +28,10 @@ import tomllib
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 MANIFEST = ROOT / "blender_manifest.toml"
 BLENDER_EXT = "4.5/scripts/addons_core/bl_pkg/cli/blender_ext.py"   # inside the bpy wheel
-# Blender's Python: the engine wheel's tag and Warp's platform must match it.
-PY_TAG, PLATFORM = "311", "manylinux_2_28_x86_64"
+ENV313 = ROOT / ".venv-blender-5.2" / "bin" / "python"
+# The engine wheels' tags, one per Python line of Blender, and Warp's platform.
+ENGINE_TAGS = ("cp311-cp311", "cp313-cp313")
+PLATFORM = "manylinux_2_28_x86_64"
 
 
 class BuildError(Exception):
@@ -54,11 +59,11 @@ def blender_ext_script() -> pathlib.Path:
 
 
 def pinned(name: str) -> str:
-    for line in (ROOT / "requirements.txt").read_text().splitlines():
+    for line in (ROOT / "requirements" / "common.txt").read_text().splitlines():
         m = re.match(rf"^{re.escape(name)}==(\S+)", line.strip())
         if m:
             return m.group(1)
-    raise BuildError(f"requirements.txt pins no version of {name}")
+    raise BuildError(f"requirements/common.txt pins no version of {name}")
 
 
 def manifest_wheels() -> list[str]:
@@ -66,25 +71,51 @@ def manifest_wheels() -> list[str]:
         return [pathlib.PurePosixPath(w).name for w in tomllib.load(f).get("wheels", [])]
 
 
-def build_engine_wheel(dest: pathlib.Path) -> pathlib.Path:
-    for old in dest.glob("hyvol-*.whl"):
+def engine_tag(wheel: pathlib.Path) -> str:
+    parts = wheel.stem.split("-")
+    return "-".join(parts[-3:-1])
+
+
+def build_engine_wheel(python: str, tag: str, dest: pathlib.Path) -> pathlib.Path:
+    for old in dest.glob(f"hyvol-*-{tag}-*.whl"):
         old.unlink()
-    run([sys.executable, "-m", "pip", "--disable-pip-version-check", "wheel", "-q",
+    run([python, "-m", "pip", "--disable-pip-version-check", "wheel", "-q",
          "--no-build-isolation", "--no-deps", "-w", dest, ROOT / "native"])
-    wheels = list(dest.glob(f"hyvol-*-cp{PY_TAG}-*.whl"))
+    wheels = list(dest.glob(f"hyvol-*-{tag}-*.whl"))
     if len(wheels) != 1:
-        raise BuildError(f"expected one cp{PY_TAG} engine wheel in {dest}, found {[w.name for w in wheels]}")
+        raise BuildError(f"{python} built no {tag} engine wheel in {dest} (found {[w.name for w in dest.glob('hyvol-*')]})")
     return wheels[0]
 
 
 def given_engine_wheel(path: str, dest: pathlib.Path) -> pathlib.Path:
     src = pathlib.Path(path)
-    if not src.is_file() or not src.name.startswith("hyvol-") or f"-cp{PY_TAG}-" not in src.name:
-        raise BuildError(f"--engine-wheel must be an existing hyvol cp{PY_TAG} wheel, got {path}")
-    for old in dest.glob("hyvol-*.whl"):
+    if not src.is_file() or not src.name.startswith("hyvol-") or engine_tag(src) not in ENGINE_TAGS:
+        raise BuildError(f"--engine-wheel must be an existing hyvol wheel tagged {' or '.join(ENGINE_TAGS)}, got {path}")
+    for old in dest.glob(f"hyvol-*-{engine_tag(src)}-*.whl"):
         old.unlink()
     shutil.copy2(src, dest / src.name)
     return dest / src.name
+
+
+def python313(given: str | None) -> str:
+    py = pathlib.Path(given) if given else ENV313
+    if not py.exists():
+        raise BuildError(f"the cp313 engine wheel (Blender 5.1+) needs Python 3.13: {py} is missing "
+                         "(make setup-blender creates it, or pass --python313)")
+    return str(py)
+
+
+def engine_wheels(args, dest: pathlib.Path) -> list[pathlib.Path]:
+    """One engine wheel per tag: those given with --engine-wheel, the others built here."""
+    given = {engine_tag(w): w for w in (given_engine_wheel(p, dest) for p in args.engine_wheel)}
+    builders = {"cp311-cp311": sys.executable, "cp313-cp313": None}
+    out = []
+    for tag in ENGINE_TAGS:
+        if tag in given:
+            out.append(given[tag])
+        else:
+            out.append(build_engine_wheel(builders[tag] or python313(args.python313), tag, dest))
+    return out
 
 
 def collect_dependency(name: str, dest: pathlib.Path) -> pathlib.Path:
@@ -93,7 +124,7 @@ def collect_dependency(name: str, dest: pathlib.Path) -> pathlib.Path:
     have = list(dest.glob(f"{stem}-{version}-*.whl"))
     if not have:
         run([sys.executable, "-m", "pip", "--disable-pip-version-check", "download", "-q", "--no-deps",
-             "--only-binary=:all:", "--python-version", PY_TAG, "--platform", PLATFORM,
+             "--only-binary=:all:", "--python-version", "311", "--platform", PLATFORM,
              "-d", dest, f"{name}=={version}"])
         have = list(dest.glob(f"{stem}-{version}-*.whl"))
     if len(have) != 1:
@@ -125,15 +156,16 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "dist"), help="where the zip goes (default dist/)")
     ap.add_argument("--stage", default=str(ROOT / "build" / "extension"),
                     help="the assembled extension folder (default build/extension/)")
-    ap.add_argument("--engine-wheel", help="bundle this hyvol wheel instead of building one from native/")
+    ap.add_argument("--engine-wheel", action="append", default=[],
+                    help="bundle this hyvol wheel instead of building its tag from native/ (repeatable)")
+    ap.add_argument("--python313", help=f"the Python 3.13 that builds the cp313 wheel (default {ENV313.relative_to(ROOT)})")
     args = ap.parse_args(argv)
     stage, out = pathlib.Path(args.stage), pathlib.Path(args.out)
     wheels_dir = stage / "wheels"
     wheels_dir.mkdir(parents=True, exist_ok=True)
     out.mkdir(parents=True, exist_ok=True)
     try:
-        engine = given_engine_wheel(args.engine_wheel, wheels_dir) if args.engine_wheel else build_engine_wheel(wheels_dir)
-        wheels = [engine, collect_dependency("warp-lang", wheels_dir)]
+        wheels = [*engine_wheels(args, wheels_dir), collect_dependency("warp-lang", wheels_dir)]
         assemble(stage, wheels)
         ext = blender_ext_script()
         run([sys.executable, ext, "validate", stage])

@@ -10,6 +10,22 @@ from ..props import DTYPE_ITEMS
 from ._report import guarded
 
 
+class _FileImport(ImportHelper):
+    """A file browser import that keeps the path as Blender's own importers do."""
+    relative_path: bpy.props.BoolProperty(
+        name="Relative Path", default=True,
+        description="Keep the file's path relative to the .blend file (once the .blend is saved)")
+
+    def invoke(self, context, event):
+        if not self.properties.is_property_set("relative_path"):
+            self.relative_path = context.preferences.filepaths.use_relative_paths
+        return ImportHelper.invoke(self, context, event)
+
+    def relative(self):
+        """The operator's choice, or None (the preference) when a script did not set it."""
+        return self.relative_path if self.properties.is_property_set("relative_path") else None
+
+
 def _finish(op, obj):
     if obj is None:
         return {"CANCELLED"}
@@ -18,7 +34,7 @@ def _finish(op, obj):
     return {"FINISHED"}
 
 
-class HYVOL_OT_import_raw(bpy.types.Operator, ImportHelper):
+class HYVOL_OT_import_raw(_FileImport, bpy.types.Operator):
     """Import a raw voxel file as a HyVol volume (dims and type from NAME_XxYxZ_TYPE.raw)"""
     bl_idname = "hyvol.import_raw"
     bl_label = "Import Raw Volume"
@@ -26,10 +42,12 @@ class HYVOL_OT_import_raw(bpy.types.Operator, ImportHelper):
 
     filename_ext = ".raw"
     filter_glob: bpy.props.StringProperty(default="*.raw", options={"HIDDEN"})
-    dims: bpy.props.IntVectorProperty(name="Dims", size=3, min=1, default=(256, 256, 256))
-    dtype: bpy.props.EnumProperty(name="Type", items=DTYPE_ITEMS, default="uint8")
+    dims: bpy.props.IntVectorProperty(name="Dims", size=3, min=1, default=(256, 256, 256),
+                                      description="Voxels along x, y, z")
+    dtype: bpy.props.EnumProperty(name="Type", items=DTYPE_ITEMS, default="uint8",
+                                  description="The type of each voxel in the file (little endian)")
     spacing: bpy.props.FloatVectorProperty(name="Spacing", size=3, min=1e-9, default=(1.0, 1.0, 1.0),
-                                           precision=4)
+                                           precision=4, description="Voxel size along x, y, z")
     use_name: bpy.props.BoolProperty(
         name="Dims and Type from Name", default=True,
         description="Take dims and type from a NAME_XxYxZ_TYPE.raw file name when it has that form")
@@ -52,8 +70,8 @@ class HYVOL_OT_import_raw(bpy.types.Operator, ImportHelper):
         # An explicitly set field beats the name; the name beats the defaults.
         dims = tuple(self.dims) if (given.is_property_set("dims") or parsed is None) else None
         dtype = self.dtype if (given.is_property_set("dtype") or parsed is None) else None
-        obj = guarded(self, lambda: api.add_volume(self.filepath, dims=dims, dtype=dtype,
-                                                   spacing=tuple(self.spacing), context=context))
+        obj = guarded(self, lambda: api.add_volume(self.filepath, dims=dims, dtype=dtype, spacing=tuple(self.spacing),
+                                                   relative=self.relative(), context=context))
         return _finish(self, obj)
 
 
@@ -65,16 +83,16 @@ def _grid_items(self, context):
     path = bpy.path.abspath(self.filepath)
     stamp = (path, os.path.getmtime(path)) if os.path.isfile(path) else (path, None)
     if stamp not in _GRID_ITEMS:
+        why = "this file holds no float grid hyvol can render"
         try:
             floats = api.float_grids(path) if stamp[1] is not None else []
-        except hyvol.HyvolError:
-            floats = []
-        _GRID_ITEMS[stamp] = [(g, g, f"float grid {g!r}") for g in floats] or [
-            (_NO_GRID, "No Float Grids", "this file holds no float grid hyvol can render")]
+        except hyvol.HyvolError as e:
+            floats, why = [], str(e)
+        _GRID_ITEMS[stamp] = [(g, g, f"float grid {g!r}") for g in floats] or [(_NO_GRID, "No Float Grids", why)]
     return _GRID_ITEMS[stamp]
 
 
-class HYVOL_OT_import_vdb(bpy.types.Operator, ImportHelper):
+class HYVOL_OT_import_vdb(_FileImport, bpy.types.Operator):
     """Import a float grid of an OpenVDB file as a HyVol volume"""
     bl_idname = "hyvol.import_vdb"
     bl_label = "Import OpenVDB Volume"
@@ -87,7 +105,7 @@ class HYVOL_OT_import_vdb(bpy.types.Operator, ImportHelper):
 
     def execute(self, context):
         grid = None if self.grid == _NO_GRID else self.grid
-        obj = guarded(self, lambda: api.add_volume(self.filepath, grid=grid, context=context))
+        obj = guarded(self, lambda: api.add_volume(self.filepath, grid=grid, relative=self.relative(), context=context))
         return _finish(self, obj)
 
 
@@ -116,9 +134,9 @@ class HYVOL_OT_add_generated(bpy.types.Operator):
         ("clusters-many", "Clusters (many)", "Many small clusters"),
         ("sphere-shell", "Sphere Shell", "A hollow sphere"),
         ("box", "Box", "A solid box"),
-        ("holes", "Holes", "A block with holes")], default="nbody")
+        ("holes", "Holes", "A block with holes")], default="nbody", description="The generated scene")
     size: bpy.props.IntProperty(name="Size", default=128, min=8, soft_max=1024, description="Voxels per side")
-    seed: bpy.props.IntProperty(name="Seed", default=0, min=0)
+    seed: bpy.props.IntProperty(name="Seed", default=0, min=0, description="Seed of the random scene")
 
     def execute(self, context):
         obj = guarded(self, lambda: api.add_volume(f"gen:{self.kind}:{self.size}:{self.seed}", context=context))

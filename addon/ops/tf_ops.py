@@ -7,7 +7,7 @@ from .. import api, scene as hscene
 from ._report import guarded
 from .index_ops import _OnVolume, _volume
 
-PRESET_ITEMS = [(p, p, f"hyvol preset {p!r}") for p in hyvol.tf.preset_names()]
+PRESET_ITEMS = [(p, p, f"The transfer function preset {p!r}") for p in hyvol.tf.preset_names()]
 
 
 class HYVOL_OT_tf_preset(_OnVolume, bpy.types.Operator):
@@ -16,7 +16,7 @@ class HYVOL_OT_tf_preset(_OnVolume, bpy.types.Operator):
     bl_label = "TF Preset"
     bl_options = {"REGISTER", "UNDO"}
 
-    preset: bpy.props.EnumProperty(name="Preset", items=PRESET_ITEMS)
+    preset: bpy.props.EnumProperty(name="Preset", items=PRESET_ITEMS, description="The preset that replaces the ramp")
 
     def execute(self, context):
         obj = _volume(context)

@@ -34,7 +34,10 @@ class HYVOL_PT_load(_HyvolTab, bpy.types.Panel):
         s = obj.hyvol
         box = self.layout.box()
         box.label(text=obj.name, icon="OUTLINER_OB_VOLUME")
-        box.prop(s, "source", text="")
+        if s.source_file is not None:
+            box.prop(s.source_file, "filepath", text="")
+        else:
+            box.prop(s, "source", text="")
         if s.kind == "RAW":
             box.prop(s, "dims")
             box.prop(s, "dtype")
@@ -91,6 +94,45 @@ class HYVOL_PT_method(_HyvolTab, bpy.types.Panel):
                          icon="CHECKMARK" if current else "INFO")
 
 
+def _ms(v):
+    return f"{v / 1000:.2f} s" if v >= 1000 else f"{v:.1f} ms"
+
+
+def _bytes(v):
+    return f"{v / 2**20:.1f} MiB" if v >= 2**20 else f"{v / 2**10:.1f} KiB"
+
+
+# (key, label, format); build keys come from the index, the others from the last render.
+STATS_ROWS = (
+    ("method", "Method", str), ("backend", "Device", str.upper), ("leaves", "Leaves", str),
+    ("nodes", "Tree Nodes", str), ("height_tree", "Tree Height", str), ("index_bytes", "Index Size", _bytes),
+    ("build_ms", "Build Time", _ms), ("render_ms", "Render Time", _ms), ("samples", "Samples", "{:,}".format),
+    ("steps", "Steps", "{:,}".format),
+)
+BUILD_KEYS = ("leaves", "nodes", "height_tree", "index_bytes", "build_ms")
+
+
+def stats_rows(build: dict, render: dict) -> list[tuple[str, str]]:
+    """``(label, value)`` rows of the Last Stats panel.
+
+    A render made from a cached index reports build_ms 0 and no tree: those come from the
+    index's own stats, so the panel shows what the build really took.
+    """
+    shown = {**{k: v for k, v in render.items() if k not in BUILD_KEYS}, **{k: build[k] for k in BUILD_KEYS if k in build}}
+    if "method" not in shown and "method" in build:
+        shown["method"] = build["method"]
+    return [(label, fmt(shown[key])) for key, label, fmt in STATS_ROWS if shown.get(key) is not None]
+
+
+def build_stats(obj) -> dict:
+    """The stats of the object's index: the cached index's (also one an F12 render built),
+    else the last ones stored on the object."""
+    idx = hscene.cached_index(obj)
+    if idx is not None:
+        return dict(idx.stats)
+    return json.loads(obj.hyvol.stats) if obj.hyvol.stats else {}
+
+
 class HYVOL_PT_stats(_HyvolTab, bpy.types.Panel):
     bl_label = "Last Stats"
     bl_parent_id = "HYVOL_PT_load"
@@ -103,16 +145,14 @@ class HYVOL_PT_stats(_HyvolTab, bpy.types.Panel):
     def draw(self, context):
         obj = _volume(context)
         layout = self.layout
-        build = json.loads(obj.hyvol.stats) if obj.hyvol.stats else {}
-        shown = {**build, **frame.LAST_STATS.get(obj.name, {})}
-        if not shown:
+        rows = stats_rows(build_stats(obj), frame.LAST_STATS.get(obj.name, {}))
+        if not rows:
             layout.label(text="No build or render yet")
         col = layout.column(align=True)
-        for key in ("method", "backend", "leaves", "nodes", "height_tree", "index_bytes", "build_ms",
-                    "render_ms", "samples", "steps"):
-            if shown.get(key) is not None:
-                val = shown[key]
-                col.label(text=f"{key}: {val:.1f}" if isinstance(val, float) else f"{key}: {val}")
+        for label, value in rows:
+            row = col.row()
+            row.label(text=label)
+            row.label(text=value)
         layout.operator("hyvol.export_stats", icon="EXPORT")
 
 

@@ -14,6 +14,9 @@ Optional keys (the Blender add-on needs them):
 - ``"crop": [x0, y0, x1, y1]`` — render only the pixels ``x0 <= x < x1``,
   ``y0 <= y < y1`` of the W×H image (row 0 on top, half-open); the output is then
   ``(y1 - y0, x1 - x0, 4)``. Each pixel still samples through its centre in the full image.
+- ``"mirror": true`` — the image's x axis runs along ``up × forward`` instead of
+  ``forward × up``: the camera as seen in a mirrored volume's space (a Blender object
+  with a negative scale), where its frame is left-handed.
 
 Pixel ``(x, y)`` is sampled through ``(x + 0.5, y + 0.5)``; row 0 is the top row.
 Perspective rays start at the eye; orthographic rays start on the plane through the eye
@@ -63,6 +66,7 @@ class Camera:
     ortho_height: float = 1.0
     shift: tuple = (0.0, 0.0)
     crop: tuple | None = None
+    mirror: bool = False
     # Derived frame: right, up, forward (unit, float64); filled in __post_init__.
     _u: np.ndarray = field(default=None, repr=False)
     _v: np.ndarray = field(default=None, repr=False)
@@ -98,7 +102,10 @@ class Camera:
         if not np.linalg.norm(right) > 1e-9:
             raise CameraError("camera up vector is parallel to the view direction")
         u = right / np.linalg.norm(right)
-        self._u, self._v, self._w = u, np.cross(u, w), w
+        if not isinstance(self.mirror, bool):
+            raise CameraError(f"camera mirror must be true or false, got {self.mirror!r}")
+        # v is taken before the mirror flips u: up stays up.
+        self._u, self._v, self._w = (-u if self.mirror else u), np.cross(u, w), w
         self.eye, self.center, self.up = tuple(eye), tuple(center), tuple(up)
         self.shift = tuple(float(s) for s in shift)
         if self.crop is not None:
@@ -126,7 +133,7 @@ class Camera:
             raise CameraError(f"{proj} camera JSON lacks {key!r}")
         kw = dict(eye=obj["eye"], center=obj["center"], up=obj["up"], width=obj["width"],
                   height=obj["height"], projection=proj, shift=obj.get("shift", (0.0, 0.0)),
-                  crop=obj.get("crop"))
+                  crop=obj.get("crop"), mirror=obj.get("mirror", False))
         if proj == "perspective":
             kw["fovy_deg"] = obj["fovy_deg"]
         elif proj == "orthographic":
@@ -163,6 +170,8 @@ class Camera:
             out["shift"] = list(self.shift)
         if self.crop is not None:
             out["crop"] = list(self.crop)
+        if self.mirror:
+            out["mirror"] = True
         return out
 
     def to_json(self) -> str:

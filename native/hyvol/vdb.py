@@ -44,6 +44,11 @@ def openvdb_module():
                 return importlib.import_module(name)
             except ImportError:
                 pass
+        # Inside Blender: installing bpy is no advice. Blender's release builds carry the
+        # module (pyopenvdb up to 4.3), the bpy 4.2/4.3 wheels do not.
+        raise VolumeError(f"this Blender ({bpy.app.version_string}) has no OpenVDB Python module "
+                          "(openvdb or pyopenvdb), so it cannot read .vdb files: use a Blender release "
+                          "build or Blender 4.4 or newer")
     raise VolumeError("reading .vdb files needs OpenVDB's Python module: install the bpy wheel "
                       "(pip install bpy) or run inside Blender")
 

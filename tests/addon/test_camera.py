@@ -9,7 +9,8 @@ def cam(blender):
 
 def test_scene_camera_matches_blender_projection(cam):
     # perspective/orthographic x sensor fit x aspect x resolution % x lens shift x volume placement
-    assert len(cam["errors"]) == 48
+    # (identity, uniform scale, non-uniform scale, mirror)
+    assert len(cam["errors"]) == 96
     # Blender projects in float32 (mathutils): 1e-5 of the frame is under a thousandth of a pixel.
     bad = {k: e for k, e in cam["errors"].items() if not e < 1e-5}
     assert not bad, bad
@@ -17,7 +18,7 @@ def test_scene_camera_matches_blender_projection(cam):
 
 def test_viewport_matrices_give_the_same_camera(cam):
     # The view and projection matrices are float32 as well.
-    assert len(cam["view_errors"]) == 48
+    assert len(cam["view_errors"]) == 96
     bad = {k: e for k, e in cam["view_errors"].items() if not e < 1e-5}
     assert not bad, bad
 
@@ -31,7 +32,7 @@ def test_resolution_percentage_and_border(cam):
 
 
 def test_unusable_cameras_and_matrices_are_named(cam):
-    assert "uniform scale" in cam["nonuniform"]
-    assert "mirrored" in cam["mirrored"]
+    assert "sheared" in cam["sheared"] and "\n" not in cam["sheared"]
+    assert "degenerate" in cam["degenerate"]
     assert "no camera" in cam["no_camera"]
     assert "pixel aspect" in cam["pixel_aspect"]

@@ -1,11 +1,15 @@
 """examples/nbody_scene.py renders headless with the bpy wheel, from the checkout and from
-the installed extension, to the same image."""
+the extension installed in every Blender line, to the same image: exactly within one line,
+within 1/255 on the linear EXR across lines (the PNG's dither noise, +-1 level in each
+line's file, may add up to two 8-bit levels)."""
 import os
 import pathlib
 import subprocess
 import sys
 
 import numpy as np
+import OpenEXR
+import pytest
 from matplotlib.image import imread
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -13,19 +17,34 @@ EXAMPLE = ROOT / "examples" / "nbody_scene.py"
 ARGS = ["--size", "48", "--res", "64", "--device", "CPU"]
 
 
-def test_example_renders_the_same_from_checkout_and_extension(blender, tmp_path):
-    here = tmp_path / "checkout.png"
+def exr_rgba(path):
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        ch = f.channels()
+        return np.stack([ch[c].pixels for c in "RGBA"], axis=-1).astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def checkout_render(tmp_path_factory):
+    here = tmp_path_factory.mktemp("example") / "checkout.png"
     p = subprocess.run([sys.executable, str(EXAMPLE), "--", "--out", str(here), *ARGS], capture_output=True,
                        text=True, timeout=300, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert p.returncode == 0, p.stderr[-3000:]
+    assert "HyVol add-on: addon " in p.stdout
+    return here
+
+
+def test_example_renders_the_same_from_checkout_and_extension(blender, checkout_render):
+    here = checkout_render
     res = blender.run(EXAMPLE, "--", "--out", "installed.png", *ARGS, timeout=300)
     assert "HyVol add-on: bl_ext.user_default.hyvol" in res["_log"]
-    assert "HyVol add-on: addon " in p.stdout
     there = res["_work"] / "installed.png"
-    a, b = imread(here), imread(there)
+    a, b = exr_rgba(here.with_suffix(".exr")), exr_rgba(there.with_suffix(".exr"))
     assert a.shape == (64, 64, 4)
-    assert np.array_equal(a, b)
+    assert np.abs(a - b).max() <= 1 / 255, f"Blender {blender.line}"
+    pa, pb = imread(here), imread(there)
+    if blender.line == "4.5":       # the checkout's own Blender: the very same file
+        assert np.array_equal(pa, pb)
+    assert np.abs(pa - pb).max() <= 2 / 255 + 1e-6
     # The volume shows: pixels well above the dark background.
-    background = np.median(a[..., :3])
-    assert (a[..., :3].max(axis=-1) > background + 0.2).sum() > 20
-    assert (here.with_suffix(".exr")).stat().st_size > 0
+    background = np.median(pa[..., :3])
+    assert (pa[..., :3].max(axis=-1) > background + 0.2).sum() > 20

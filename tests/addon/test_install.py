@@ -6,11 +6,12 @@ import zipfile
 def test_zip_holds_addon_manifest_and_wheels(extension_zip):
     names = set(zipfile.ZipFile(extension_zip).namelist())
     assert "blender_manifest.toml" in names and "__init__.py" in names and "engine.py" in names
-    wheels = sorted(n for n in names if n.startswith("wheels/"))
-    assert [w.split("/")[1].split("-")[0] for w in wheels] == ["hyvol", "warp_lang"]
+    wheels = sorted(n.split("/")[1] for n in names if n.startswith("wheels/"))
+    assert [w.split("-")[0] for w in wheels] == ["hyvol", "hyvol", "warp_lang"]
     # Blender bundles its own numpy; a second one would conflict with it.
     assert not any("numpy" in n for n in wheels)
-    assert "hyvol-0.1.0-cp311-cp311-linux_x86_64.whl" in {w.split("/")[1] for w in wheels}
+    # One engine for Blender 4.2-5.0 (Python 3.11), one for 5.1 and later (Python 3.13).
+    assert {"hyvol-0.1.0-cp311-cp311-linux_x86_64.whl", "hyvol-0.1.0-cp313-cp313-linux_x86_64.whl"} <= set(wheels)
 
 
 def test_install_enable_uses_bundled_engine(blender):
@@ -21,7 +22,9 @@ def test_install_enable_uses_bundled_engine(blender):
     # The engine and Warp come from the extension's wheels, not from the checkout.
     assert pathlib.Path(r["hyvol_file"]).is_relative_to(ext)
     assert pathlib.Path(r["warp_file"]).is_relative_to(ext)
-    assert r["numpy"].startswith("1.26")
+    # The engine wheel Blender picked fits its Python, and runs on its numpy.
+    assert r["hyvol_module"].endswith(".cpython-313-x86_64-linux-gnu.so" if blender.version >= (5, 1) else ".cpython-311-x86_64-linux-gnu.so")
+    assert r["numpy"].startswith("2." if blender.version >= (5, 1) else "1.26")
 
 
 def test_register_unregister_twice(blender):

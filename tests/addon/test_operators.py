@@ -22,7 +22,13 @@ def test_import_raw_explicit_fields_beat_the_name(ops):
     assert r["extent"] == [128.0, 256.0, 512.0]
 
 
-def test_import_vdb_and_from_volume_object(ops):
+def test_import_vdb_and_from_volume_object(blender, ops):
+    if ops["openvdb_error"] is not None:
+        # The bpy 4.2 wheel has no OpenVDB module: the import says so in one line, not "pip install".
+        assert blender.version < (4, 4), ops["openvdb_error"]
+        bad = ops["bad"]["vdb_without_openvdb"]
+        assert "has no OpenVDB Python module" in bad["error"] and "pip" not in bad["error"] and bad["unchanged"]
+        pytest.skip(f"Blender {blender.line} reads no .vdb files")
     s = ops["smoke"]
     assert s["grid"] == "density"
     assert s["dims"] == [111, 222, 112]               # active bbox (1,2,1)-(111,223,112)
@@ -30,6 +36,7 @@ def test_import_vdb_and_from_volume_object(ops):
     f = ops["from_volume"]
     assert f["parent"] == "Smoke" and f["is_volume"]
     assert f["matrix_error"] < 1e-5                    # follows the Blender volume object
+    assert f["shares_datablock"]                       # one path, the Volume's own
 
 
 def test_add_generated(ops):
@@ -85,7 +92,9 @@ def test_transfer_function_ramp_round_trips(ops):
     ("vdb_no_float_grid", "no float grid"), ("vdb_missing", "could not open"), ("vdb_unreadable", "cannot read"),
     ("from_volume_not_a_volume", "Volume object"), ("stats_unwritable", "cannot write"),
     ("tf_malformed", "malformed")])
-def test_bad_input_cancels_with_an_error_and_changes_nothing(ops, case, words):
+def test_bad_input_cancels_with_an_error_and_changes_nothing(blender, ops, case, words):
+    if case.startswith("vdb_") and ops["openvdb_error"] is not None:
+        pytest.skip(f"Blender {blender.line} reads no .vdb files")
     bad = ops["bad"][case]
     assert bad["error"] and bad["error"].startswith("Error:") and words in bad["error"], bad
     assert "\n" not in bad["error"] and "Traceback" not in bad["error"]
@@ -104,6 +113,6 @@ def test_panels_draw_existing_properties_and_operators(ops):
     props = {x[1] for x in p["HYVOL_PT_method"] if x[0] == "prop"}
     assert props == {"method", "step", "ert", "filter", "device"}
     assert ["operator", "hyvol.export_stats"] in p["HYVOL_PT_stats"]
-    assert any(x[0] == "label" and x[1].startswith("leaves:") for x in p["HYVOL_PT_stats"])
+    assert ["label", "Leaves"] in p["HYVOL_PT_stats"] and ["label", "Build Time"] in p["HYVOL_PT_stats"]
     assert {x[1] for x in p["preferences"]} == {"device", "cache_mib"}
     assert p["render_poll"] is True

@@ -1,7 +1,7 @@
 """The HYVOL engine's F12 render equals `hyvol render` for the same camera and TF.
 
-Compared on linear float data (32-bit EXR read with OpenImageIO), never on view-transformed
-PNGs. The engine runs inside Blender from the installed extension; the reference is the
+Compared on linear float data (32-bit EXR read with the OpenEXR package), never on
+view-transformed PNGs. The engine runs inside Blender from the installed extension; the reference is the
 engine's command line in this checkout.
 """
 import os
@@ -22,9 +22,10 @@ def shots(blender, data_dir):
 def hyvol_render(shots, name, tmp_path, method="hybrid-pc", source=None):
     work = shots["_work"]
     out, counts = tmp_path / f"{name}.npy", tmp_path / f"{name}_counts.npy"
+    # The camera lives in the placement's space, where the object's scale is in the spacing.
     p = subprocess.run([sys.executable, "-m", "hyvol", "render", source or shots["source"], "--tf", work / f"{name}_tf.json",
                         "--camera", work / f"{name}_cam.json", "--method", method, "--backend", "cpu",
-                        "--out", out, "--counts", counts],
+                        "--spacing", shots["spacing"][name], "--out", out, "--counts", counts],
                        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert p.returncode == 0, p.stderr
     return np.load(out), np.load(counts, allow_pickle=False)
@@ -45,7 +46,9 @@ def test_auto_method_renders_what_hyvol_render_auto_renders(shots, tmp_path):
     assert np.abs(got - ref).max() <= TOL
 
 
-def test_samples_pass_holds_the_sample_counts(shots, tmp_path):
+def test_samples_pass_holds_the_sample_counts(blender, shots, tmp_path):
+    if blender.version >= (5, 0):
+        assert shots["pass_in_compositor"]     # Blender 5 routes passes through the compositor
     _, counts = hyvol_render(shots, "persp", tmp_path)
     got = np.load(shots["_work"] / "persp_samples.npy")
     samples = counts[0]                   # --counts holds int32 (2, H, W): samples, steps
@@ -81,7 +84,7 @@ def test_world_background_under_the_volume(shots, tmp_path):
     ref, _ = hyvol_render(shots, "world", tmp_path)
     got = np.load(shots["_work"] / "world_rgba.npy")
     want = ref.copy()
-    want[..., :3] += (1 - ref[..., 3:4]) * np.array([0.05, 0.1, 0.2], np.float32)
+    want[..., :3] += (1 - ref[..., 3:4]) * np.array([0.05, 0.1, 0.2], np.float32)   # colour x strength
     want[..., 3] = 1
     assert np.abs(got - want).max() <= TOL
 
@@ -103,7 +106,12 @@ def test_animation_and_cancellation(shots):
     assert shots["cancelled"] is True
 
 
-def test_blender_volume_object_renders_like_hyvol_render_of_its_vdb(shots, tmp_path):
+def test_blender_volume_object_renders_like_hyvol_render_of_its_vdb(blender, shots, tmp_path):
+    if shots["openvdb_error"] is not None:
+        # The bpy 4.2 wheel has no OpenVDB module: the one-line reason says so, inside Blender.
+        assert blender.version < (4, 4), shots["openvdb_error"]
+        assert "has no OpenVDB Python module" in shots["openvdb_error"] and "pip install" not in shots["openvdb_error"]
+        pytest.skip(f"Blender {blender.line} reads no .vdb files: {shots['openvdb_error']}")
     ref, _ = hyvol_render(shots, "smoke", tmp_path, source=shots["smoke_source"])
     got = np.load(shots["_work"] / "smoke_rgba.npy")
     assert ref[..., 3].max() > 0.1

@@ -218,3 +218,23 @@ def test_every_method_equals_naive_from_far_away_on_cuda(vols, filt):
                                        counters=True)
             assert np.abs(img - naive).max() <= 1e-5, (dist, method)
             assert np.array_equal(cnt["nonempty"], nc["nonempty"]), (dist, method)
+
+
+@pytest.mark.parametrize("filt", ["sw", "hw"])
+def test_set_spacing_on_the_card_equals_a_volume_of_that_spacing(vols, filt):
+    # The volume stays on the card; only its placement changes (the add-on's object scale).
+    vol = vols["bonsai"]
+    tf = hyvol.tf.default_for(vol)
+    spacing = (1.5, 1.0, 0.75)
+    scaled = hyvol.Volume(vol.data, spacing=spacing)
+    cam = Camera.orbit(scaled, width=96, height=80, azimuth_deg=110)
+    for method in ("naive", "grid", "kd-deep", "hybrid-pc"):
+        r = hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt)
+        r.render(Camera.orbit(vol, width=16, height=16))
+        r.backend.uploads.clear()
+        r.set_spacing(spacing)
+        got, _, _ = r.render(cam)
+        assert "volume" not in r.backend.uploads
+        want, _, _ = hyvol.Renderer(scaled, tf, method, backend="cuda", filter=filt).render(cam)
+        assert want[..., 3].max() > 0.3
+        assert np.abs(got - want).max() <= 1e-5, method

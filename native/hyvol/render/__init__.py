@@ -8,6 +8,7 @@ with a one-line warning.
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 
@@ -122,6 +123,14 @@ class Renderer:
             t0 = time.perf_counter()
             self.index.update_tf(self.tf)
             self.build_ms = (time.perf_counter() - t0) * 1e3
+
+    def set_spacing(self, spacing):
+        """A new voxel size: the volume and its index stay on the device, only their placement
+        changes (the Blender add-on folds an object's scale into the spacing this way)."""
+        vol = dataclasses.replace(self.volume, spacing=tuple(spacing))
+        if vol.spacing != self.volume.spacing:
+            self.volume = vol
+            self.backend.set_spacing(vol.spacing)
 
     def set_tf(self, tf):
         """A new TF: uploads the TF table and only the index structures that changed."""

@@ -59,6 +59,9 @@ class CudaBackend:
         self._call(self.engine.set_grid, *self._gdims, self._tree_p)
         self.uploads.append("volume")
 
+    def set_spacing(self, spacing):
+        self._call(self.engine.set_spacing, tuple(float(x) for x in spacing))
+
     def set_tf(self, tf):
         rgba = np.ascontiguousarray(tf.rgba, dtype=np.float32)
         self._upload("tf", np.concatenate([rgba.ravel(), np.asarray(tf.range, np.float32)]),

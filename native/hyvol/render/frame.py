@@ -84,7 +84,13 @@ def frame_params(camera, volume, step: float, ert: float) -> FrameParams:
 
 
 def sorted_leaf_boxes(index, camera, volume) -> np.ndarray:
-    """The index's leaves front to back for this camera, as float32 volume-space boxes (L, 6)."""
-    leaves = np.asarray(index.sorted_leaves(camera.sort_point(volume.extent)), dtype=np.float64)
+    """The index's leaves front to back for this camera, as float32 volume-space boxes (L, 6).
+
+    ``volume`` may have another spacing than the one the index was built on (set_spacing):
+    the sort point goes to voxel units with the volume's spacing, back with the index's."""
     sp = np.asarray(volume.spacing, dtype=np.float64)
+    eye = camera.sort_point(volume.extent)
+    if volume.spacing != index.volume.spacing:
+        eye = eye / sp * np.asarray(index.volume.spacing, dtype=np.float64)
+    leaves = np.asarray(index.sorted_leaves(eye), dtype=np.float64)
     return np.ascontiguousarray((leaves.reshape(-1, 6) * np.concatenate([sp, sp])).astype(np.float32))

@@ -1,9 +1,15 @@
 """The CPU backend: the Warp kernel of warp_kernels.py, launched per band of rows from a
 thread pool, because Warp runs one CPU launch on one thread while a launch releases the
-GIL (bench/results/render_cpu-2c.csv, column threads, has the measurements)."""
+GIL (bench/results/render_cpu-2c.csv, column threads, has the measurements).
+
+The kernel module ships compiled inside the package (``warp_aot/<Warp version>/``, built
+by native/warp_aot_build.py), so a fresh process renders its first frame without Warp's
+compiler; with another Warp, or a build that had no Warp, it compiles at first use."""
 from __future__ import annotations
 
 import os
+import pathlib
+import tempfile
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -14,10 +20,31 @@ from .frame import METHOD_IDS
 
 _lock = threading.Lock()
 _wp = None
+_cache_dir = None
+# The kernels compiled when the wheel was built (native/warp_aot_build.py), per Warp version.
+SHIPPED = pathlib.Path(__file__).resolve().parent / "warp_aot"
+#: Where this process's CPU kernels came from: "shipped", "compiled" (at first launch,
+#: cached in Warp's kernel cache) or None before the first CPU render.
+kernel_origin = None
+
+
+def set_kernel_cache_dir(path) -> None:
+    """Keep the kernels Warp compiles under ``path`` (a folder; made if missing).
+
+    By default Warp picks its cache ($WARP_CACHE_PATH, else the user's cache folder); where
+    that cannot be made (a read-only or missing home on a farm worker) a private temporary
+    folder is used instead. Kernels shipped with the package need no cache at all.
+    """
+    global _cache_dir
+    with _lock:
+        _cache_dir = os.fspath(path)
+        if _wp is not None:
+            from warp._src.build import init_kernel_cache
+            init_kernel_cache(_cache_dir)
 
 
 def warp():
-    """Warp, initialised once, quietly; None when it is not installed."""
+    """Warp, initialised once, quietly, with the kernels loaded; None when it is not installed."""
     global _wp
     with _lock:
         if _wp is None:
@@ -26,12 +53,33 @@ def warp():
             except ImportError:
                 return None
             wp.config.quiet = True
-            wp.init()
+            if _cache_dir is not None:
+                wp.config.kernel_cache_dir = _cache_dir
+            try:
+                wp.init()
+            except OSError:
+                wp.config.kernel_cache_dir = tempfile.mkdtemp(prefix="hyvol-warp-")
+                wp.init()
+            _load_shipped_kernels(wp)
             _wp = wp
     return _wp
 
 
-_KERNEL_DTYPES = {"uint8", "uint16", "int16", "float32"}
+def _load_shipped_kernels(wp) -> None:
+    global kernel_origin
+    from . import warp_kernels
+    kernel_origin = "compiled"
+    if not SHIPPED.is_dir():
+        return   # a build without Warp at hand shipped none: they compile at first use
+    try:
+        wp.load_aot_module(warp_kernels, device="cpu", module_dir=SHIPPED / wp.__version__)
+    except Exception as e:   # a Warp other than the one they were built with, a damaged file
+        from . import _warn
+        why = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        _warn(f"the CPU kernels shipped with hyvol do not load with Warp {wp.__version__} ({why}); "
+              f"compiling them once into {wp.config.kernel_cache_dir}")
+        return
+    kernel_origin = "shipped"
 
 
 class WarpBackend:
@@ -67,12 +115,13 @@ class WarpBackend:
 
     def set_volume(self, volume, filters=("sw",)):
         data = volume.data
-        if data.dtype.name not in _KERNEL_DTYPES:
+        if data.dtype.name not in self.K.VOXEL_TYPES:
             data = data.astype(np.float32)   # float64 is marched in float32, like CUDA
-        wp = self.wp
-        dt = {"uint8": wp.uint8, "uint16": wp.uint16, "int16": wp.int16, "float32": wp.float32}[data.dtype.name]
-        self.vol = wp.array(np.ascontiguousarray(data), dtype=dt, device="cpu")
+        self.vol = self.wp.array(np.ascontiguousarray(data), dtype=self.K.VOXEL_TYPES[data.dtype.name], device="cpu")
         self.uploads.append("volume")
+
+    def set_spacing(self, spacing):
+        pass   # every frame reads the spacing from the volume it is given
 
     def set_tf(self, tf):
         self._put("tf", tf.rgba.astype(np.float32), self.wp.vec4)

@@ -12,6 +12,11 @@ from typing import Any
 
 import warp as wp
 
+# A renderer never differentiates: no adjoint kernels (half the compile time and the object).
+# Warp launches CPU kernels with one thread per block, and the block size is part of the
+# module's hash: with it set here, the kernels compiled ahead of time are the ones launched.
+wp.set_module_options({"enable_backward": False, "block_dim": 1})
+
 # Method ids shared with the CUDA engine (native/cuda/params.h).
 NAIVE, GRID, KD_SHALLOW, KD_DEEP, HYBRID_MM, HYBRID_PC = range(6)
 STACK = 64  # deepest k-d tree a ray can traverse (the paper's deepest tree has height 58)
@@ -372,3 +377,10 @@ def march(f: Frame, method: int, row0: int,
         samples[y, ix] = acc.samples
         steps[y, ix] = acc.steps
         nonempty[y, ix] = acc.nonempty
+
+
+# The voxel types the kernel marches, each an explicit overload of ``march``, so the whole
+# module compiles ahead of time (render/warp_aot.py) instead of at a volume's first frame.
+VOXEL_TYPES = {"uint8": wp.uint8, "uint16": wp.uint16, "int16": wp.int16, "float32": wp.float32}
+for _t in VOXEL_TYPES.values():
+    wp.overload(march, {"vol": wp.array3d(dtype=_t)})

@@ -1,8 +1,10 @@
 """Scene cameras and viewports carried into volume space, checked against Blender's projection.
 
 For each configuration, points are projected by Blender (``world_to_camera_view``) and by
-the hyvol Camera the add-on makes (its image-plane mapping, the one the renderers use);
-the largest difference in normalised frame coordinates is recorded.
+the hyvol Camera the add-on makes (its image-plane mapping, the one the renderers use)
+from the same points in the placement's space (the scaled volume's); the largest
+difference in normalised frame coordinates is recorded. Placements: identity, a uniform
+scale, a non-uniform scale, and a mirror.
 """
 import math
 
@@ -50,10 +52,12 @@ cam_obj = _boot.add_camera(scene, location=(0.4, -5.0, 1.1), rotation=(math.radi
 vol_obj = bpy.data.objects.new("Vol", None)
 scene.collection.objects.link(vol_obj)
 
+moved = mathutils.Matrix.Translation((1.5, -0.5, 2.0)) @ mathutils.Euler((0.3, -0.7, 1.1)).to_matrix().to_4x4()
 matrices = {
     "identity": mathutils.Matrix.Identity(4),
-    "placed": (mathutils.Matrix.Translation((1.5, -0.5, 2.0)) @ mathutils.Euler((0.3, -0.7, 1.1)).to_matrix().to_4x4()
-               @ mathutils.Matrix.Scale(0.02, 4)),
+    "placed": moved @ mathutils.Matrix.Scale(0.02, 4),
+    "stretched": moved @ mathutils.Matrix.Diagonal((0.02, 0.05, 0.01, 1.0)),
+    "mirrored": moved @ mathutils.Matrix.Diagonal((-0.03, 0.02, 0.02, 1.0)),
 }
 configs = []
 for persp in ("PERSP", "ORTHO"):
@@ -67,7 +71,7 @@ view_errors = {}
 for mname, m in matrices.items():
     vol_obj.matrix_world = m
     bpy.context.view_layer.update()
-    minv = np.array(m.inverted())
+    to_local = hcam.placement(vol_obj.matrix_world).to_local
     for persp, fit, (W, H, pct), shift in configs:
         c = cam_obj.data
         c.type, c.sensor_fit, c.lens, c.sensor_width, c.sensor_height = persp, fit, 42.0, 36.0, 20.0
@@ -78,7 +82,7 @@ for mname, m in matrices.items():
         bpy.context.view_layer.update()
         pts = points_in_view(cam_obj)
         want = blender_project(scene, cam_obj, pts)
-        pv = (minv[:3, :3] @ pts.T).T + minv[:3, 3]
+        pv = (to_local[:3, :3] @ pts.T).T + to_local[:3, 3]
         key = f"{mname}/{persp}/{fit}/{W}x{H}@{pct}/{shift}"
         camera = hcam.scene_camera(scene, cam_obj, vol_obj.matrix_world)
         errors[key] = float(np.abs(project(camera, pv) - want).max())
@@ -112,10 +116,17 @@ def error_text(fn):
     return None
 
 
-vol_obj.matrix_world = mathutils.Matrix.Diagonal((1.0, 2.0, 1.0, 1.0))
-R["nonuniform"] = error_text(lambda: hcam.scene_camera(scene, cam_obj, vol_obj.matrix_world))
-vol_obj.matrix_world = mathutils.Matrix.Diagonal((-1.0, 1.0, 1.0, 1.0))
-R["mirrored"] = error_text(lambda: hcam.scene_camera(scene, cam_obj, vol_obj.matrix_world))
+# A rotated child of a non-uniformly scaled parent is sheared; a zero scale is degenerate.
+parent = bpy.data.objects.new("Parent", None)
+scene.collection.objects.link(parent)
+parent.scale = (1.0, 3.0, 1.0)
+vol_obj.parent = parent
+vol_obj.matrix_basis = mathutils.Euler((0.0, 0.0, 0.6)).to_matrix().to_4x4()
+bpy.context.view_layer.update()
+R["sheared"] = error_text(lambda: hcam.scene_camera(scene, cam_obj, vol_obj.matrix_world))
+vol_obj.parent = None
+vol_obj.matrix_world = mathutils.Matrix.Diagonal((1.0, 0.0, 1.0, 1.0))
+R["degenerate"] = error_text(lambda: hcam.scene_camera(scene, cam_obj, vol_obj.matrix_world))
 vol_obj.matrix_world = mathutils.Matrix.Identity(4)
 R["no_camera"] = error_text(lambda: hcam.scene_camera(scene, None, vol_obj.matrix_world))
 r.pixel_aspect_x = 2.0

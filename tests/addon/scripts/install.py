@@ -7,13 +7,16 @@ import _boot
 
 zip_path = sys.argv[1]
 R = _boot.RESULT
+R["blender"] = bpy.app.version_string
 r = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
 R["install_op"] = sorted(r)
 R["enabled"] = [a.module for a in bpy.context.preferences.addons if a.module == _boot.ADDON]
 
 import hyvol  # noqa: E402  (after the install: the bundled wheel provides it)
+import hyvol._core  # noqa: E402
 import warp  # noqa: E402
 R["hyvol_file"] = hyvol.__file__
+R["hyvol_module"] = hyvol._core.__file__
 R["warp_file"] = warp.__file__
 R["user_dir"] = bpy.utils.user_resource("EXTENSIONS")
 R["numpy"] = __import__("numpy").__version__

@@ -51,39 +51,43 @@ R["raw_explicit"] = {"dims": list(p.hyvol.dims), "dtype": p.hyvol.dtype, "spacin
                      "extent": list(hscene.volume(p).extent)}
 bpy.data.objects.remove(p)
 
-# ----- import_vdb ------------------------------------------------------------------------
-ops.import_vdb(filepath=SMOKE, grid="density")
-smoke = bpy.context.active_object
-sv = hscene.volume(smoke)
-R["smoke"] = {"grid": smoke.hyvol.grid, "dims": list(smoke.hyvol.dims), "location": list(smoke.location),
-              "origin": list(sv.origin), "spacing": list(smoke.hyvol.spacing)}
-bpy.utils.expose_bundled_modules()
-import openvdb  # noqa: E402
-vec = openvdb.Vec3SGrid()
-vec.name = "velocity"
-vec.copyFromArray(np.ones((4, 4, 4, 3), np.float32))
-novdb = W / "vectors.vdb"
-openvdb.write(str(novdb), grids=[vec])
-failed("vdb_no_float_grid", lambda: ops.import_vdb(filepath=str(novdb)))
-failed("vdb_missing", lambda: ops.import_vdb(filepath=str(W / "missing.vdb")))
-garbage = W / "garbage.vdb"
-garbage.write_bytes(b"not a vdb file")
-failed("vdb_unreadable", lambda: ops.import_vdb(filepath=str(garbage)))
+# ----- import_vdb, from_volume_object (where this Blender reads .vdb files) ---------------
+R["openvdb_error"] = _boot.openvdb_error()
+smoke = None
+if R["openvdb_error"] is not None:
+    failed("vdb_without_openvdb", lambda: ops.import_vdb(filepath=SMOKE))
+else:
+    ops.import_vdb(filepath=SMOKE, grid="density")
+    smoke = bpy.context.active_object
+    sv = hscene.volume(smoke)
+    R["smoke"] = {"grid": smoke.hyvol.grid, "dims": list(smoke.hyvol.dims), "location": list(smoke.location),
+                  "origin": list(sv.origin), "spacing": list(smoke.hyvol.spacing)}
+    openvdb = _boot.openvdb_module()
+    vec = openvdb.Vec3SGrid()
+    vec.name = "velocity"
+    vec.copyFromArray(np.ones((4, 4, 4, 3), np.float32))
+    novdb = W / "vectors.vdb"
+    openvdb.write(str(novdb), grids=[vec])
+    failed("vdb_no_float_grid", lambda: ops.import_vdb(filepath=str(novdb)))
+    failed("vdb_missing", lambda: ops.import_vdb(filepath=str(W / "missing.vdb")))
+    garbage = W / "garbage.vdb"
+    garbage.write_bytes(b"not a vdb file")
+    failed("vdb_unreadable", lambda: ops.import_vdb(filepath=str(garbage)))
 
-# ----- from_volume_object ------------------------------------------------------------------
-vdata = bpy.data.volumes.new("SmokeData")
-vdata.filepath = SMOKE
-vobj = bpy.data.objects.new("Smoke", vdata)
-scene.collection.objects.link(vobj)
-vobj.location = (1.0, 2.0, 3.0)
-vobj.rotation_euler = (0.0, 0.0, 0.5)
-bpy.context.view_layer.objects.active = vobj
-ops.from_volume_object()
-fv = bpy.context.active_object
-bpy.context.view_layer.update()
-want = vobj.matrix_world @ mathutils.Matrix.Translation(sv.origin)
-R["from_volume"] = {"parent": fv.parent.name if fv.parent else None, "is_volume": fv.hyvol.is_volume,
-                    "matrix_error": max(abs(a - b) for ra, rb in zip(fv.matrix_world, want) for a, b in zip(ra, rb))}
+    vdata = bpy.data.volumes.new("SmokeData")
+    vdata.filepath = SMOKE
+    vobj = bpy.data.objects.new("Smoke", vdata)
+    scene.collection.objects.link(vobj)
+    vobj.location = (1.0, 2.0, 3.0)
+    vobj.rotation_euler = (0.0, 0.0, 0.5)
+    bpy.context.view_layer.objects.active = vobj
+    ops.from_volume_object()
+    fv = bpy.context.active_object
+    bpy.context.view_layer.update()
+    want = vobj.matrix_world @ mathutils.Matrix.Translation(sv.origin)
+    R["from_volume"] = {"parent": fv.parent.name if fv.parent else None, "is_volume": fv.hyvol.is_volume,
+                        "shares_datablock": fv.hyvol.source_file == vdata,
+                        "matrix_error": max(abs(a - b) for ra, rb in zip(fv.matrix_world, want) for a, b in zip(ra, rb))}
 cam = _boot.add_camera(scene)
 bpy.context.view_layer.objects.active = cam
 failed("from_volume_not_a_volume", lambda: ops.from_volume_object())
@@ -95,7 +99,8 @@ R["generated"] = {"source": gen.hyvol.source, "dims": list(gen.hyvol.dims), "kin
 
 # ----- build_index, show_leaves, export_stats ---------------------------------------------
 results = {}
-for obj, method in ((bon, "hybrid-pc"), (bon, "kd-deep"), (gen, "kd-shallow"), (smoke, "hybrid-mm")):
+builds = [(bon, "hybrid-pc"), (bon, "kd-deep"), (gen, "kd-shallow")] + ([(smoke, "hybrid-mm")] if smoke else [])
+for obj, method in builds:
     bpy.context.view_layer.objects.active = obj
     ops.build_index(method=method)
     stats = json.loads(obj.hyvol.stats)

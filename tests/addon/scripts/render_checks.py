@@ -16,21 +16,13 @@ _boot.enable()
 api, hcam, engine, frame, hscene = (_boot.sub(n) for n in ("api", "camera", "engine", "frame", "scene"))
 W = _boot.WORK
 R = _boot.RESULT
-bpy.utils.expose_bundled_modules()
-import OpenImageIO as oiio  # noqa: E402  (Blender's own EXR reader, independent of the engine)
+read_exr, rgba_of = _boot.read_exr, _boot.rgba_of
 
 
-def read_exr(path):
-    """``{channel name: (H, W) float32}`` with row 0 on top."""
-    inp = oiio.ImageInput.open(str(path))
-    spec = inp.spec()
-    data = inp.read_image(0, 0, 0, spec.nchannels, "float")
-    inp.close()
-    return {name: np.asarray(data[..., i], np.float32) for i, name in enumerate(spec.channelnames)}
-
-
-def rgba_of(ch, prefix=""):
-    return np.stack([ch[f"{prefix}{c}"] for c in "RGBA"], axis=-1)
+def note_spacing(name, obj, matrix_world):
+    """The spacing the shot rendered with: the volume's times the object's scale."""
+    sp = np.asarray(hscene.volume(obj).spacing) * hcam.placement(matrix_world).scale
+    R.setdefault("spacing", {})[name] = ",".join(repr(float(x)) for x in sp)
 
 
 def shot(name, multilayer=False):
@@ -43,6 +35,7 @@ def shot(name, multilayer=False):
     api.get_tf(obj).save(W / f"{name}_tf.json")
     ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
     hcam.scene_camera(scene, scene.camera, ev.matrix_world).save(W / f"{name}_cam.json")
+    note_spacing(name, obj, ev.matrix_world)
     R.setdefault("shots", []).append(name)
     return read_exr(path)
 
@@ -63,13 +56,22 @@ api.look_at(cam, vol, direction=(0.8, -1.0, 0.5))
 r = scene.render
 r.resolution_x, r.resolution_y, r.resolution_percentage = 60, 40, 100
 r.film_transparent = True
-R["source"] = vol.hyvol.source
+R["source"] = hscene.source_path(vol)
 
-# 1. perspective, transparent film: Combined and the samples pass (multilayer EXR).
+# 1. perspective, transparent film: Combined and the samples pass. Blender 4 writes every
+# pass into a multilayer EXR; Blender 5 writes only Combined there and hands the other
+# passes to the compositor, so there the pass is read from the compositor's Render Layers
+# node (it must list it) and its pixels from the function render() writes it from.
 ch = shot("persp", multilayer=True)
 R["persp_channels"] = sorted(ch)
 np.save(W / "persp_rgba.npy", rgba_of(ch, "ViewLayer.Combined."))
-np.save(W / "persp_samples.npy", ch[f"ViewLayer.{engine.SAMPLES_PASS}.X"])
+if bpy.app.version < (5, 0):
+    np.save(W / "persp_samples.npy", ch[f"ViewLayer.{engine.SAMPLES_PASS}.X"])
+else:
+    tree = bpy.data.node_groups.new("Compositor", "CompositorNodeTree")
+    R["pass_in_compositor"] = engine.SAMPLES_PASS in tree.nodes.new("CompositorNodeRLayers").outputs
+    bpy.data.node_groups.remove(tree)
+    np.save(W / "persp_samples.npy", engine.final_pixels(None, bpy.context.evaluated_depsgraph_get())[1])
 R["persp_stats"] = frame.LAST_STATS["Vol"]
 
 # 1b. method auto: the index picks a method; the render matches hyvol render --method auto.
@@ -86,6 +88,7 @@ vp = engine.viewport_pixels(dg, cam.matrix_world.inverted(), proj, True, 60, 40)
 np.save(W / "viewport_rgba.npy", vp)
 hcam.view_camera(cam.matrix_world.inverted(), proj, 60, 40, vol.evaluated_get(dg).matrix_world,
                  True).save(W / "viewport_cam.json")
+note_spacing("viewport", vol, vol.evaluated_get(dg).matrix_world)
 api.get_tf(vol).save(W / "viewport_tf.json")
 R["viewport_vs_f12"] = float(np.abs(vp - np.load(W / "persp_rgba.npy")).max())
 
@@ -114,11 +117,14 @@ ch = shot("tf_edit")
 np.save(W / "tf_edit_rgba.npy", rgba_of(ch))
 R["current_after_render"] = hscene.index_is_current(vol)
 
-# 5. an opaque world background.
+# 5. an opaque world background: a Background node's colour times its strength.
 r.film_transparent = False
 scene.world = bpy.data.worlds.new("World")
-scene.world.use_nodes = False
-scene.world.color = (0.05, 0.1, 0.2)
+if bpy.app.version < (5, 0):
+    scene.world.use_nodes = True      # Blender 5 worlds always use nodes
+bg = engine.background_node(scene.world)
+bg.inputs["Color"].default_value = (0.1, 0.2, 0.4, 1.0)
+bg.inputs["Strength"].default_value = 0.5
 ch = shot("world")
 np.save(W / "world_rgba.npy", rgba_of(ch))
 dg = bpy.context.evaluated_depsgraph_get()
@@ -147,7 +153,7 @@ cam.animation_data_clear()          # later shots place the camera themselves
 
 # 8. cancellation is honoured between bands.
 try:
-    frame.render([vol], lambda m: hcam.scene_camera(scene, cam, m), np.zeros(3), "cpu", bands=True,
+    frame.render([(vol, vol.matrix_world)], lambda m: hcam.scene_camera(scene, cam, m), np.zeros(3), "cpu", bands=True,
                  cancelled=lambda: True)
     R["cancelled"] = False
 except frame.Cancelled:
@@ -180,36 +186,39 @@ R["two_volumes_overlap"] = float((near_only[..., 3] * far_only[..., 3]).max())
 bpy.data.objects.remove(far)
 
 # 8c. an existing Blender Volume object (smoke.vdb), moved and turned, rendered through the
-# HyVol volume that follows it.
-vdata = bpy.data.volumes.new("SmokeData")
-vdata.filepath = str(_boot.DATA / "smoke.vdb")
-vobj = bpy.data.objects.new("Smoke", vdata)
-scene.collection.objects.link(vobj)
-vobj.location, vobj.rotation_euler, vobj.scale = (0.2, -0.1, 0.0), (0.0, 0.3, 0.8), (0.004,) * 3
-bpy.context.view_layer.objects.active = vobj
-bpy.ops.hyvol.from_volume_object()
-smoke = bpy.context.active_object
-vol.hide_render = True
-bpy.context.view_layer.update()
-api.look_at(cam, smoke, direction=(0.5, -1.0, 0.4))
-dg = bpy.context.evaluated_depsgraph_get()
-_boot.exr_settings(scene, W / "smoke.exr")
-bpy.ops.render.render(write_still=True)
-np.save(W / "smoke_rgba.npy", rgba_of(read_exr(W / "smoke.exr")))
-api.get_tf(smoke).save(W / "smoke_tf.json")
-hcam.scene_camera(scene, cam, smoke.evaluated_get(dg).matrix_world).save(W / "smoke_cam.json")
-R["smoke_source"] = smoke.hyvol.source
-bpy.data.objects.remove(smoke)
-bpy.data.objects.remove(vobj)
-vol.hide_render = False
-api.look_at(cam, vol, direction=(0.8, -1.0, 0.5))
+# HyVol volume that follows it (where this Blender reads .vdb files).
+R["openvdb_error"] = _boot.openvdb_error()
+if R["openvdb_error"] is None:
+    vdata = bpy.data.volumes.new("SmokeData")
+    vdata.filepath = str(_boot.DATA / "smoke.vdb")
+    vobj = bpy.data.objects.new("Smoke", vdata)
+    scene.collection.objects.link(vobj)
+    vobj.location, vobj.rotation_euler, vobj.scale = (0.2, -0.1, 0.0), (0.0, 0.3, 0.8), (0.004,) * 3
+    bpy.context.view_layer.objects.active = vobj
+    bpy.ops.hyvol.from_volume_object()
+    smoke = bpy.context.active_object
+    vol.hide_render = True
+    bpy.context.view_layer.update()
+    api.look_at(cam, smoke, direction=(0.5, -1.0, 0.4))
+    dg = bpy.context.evaluated_depsgraph_get()
+    _boot.exr_settings(scene, W / "smoke.exr")
+    bpy.ops.render.render(write_still=True)
+    np.save(W / "smoke_rgba.npy", rgba_of(read_exr(W / "smoke.exr")))
+    api.get_tf(smoke).save(W / "smoke_tf.json")
+    hcam.scene_camera(scene, cam, smoke.evaluated_get(dg).matrix_world).save(W / "smoke_cam.json")
+    note_spacing("smoke", smoke, smoke.evaluated_get(dg).matrix_world)
+    R["smoke_source"] = hscene.source_path(smoke)
+    bpy.data.objects.remove(smoke)
+    bpy.data.objects.remove(vobj)
+    vol.hide_render = False
+    api.look_at(cam, vol, direction=(0.8, -1.0, 0.5))
 
 # 9. the preferences' device and cache size.
 prefs = bpy.context.preferences.addons[_boot.ADDON].preferences
 prefs.device, scene.hyvol.device = "CPU", "PREFS"
 R["prefs_backend"] = hscene.backend(scene)
 prefs.cache_mib = 128
-R["cache_max_bytes"] = _boot.sub("cache").CACHE.max_bytes
+R["cache_max_bytes"] = hscene.data_cache().max_bytes
 prefs.cache_mib = 4096
 
 # 10. a volume whose file has gone: the render reports it (the .blend keeps only the path).

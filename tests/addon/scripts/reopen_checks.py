@@ -17,10 +17,5 @@ scene.render.use_border = False
 _boot.exr_settings(scene, _boot.WORK / "reopen.exr")
 bpy.ops.render.render(write_still=True)
 R["cache_entries_after_render"] = len(cache.CACHE)
-bpy.utils.expose_bundled_modules()
-import OpenImageIO as oiio  # noqa: E402
-inp = oiio.ImageInput.open(str(_boot.WORK / "reopen.exr"))
-img = inp.read_image(0, 0, 0, 4, "float")
-inp.close()
-np.save(_boot.WORK / "reopen_rgba.npy", np.asarray(img, np.float32))
+np.save(_boot.WORK / "reopen_rgba.npy", _boot.rgba_of(_boot.read_exr(_boot.WORK / "reopen.exr")))
 R["ramp_elements"] = len(bpy.data.objects["Vol"].hyvol.tf_texture.color_ramp.elements)

@@ -1,0 +1,42 @@
+"""Compile the Warp CPU kernels ahead of time for the wheel (run by CMakeLists.txt).
+
+Usage: python warp_aot_build.py OUT_DIR
+
+Writes ``OUT_DIR/<warp version>/`` with the object and meta files Warp's
+``load_aot_module`` reads (render/warp_backend.py loads them). The kernels module is
+loaded from this source tree under its package name, ``hyvol.render.warp_kernels``,
+without importing ``hyvol`` (its native module is not built yet): Warp names the object
+after the module and a hash of its kernels, so the runtime finds exactly this build and
+ignores it once the kernels change. Warp's hash does not cover its own version, hence
+the version folder.
+"""
+import importlib.util
+import pathlib
+import sys
+
+import warp as wp
+
+NAME = "hyvol.render.warp_kernels"
+SOURCE = pathlib.Path(__file__).resolve().parent / "hyvol" / "render" / "warp_kernels.py"
+
+
+def main(out: pathlib.Path) -> None:
+    wp.config.quiet = True
+    wp.init()
+    spec = importlib.util.spec_from_file_location(NAME, SOURCE)
+    kernels = importlib.util.module_from_spec(spec)
+    sys.modules[NAME] = kernels
+    spec.loader.exec_module(kernels)
+    dest = out / wp.__version__
+    dest.mkdir(parents=True, exist_ok=True)
+    for old in dest.iterdir():
+        old.unlink()
+    wp.compile_aot_module(kernels, device="cpu", module_dir=dest)
+    for generated in dest.glob("*.cpp"):   # the source Warp generated: not needed to load
+        generated.unlink()
+    if not list(dest.glob("*.o")):
+        sys.exit(f"warp_aot_build: Warp wrote no object file to {dest}")
+
+
+if __name__ == "__main__":
+    main(pathlib.Path(sys.argv[1]))
