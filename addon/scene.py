@@ -134,7 +134,11 @@ def backend(scene) -> str:
 
 
 def render_volumes(depsgraph) -> list:
-    """``(evaluated object, world matrix)`` of every hyvol volume the render shows: the objects
-    themselves and their instances (collection instances, geometry nodes, particles)."""
-    return [(inst.object, inst.matrix_world.copy()) for inst in depsgraph.object_instances
+    """``(object, world matrix)`` of every hyvol volume the render shows: the objects themselves
+    and their instances (collection instances, geometry nodes, particles).
+
+    An instance's evaluated object is a temporary copy that the next step of the iteration
+    overwrites, so the original object and a copy of the matrix are taken while iterating.
+    """
+    return [(inst.object.original, inst.matrix_world.copy()) for inst in depsgraph.object_instances
             if is_volume(inst.object.original) and inst.show_self]

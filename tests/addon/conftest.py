@@ -13,6 +13,7 @@ HYVOL_BLENDER_LINES names it (``make test`` names them all).
 import json
 import os
 import pathlib
+import re
 import subprocess
 import sys
 import time
@@ -31,6 +32,7 @@ LINES = {
 REQUIRED = os.environ.get("HYVOL_BLENDER_LINES", "").split()
 #: A check script's process must be gone this soon after its last line ran.
 EXIT_S = 15.0
+DEPRECATION = re.compile(r"^\S+\.py:\d+: DeprecationWarning: ")
 
 
 def pytest_collection_modifyitems(items):
@@ -88,7 +90,7 @@ class Blender:
         env.update(BLENDER_USER_RESOURCES=str(self.user_dir), PYTHONPATH=str(self.site_dir),
                    HYVOL_TEST_OUT=str(out), HYVOL_TEST_WORK=str(work), HYVOL_ADDON=ADDON_MODULE,
                    HYVOL_ROOT=str(ROOT), HYVOL_DATA=str(ROOT.parent / "shared" / "data"),
-                   PYTHONWARNINGS="ignore", **(env or {}))
+                   PYTHONWARNINGS="ignore,default::DeprecationWarning", **(env or {}))
         cmd = [self.python, "-S", "-s", str(SCRIPTS / script), *map(str, args)]
         try:
             p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, cwd=work)
@@ -99,6 +101,10 @@ class Blender:
         log = f"--- Blender {self.line}\n--- stdout\n{p.stdout[-4000:]}\n--- stderr\n{p.stderr[-4000:]}"
         if expect_ok:
             assert p.returncode == 0, f"{script} exited {p.returncode} under Blender {self.line}\n{log}"
+        # Deprecated Blender API used by the add-on (or by these checks): Blender names it.
+        ours = [line for line in p.stderr.splitlines() if DEPRECATION.match(line)
+                and (str(self.user_dir) in line or str(ROOT) in line)]
+        assert not ours, f"deprecated API under Blender {self.line}:\n" + "\n".join(ours)
         result = json.loads(out.read_text()) if out.exists() else {}
         if "_written_at" in result:
             # A farm waits for the process, not for the script: Blender must also go quickly.
