@@ -83,6 +83,10 @@ class Blender:
         self.version = tuple(int(x) for x in line.split("."))
         self.user_dir, self.site_dir, self.tmp_factory = user_dir, site_dir, tmp_factory
 
+    def with_user_dir(self, user_dir) -> "Blender":
+        """The same Blender with another user folder (another machine's installation)."""
+        return Blender(self.line, self.python, user_dir, self.site_dir, self.tmp_factory)
+
     def run(self, script, *args, timeout=300, expect_ok=True, env=None):
         work = self.tmp_factory.mktemp(f"{pathlib.Path(script).stem}-{self.line}")
         out = work / "result.json"

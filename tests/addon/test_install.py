@@ -1,4 +1,5 @@
 """The extension zip: built by Blender's builder, installed and enabled the way a user does."""
+import io
 import pathlib
 import zipfile
 
@@ -32,3 +33,11 @@ def test_register_unregister_twice(blender):
     on = {"operator": True, "engine": True, "panel": True, "props": True}
     off = {k: False for k in on}
     assert states == [on, off, on, off, on]
+
+
+def test_each_engine_wheel_ships_the_cpu_kernels_compiled(extension_zip):
+    z = zipfile.ZipFile(extension_zip)
+    for name in (n for n in z.namelist() if n.startswith("wheels/hyvol-")):
+        inner = zipfile.ZipFile(io.BytesIO(z.read(name)))
+        shipped = [n for n in inner.namelist() if n.startswith("hyvol/render/warp_aot/")]
+        assert sorted(pathlib.PurePosixPath(n).suffix for n in shipped) == [".meta", ".o"], name

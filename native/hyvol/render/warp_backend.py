@@ -7,8 +7,10 @@ by native/warp_aot_build.py), so a fresh process renders its first frame without
 compiler; with another Warp, or a build that had no Warp, it compiles at first use."""
 from __future__ import annotations
 
+import atexit
 import os
 import pathlib
+import shutil
 import tempfile
 import threading
 import time
@@ -55,14 +57,34 @@ def warp():
             wp.config.quiet = True
             if _cache_dir is not None:
                 wp.config.kernel_cache_dir = _cache_dir
+            elif "WARP_CACHE_PATH" not in os.environ and not _user_cache_writable():
+                wp.config.kernel_cache_dir = _private_cache()
             try:
                 wp.init()
-            except OSError:
-                wp.config.kernel_cache_dir = tempfile.mkdtemp(prefix="hyvol-warp-")
+            except OSError:   # a cache folder that could not be made after all
+                wp.config.kernel_cache_dir = _private_cache()
                 wp.init()
             _load_shipped_kernels(wp)
             _wp = wp
     return _wp
+
+
+def _private_cache() -> str:
+    """A cache folder of this process's own, removed at exit (a shared, fixed name in /tmp
+    could be planted by another user)."""
+    path = tempfile.mkdtemp(prefix="hyvol-warp-")
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
+
+
+def _user_cache_writable() -> bool:
+    """Whether the user's cache folder, where Warp keeps its cache by default, can be made."""
+    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    try:
+        os.makedirs(root, exist_ok=True)
+    except OSError:
+        return False
+    return os.access(root, os.W_OK)
 
 
 def _load_shipped_kernels(wp) -> None:
