@@ -23,6 +23,7 @@ import numpy as np
 import bpy
 import mathutils
 import hyvol
+import hyvol.files
 from hyvol import vdb
 
 from . import cache, leaves, scene as hscene, tframp
@@ -203,8 +204,7 @@ def export_stats(obj, filepath) -> dict:
         build_index(obj)
     stats = json.loads(obj.hyvol.stats)
     try:
-        with open(filepath, "w") as f:
-            json.dump(stats, f, indent=1)
+        hyvol.files.write_json(filepath, stats)    # whole or not at all
     except OSError as e:
         raise hyvol.errors.HyvolError(f"cannot write stats to {filepath}: {e.strerror or e}") from None
     return stats

@@ -59,19 +59,17 @@ class DataCache:
         self._evict(keep=key)
         return idx
 
-    def renderer(self, key, tf, method: str, backend: str, filter: str, make):
-        """A renderer of the volume under ``key`` kept across frames, its TF set to ``tf``.
+    def renderer(self, key, method: str, backend: str, filter: str, make):
+        """A renderer of the volume under ``key`` kept across frames (device state included).
 
-        ``make(index)`` builds one around the cached index of ``method``; a TF change only
-        uploads what changed (``Renderer.set_tf``).
+        ``make()`` builds one around the cached index of ``method``. The caller sets its TF
+        under ``Renderer.lock`` for each frame (a TF change uploads only what changed).
         """
         entry = self._entries[key]
         rkey = (method, backend, filter)
         r = entry.renderers.get(rkey)
         if r is None or (entry.indexes.get(method) is not None and r.index is not entry.indexes[method]):
             r = entry.renderers[rkey] = make()
-        elif r.tf.fingerprint() != tf.fingerprint():
-            r.set_tf(tf)
         return r
 
     def peek_index(self, key, method: str):

@@ -49,8 +49,12 @@ def render(items, camera_for, eye_world, backend: str, bands: bool = False, prog
         cam = camera_for(matrix)
         tf = hscene.transfer_function(orig)
         r = hscene.renderer(orig, tf, backend)
-        r.set_spacing(np.asarray(hscene.volume(orig).spacing) * hcam.placement(matrix).scale)
-        img, cnt, st = _render_one(r, cam, s.step, s.ert, bands, progress, cancelled, i, len(items))
+        # Renderers are shared (F12, the viewport, operators): one TF and one placement for
+        # every band of this frame, whatever another thread asks of the renderer meanwhile.
+        with r.lock:
+            r.set_tf(tf)
+            r.set_spacing(np.asarray(hscene.volume(orig).spacing) * hcam.placement(matrix).scale)
+            img, cnt, st = _render_one(r, cam, s.step, s.ert, bands, progress, cancelled, i, len(items))
         if rgba is None:
             rgba, samples = img, cnt
         else:

@@ -95,7 +95,8 @@ def resolved_backend(scene, warn=None) -> str:
 
 
 def renderer(obj, tf, backend: str):
-    """The object's renderer on ``backend`` (cuda or cpu), its index and TF up to date.
+    """The object's renderer on ``backend`` (cuda or cpu); a new one starts with ``tf`` (a kept
+    one gets it from the caller, under its lock: see frame.render).
 
     The CPU engine filters in software only, so the object's filter applies on CUDA.
     """
@@ -104,8 +105,8 @@ def renderer(obj, tf, backend: str):
     # naive skips nothing and needs no index; auto renders with the method its index chose.
     src = volume(obj) if method == "naive" else index(obj, tf)
     filt = obj.hyvol.filter if backend == "cuda" else "sw"
-    return data_cache().renderer(cache_key(obj), tf, method, backend, filt,
-                                lambda: hyvol.Renderer(src, tf, getattr(src, "method", method), backend, filt))
+    return data_cache().renderer(cache_key(obj), method, backend, filt,
+                                 lambda: hyvol.Renderer(src, tf, getattr(src, "method", method), backend, filt))
 
 
 def cached_index(obj):

@@ -1,4 +1,4 @@
-"""Volume loading: raw and .npy files (memory-mapped, byte-exact), OpenVDB grids against
+"""Volume loading: raw and .npy files (read once, byte-exact), OpenVDB grids against
 OpenVDB's own accessors, generated-volume names, and the engine never importing bpy."""
 import os
 import subprocess
@@ -14,16 +14,25 @@ from hyvol.volume import DTYPES
 
 
 # ----- raw ------------------------------------------------------------------------------------
-def test_raw_from_name_is_memory_mapped_and_byte_exact(data_dir):
+def test_raw_from_name_is_read_once_read_only_and_byte_exact(data_dir):
     path = data_dir / "bonsai_256x256x256_uint8.raw"
     vol = io.load(path)
     assert vol.dims == (256, 256, 256) and vol.dtype == "uint8"
     assert vol.name == "bonsai" and vol.source == str(path) and vol.spacing == (1.0, 1.0, 1.0)
-    assert isinstance(vol.data, np.memmap) or isinstance(vol.data.base, np.memmap)
+    # In memory, not mapped: a mapped file that shrinks under the reader kills it (SIGBUS).
+    assert not isinstance(vol.data, np.memmap) and not isinstance(vol.data.base, np.memmap)
     assert not vol.data.flags.writeable
     raw = np.fromfile(path, np.uint8)
     assert np.array_equal(vol.data.ravel(), raw)
     assert vol.value_range == (float(raw.min()), float(raw.max()))
+
+
+def test_a_raw_file_that_shrinks_while_read_is_refused(tmp_path, monkeypatch):
+    path = tmp_path / "cut_8x8x8_uint8.raw"
+    path.write_bytes(bytes(300))                 # shorter than it was when its size was taken
+    monkeypatch.setattr(io.os.path, "getsize", lambda p: 512)
+    with pytest.raises(VolumeError, match="changed while it was read: 300 of 512 bytes"):
+        io.load(path)
 
 
 @pytest.mark.parametrize("dtype", list(DTYPES))
@@ -66,13 +75,20 @@ def test_raw_cli_flags(tmp_path):
 
 
 # ----- npy ------------------------------------------------------------------------------------
-def test_npy_is_memory_mapped(tmp_path):
+def test_npy_is_read_once_and_read_only(tmp_path):
     arr = np.random.default_rng(2).random((6, 5, 4)).astype(np.float32)
     np.save(tmp_path / "cloud.npy", arr)
     vol = io.load(tmp_path / "cloud.npy")
     assert vol.dims == (4, 5, 6) and vol.dtype == "float32" and vol.name == "cloud"
-    assert isinstance(vol.data, np.memmap) or isinstance(vol.data.base, np.memmap)
+    assert not isinstance(vol.data, np.memmap) and not vol.data.flags.writeable
     assert np.array_equal(vol.data, arr)
+
+
+def test_npy_in_another_byte_order_is_stored_native(tmp_path):
+    arr = np.arange(60, dtype=">f4").reshape(3, 4, 5)
+    np.save(tmp_path / "big.npy", arr)
+    vol = io.load(tmp_path / "big.npy")
+    assert vol.data.dtype.isnative and vol.dtype == "float32" and np.array_equal(vol.data, arr)
 
 
 def test_npy_in_fortran_order_keeps_its_values(tmp_path):

@@ -49,9 +49,14 @@ def _vec(obj, key, n=3):
 
 def _positive_int(obj, key):
     val = obj.get(key)
-    if isinstance(val, bool) or not isinstance(val, (int, float)) or val != int(val) or val <= 0:
+    if (isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val)
+            or val != int(val) or val <= 0):
         raise CameraError(f"camera {key!r} must be a positive whole number of pixels, got {val!r}")
     return int(val)
+
+
+#: The renderers index pixels in 32 bits.
+MAX_PIXELS = 2**31 - 1
 
 
 @dataclass(eq=False)
@@ -77,6 +82,9 @@ class Camera:
              "height": self.height, "shift": self.shift}
         eye, center, up = _vec(d, "eye"), _vec(d, "center"), _vec(d, "up")
         self.width, self.height = _positive_int(d, "width"), _positive_int(d, "height")
+        if self.width * self.height > MAX_PIXELS:
+            raise CameraError(f"camera of {self.width}x{self.height} pixels: more than the {MAX_PIXELS} pixels "
+                              "a frame may have")
         shift = _vec(d, "shift", 2)
         if self.projection not in PROJECTIONS:
             raise CameraError(f"camera projection must be 'perspective' or 'orthographic', got {self.projection!r}")
@@ -142,22 +150,13 @@ class Camera:
 
     @classmethod
     def from_json(cls, text: str) -> "Camera":
-        try:
-            obj = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise CameraError(f"camera JSON is malformed: {e.msg} at line {e.lineno} column {e.colno}") from None
-        return cls.from_dict(obj)
+        from .files import parse_json
+        return cls.from_dict(parse_json(text, "camera", CameraError))
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Camera":
-        try:
-            with open(path, "r", encoding="utf-8") as f:
-                text = f.read()
-        except FileNotFoundError:
-            raise CameraError(f"camera file not found: {path}") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise CameraError(f"cannot read camera file {path}: {e}") from None
-        return cls.from_json(text)
+        from .files import read_text
+        return cls.from_json(read_text(path, "camera", CameraError))
 
     def to_dict(self) -> dict:
         out = {"eye": list(self.eye), "center": list(self.center), "up": list(self.up),
@@ -178,8 +177,8 @@ class Camera:
         return json.dumps(self.to_dict())
 
     def save(self, path) -> None:
-        with open(path, "w") as f:
-            json.dump(self.to_dict(), f, indent=1)
+        from .files import write_json
+        write_json(path, self.to_dict())
 
     # ----- construction helpers ---------------------------------------------------------
     @classmethod

@@ -28,3 +28,11 @@ class MethodError(HyvolError):
 
 class DeviceError(HyvolError):
     """A device that is missing or cannot hold the work (no CUDA, out of memory)."""
+
+
+class OutputError(HyvolError):
+    """An output path hyvol cannot or must not write (it names an input, or another output)."""
+
+
+class BudgetError(HyvolError):
+    """Work or memory beyond the stated budget (hyvol.limits), checked before it starts."""

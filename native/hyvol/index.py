@@ -18,6 +18,7 @@ keeps no copy of the volume.
 """
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 
@@ -133,6 +134,7 @@ class Index:
 
     def __init__(self, volume, tf, method: str, kd: KdOptions | None = None):
         t0 = time.perf_counter()
+        self.lock = threading.RLock()   # update_tf vs. renderers reading the structures
         self.method = check_method(method)
         self.volume = _as_volume(volume)
         self.kd = kd or KdOptions()
@@ -177,10 +179,12 @@ class Index:
             if self.method == "hybrid-pc":
                 times["grid_ms"] = 0.0
             return
+        # The bricks' key ranges depend on the volume and the value-to-key map only: kept from
+        # the last pass, they let a TF change skip every brick it leaves empty without reading
+        # its voxels. A float TF whose range moved maps values to other keys: read them again.
+        key_ranges = self._key_ranges if self._classifier is not None and cls.same_keys(self._classifier) else None
         self._classifier = cls
-        # The bricks' value ranges depend on the volume only: kept from the first pass, they let
-        # a TF change skip every brick it leaves empty without reading its voxels.
-        bricks = _core.BrickSet(self.volume.data, cls, self._key_ranges)
+        bricks = _core.BrickSet(self.volume.data, cls, key_ranges)
         self._key_ranges = bricks.key_ranges()
         times["classify_ms"], times["svt_ms"] = bricks.classify_ms, bricks.svt_ms
         self._occupancy = bricks.total / self.volume.data.size
@@ -207,7 +211,12 @@ class Index:
         """Re-derive what depends on the TF, nothing else; the result equals a fresh build.
 
         ``force``: re-derive the occupancy even where the edit leaves it as it is (which times
-        what an edit that moves it costs, as ``auto`` does on its probe)."""
+        what an edit that moves it costs, as ``auto`` does on its probe). Runs under ``lock``,
+        which renderers hold while they read the index."""
+        with self.lock:
+            return self._update_tf(tf, force)
+
+    def _update_tf(self, tf, force):
         t0 = time.perf_counter()
         self.tf = _as_tf(tf)
         if self.method in _MINMAX:

@@ -1,8 +1,10 @@
 """Loading volumes: raw files, .npy arrays, OpenVDB grids and generated volumes.
 
 ``load(path)`` picks the reader by suffix (``.raw``, ``.npy``, ``.vdb``) or by the
-``gen:KIND[:N[:SEED]]`` form (see ``hyvol.generate``). Raw and .npy files are
-memory-mapped read-only: nothing is copied on load, and no input file is ever written.
+``gen:KIND[:N[:SEED]]`` form (see ``hyvol.generate``). Raw and .npy files are read into
+memory once, not memory-mapped: a mapped file that another program truncates kills the
+reading process (SIGBUS), while a read notices the missing bytes and says so. No input file
+is ever written.
 """
 from __future__ import annotations
 
@@ -95,7 +97,7 @@ def parse_raw_name(path):
 
 
 def load_raw(path, dims=None, dtype=None, spacing=None) -> Volume:
-    """A raw little-endian file, memory-mapped read-only; explicit dims/dtype beat the name."""
+    """A raw little-endian file; explicit dims/dtype beat the name."""
     parsed = parse_raw_name(path)
     name = parsed[0] if parsed else os.path.splitext(os.path.basename(path))[0]
     if dims is None or dtype is None:
@@ -111,15 +113,23 @@ def load_raw(path, dims=None, dtype=None, spacing=None) -> Volume:
     have = os.path.getsize(path)
     if have != need:
         raise VolumeError(f"raw file {path} has {have} bytes but {dims_str(d)} {dt.name} needs {need} bytes")
-    data = np.memmap(path, dtype=dt, mode="r", shape=(d[2], d[1], d[0]))
+    data = np.empty((d[2], d[1], d[0]), dtype=dt)
+    try:
+        with open(path, "rb") as f:
+            got = f.readinto(memoryview(data).cast("B"))
+    except OSError as e:
+        raise VolumeError(f"cannot read {path}: {e.strerror or e}") from None
+    if got != need:
+        raise VolumeError(f"raw file {path} changed while it was read: {got} of {need} bytes")
+    data.flags.writeable = False     # the volume is an input: nothing in hyvol writes to it
     return Volume(data, spacing=spacing or (1.0, 1.0, 1.0), source=str(path), name=name)
 
 
 def load_npy(path, spacing=None) -> Volume:
-    """A 3-D ``(nz, ny, nx)`` .npy array, memory-mapped read-only."""
+    """A 3-D ``(nz, ny, nx)`` .npy array (any byte order: stored in the machine's own)."""
     try:
-        data = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (ValueError, OSError, EOFError) as e:
+        data = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError, TypeError, MemoryError) as e:
         raise VolumeError(f"{path} is not a readable .npy array: {str(e).splitlines()[0] if str(e) else e}") from None
     if not isinstance(data, np.ndarray) or data.ndim != 3:
         shape = getattr(data, "shape", None)
@@ -127,7 +137,9 @@ def load_npy(path, spacing=None) -> Volume:
     if data.dtype.name not in DTYPES:
         raise VolumeError(f"{path} holds {data.dtype.name} voxels (use one of {', '.join(DTYPES)})")
     name = os.path.splitext(os.path.basename(path))[0]
-    return Volume(data, spacing=spacing or (1.0, 1.0, 1.0), source=str(path), name=name)
+    vol = Volume(data, spacing=spacing or (1.0, 1.0, 1.0), source=str(path), name=name)
+    vol.data.flags.writeable = False     # the volume is an input: nothing in hyvol writes to it
+    return vol
 
 
 def parse_gen(text):

@@ -63,8 +63,8 @@ class TransferFunction:
         return json.dumps(self.to_dict())
 
     def save(self, path: str | os.PathLike) -> None:
-        with open(path, "w") as f:
-            json.dump(self.to_dict(), f, indent=1)
+        from .files import write_json
+        write_json(path, self.to_dict())
 
     @classmethod
     def from_dict(cls, obj, name: str = "") -> "TransferFunction":
@@ -88,21 +88,13 @@ class TransferFunction:
 
     @classmethod
     def from_json(cls, text: str, name: str = "") -> "TransferFunction":
-        try:
-            obj = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise TransferFunctionError(f"TF JSON is malformed: {e.msg} at line {e.lineno} column {e.colno}") from None
-        return cls.from_dict(obj, name=name)
+        from .files import parse_json
+        return cls.from_dict(parse_json(text, "TF", TransferFunctionError), name=name)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "TransferFunction":
-        try:
-            with open(path, "r", encoding="utf-8") as f:
-                text = f.read()
-        except FileNotFoundError:
-            raise TransferFunctionError(f"TF file not found: {path}") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise TransferFunctionError(f"cannot read TF file {path}: {e}") from None
+        from .files import read_text
+        text = read_text(path, "TF", TransferFunctionError)
         return cls.from_json(text, name=os.path.splitext(os.path.basename(str(path)))[0])
 
     def fingerprint(self) -> str:

@@ -7,6 +7,10 @@ import numpy as np
 
 from .errors import VolumeError
 
+#: Voxels along one axis, at most (exclusive).
+MAX_AXIS = 2**31
+F32_MAX = float(np.finfo(np.float32).max)
+
 #: Voxel types a volume may hold, by the names used in raw file names and the CLI.
 DTYPES = {
     "uint8": np.uint8,
@@ -45,6 +49,12 @@ class Volume:
         if data.dtype.name not in DTYPES:
             raise VolumeError(
                 f"unsupported voxel type {data.dtype.name} (use one of {', '.join(DTYPES)})")
+        if max(data.shape) >= MAX_AXIS:
+            raise VolumeError(f"volume dims {dims_str(data.shape[::-1])}: an axis of {MAX_AXIS} voxels or more "
+                              "(the native core indexes each axis in 32 bits)")
+        if not data.dtype.isnative:
+            # Another byte order (a big-endian .npy): one conversion here, native everywhere after.
+            data = self.data = data.astype(data.dtype.newbyteorder("="))
         if not data.flags.c_contiguous:
             # The native core and the renderers read x-fastest memory; one copy here
             # keeps every later stage copy-free.
@@ -63,6 +73,13 @@ class Volume:
         bad = _count_nonfinite(self.data)
         if bad:
             raise VolumeError(f"volume holds {bad} NaN or infinite values (hyvol accepts finite data only)")
+        if self.data.dtype == np.float64:
+            # The renderers march float32: a larger value would turn into inf there.
+            lo, hi = self.value_range
+            big = max(abs(lo), abs(hi))
+            if big > F32_MAX:
+                raise VolumeError(f"volume holds values up to {big:.4g} in magnitude, beyond float32's {F32_MAX:.4g} "
+                                  "(the renderers march float32): rescale the data")
 
     @property
     def dims(self) -> tuple[int, int, int]:

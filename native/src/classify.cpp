@@ -38,18 +38,27 @@ Classifier::Classifier(std::vector<double> alpha, double vmin, double vmax, Voxe
             if (i0 <= i1) bin_max[2 * k + 1] = max_entries(int(i0), int(i1));
         }
     } else {
+        // Float keys: the first and the last bin hold the values below and above the part of
+        // the data range inside the TF's range [vmin, vmax] (the TF is constant beyond its
+        // ends), the bins between split that part evenly. So outliers far outside the TF's
+        // range cost no resolution, and bins scale with the data however small its values.
         mult_ = 1;
-        const int K = data_hi > data_lo ? std::max(1, float_bins) : 1;
-        data_lo_ = data_lo;
-        scale_ = data_hi > data_lo ? K / (data_hi - data_lo) : 0.0;
+        const double a = std::max(data_lo, vmin), b = std::min(data_hi, vmax);
+        const int K = (a < b && float_bins >= 3) ? float_bins : 1;
+        key_lo_ = a;
+        key_hi_ = b;
+        scale_ = K > 1 ? (K - 2) / (b - a) : 0.0;
         bin_max.assign(K, 0.0);
-        const double width = data_hi > data_lo ? (data_hi - data_lo) / K : 0.0;
-        // Widen every bin a little so rounding in float_key() can never put a value in a bin
-        // whose maximum did not account for it.
-        const double pad = std::max(width * 1e-6, 1e-12 * std::max(1.0, std::fabs(data_lo) + std::fabs(data_hi)));
-        for (int b = 0; b < K; ++b) {
-            double lo = data_lo + b * width - pad, hi = data_lo + (b + 1) * width + pad;
-            bin_max[b] = max_alpha(lo, hi);
+        if (K == 1) {
+            bin_max[0] = max_alpha(data_lo, data_hi);
+        } else {
+            const double width = (b - a) / (K - 2);
+            // Widen every bin a little, relative to the values' magnitude, so rounding in
+            // float_key() can never put a value in a bin whose maximum did not account for it.
+            const double pad = std::max(width * 1e-6, 1e-12 * (std::fabs(a) + std::fabs(b)));
+            bin_max[0] = max_alpha(std::min(data_lo, a) - pad, a + pad);
+            bin_max[K - 1] = max_alpha(b - pad, std::max(data_hi, b) + pad);
+            for (int k = 1; k + 1 < K; ++k) bin_max[k] = max_alpha(a + (k - 1) * width - pad, a + k * width + pad);
         }
     }
     // first_nz over bins, then read at each key's first bin.
@@ -133,6 +142,7 @@ void export_classify(nb::module_ &m) {
              nb::arg("data_hi"), nb::arg("float_bins") = 65536)
         .def_prop_ro("all_empty", &Classifier::all_empty)
         .def("same_occupancy", &Classifier::same_occupancy, nb::arg("other"))
+        .def("same_keys", &Classifier::same_keys, nb::arg("other"))
         .def("range_nonempty",
              [](const Classifier &c, nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu> lo,
                 nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu> hi) {

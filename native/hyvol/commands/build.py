@@ -21,15 +21,10 @@ def add_parser(sub):
     p.set_defaults(command="build")
 
 
-def _write_json(path, obj):
-    # An unwritable path is an OSError, which the CLI reports in one line.
-    with open(path, "w") as f:
-        json.dump(obj, f, indent=1)
-        f.write("\n")
-
-
 def run(args) -> int:
     from .. import index
+    from ..files import check_outputs, write_bytes, write_json
+    check_outputs({"--stats": args.stats, "--leaves": args.leaves}, [args.volume, args.tf])
     if args.method != "auto":          # fail before loading the volume
         index.check_method(args.method)
     eye = None
@@ -54,10 +49,9 @@ def run(args) -> int:
     print(f"timing      build {s['build_ms']:.1f} ms (classify {s['classify_ms']:.1f}, svt {s['svt_ms']:.1f}, "
           f"sweep {s['sweep_ms']:.1f}, grid {s['grid_ms']:.1f}, range tree {s['range_tree_ms']:.3f})")
     if args.stats:
-        _write_json(args.stats, s)
+        write_json(args.stats, s)
     if args.leaves:
         leaves = ix.sorted_leaves(eye if eye is not None else index.default_eye(vol))
         # one leaf per line: readable, and still plain JSON
-        with open(args.leaves, "w") as f:
-            f.write("[" + ",\n ".join(json.dumps(leaf) for leaf in leaves.tolist()) + "]\n")
+        write_bytes(args.leaves, ("[" + ",\n ".join(json.dumps(leaf) for leaf in leaves.tolist()) + "]\n").encode())
     return 0

@@ -1,9 +1,6 @@
 """`hyvol render VOLUME --camera CAM.json --out IMG`: one frame to .npy / .exr / .png (DESIGN.md §8)."""
 from __future__ import annotations
 
-import json
-import os
-
 import numpy as np
 
 from ..errors import HyvolError
@@ -27,11 +24,12 @@ def add_parser(sub):
     p.add_argument("--stats", metavar="S.json", help="write the stats JSON here")
     p.add_argument("--counts", metavar="C.npy",
                    help="write per-pixel counters here: int32 (2, H, W), [samples, steps]")
+    p.add_argument("--max-samples", type=float, metavar="N",
+                   help="refuse a frame that may take more samples than this (default 2^36; hyvol.limits)")
+    p.add_argument("--max-memory", metavar="SIZE",
+                   help="refuse a frame whose image needs more host memory than this, e.g. 16G "
+                        "(default: half the memory available)")
     p.set_defaults(command="render")
-
-
-def _inputs(args):
-    return {os.path.realpath(str(x)) for x in (args.volume, args.tf, args.camera) if x and os.path.exists(str(x))}
 
 
 def _colour(text):
@@ -46,15 +44,21 @@ def _colour(text):
 
 def run(args) -> int:
     from ..camera import Camera
+    from ..files import check_outputs, write_json
     from ..render import Renderer
-    from ..render.image_io import OutputError, check_out, save_image
+    from ..render.image_io import OutputError, check_out, save_image, save_npy
     check_out(args.out)
-    outs = [x for x in (args.out, args.stats, args.counts) if x]
-    clash = [x for x in outs if os.path.realpath(x) in _inputs(args)]
-    if clash:
-        raise OutputError(f"output {clash[0]} would overwrite an input file")
+    check_outputs({"--out": args.out, "--stats": args.stats, "--counts": args.counts},
+                  [args.volume, args.tf, args.camera])
     if args.counts and not args.counts.lower().endswith(".npy"):
         raise OutputError(f"--counts must end in .npy, got {os.path.basename(args.counts)!r}")
+    from .. import limits
+    if args.max_samples is not None:
+        if not args.max_samples > 0:
+            raise limits.BudgetError(f"--max-samples must be positive, got {args.max_samples:g}")
+        limits.budget.max_samples = args.max_samples
+    if args.max_memory is not None:
+        limits.budget.max_host_bytes = limits.parse_bytes(args.max_memory)
     background = _colour(args.background) if args.background else None
     camera = Camera.load(args.camera)
     vol = load_volume(args)
@@ -67,15 +71,11 @@ def run(args) -> int:
         rgba = rgba.copy()
         rgba[..., :3] += (1.0 - rgba[..., 3:4]) * background
         rgba[..., 3] = 1.0
-    try:
-        save_image(args.out, rgba)
-        if args.counts:
-            np.save(args.counts, np.stack([counts["samples"], counts["steps"]]).astype(np.int32))
-        if args.stats:
-            with open(args.stats, "w") as f:
-                json.dump(stats, f, indent=1)
-    except HyvolError:
-        raise
+    save_image(args.out, rgba)
+    if args.counts:
+        save_npy(args.counts, np.stack([counts["samples"], counts["steps"]]).astype(np.int32))
+    if args.stats:
+        write_json(args.stats, stats)
     print(f"rendered {vol.name or vol.source} {stats['width']}x{stats['height']} with {stats['method']} "
           f"({stats['backend']}, {stats['filter']}) in {stats['render_ms']:.1f} ms "
           f"(index {stats['build_ms']:.1f} ms) -> {args.out}")

@@ -9,7 +9,9 @@ with a one-line warning.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import sys
+import threading
 import time
 
 import numpy as np
@@ -51,6 +53,14 @@ def _make_backend(backend: str, filter: str, threads=None):
     return WarpBackend(threads)
 
 
+def _locked(method):
+    @functools.wraps(method)
+    def call(self, *args, **kwargs):
+        with self.lock:
+            return method(self, *args, **kwargs)
+    return call
+
+
 def _is_index(obj) -> bool:
     return hasattr(obj, "sorted_leaves") and hasattr(obj, "volume")
 
@@ -61,6 +71,10 @@ class Renderer:
     ``source`` is a Volume or an Index (``hyvol.build``). With a Volume and a method that
     skips, the index is built here (its time is ``build_ms`` in the stats). ``threads`` sizes
     the CPU backend's pool (default: every core).
+
+    A Renderer may be shared between threads: each call runs alone, under ``lock``, so no
+    frame ever sees half of a TF or method change. Hold ``lock`` (a reentrant lock) to keep
+    several calls together, e.g. a TF change and the bands of one frame.
     """
 
     def __init__(self, source, tf, method: str = "hybrid-pc", backend: str = "auto", filter: str = "sw",
@@ -77,6 +91,7 @@ class Renderer:
         from ..volume import Volume
         if not isinstance(self.volume, Volume):
             raise MethodError("render needs a hyvol.Volume or an Index from hyvol.build")
+        self.lock = threading.RLock()
         self.tf = tf
         self.filter = filter
         self.build_ms = 0.0
@@ -103,6 +118,7 @@ class Renderer:
         self.backend.set_tf(self.tf)
 
     # ----- state changes -------------------------------------------------------------
+    @_locked
     def set_method(self, method: str):
         if method != "auto" and method not in METHOD_IDS:
             raise MethodError(f"unknown method {method!r} (choose from {', '.join(METHOD_IDS)}, auto)")
@@ -114,16 +130,21 @@ class Renderer:
             self.build_ms = (time.perf_counter() - t0) * 1e3
         self.method = self.index.method if method == "auto" else method
         if NEEDS[self.method]:
-            self._tf_index()
-            self.backend.set_index(self.index, self.method)
+            with self.index.lock:
+                self._tf_index()
+                self.backend.set_index(self.index, self.method)
 
-    def _tf_index(self):
-        # An index built for another TF is brought up to date before its structures are read.
-        if self.index.tf is not self.tf and self.index.tf.fingerprint() != self.tf.fingerprint():
-            t0 = time.perf_counter()
-            self.index.update_tf(self.tf)
-            self.build_ms = (time.perf_counter() - t0) * 1e3
+    def _tf_index(self) -> bool:
+        # An index built for another TF is brought up to date before its structures are read
+        # (another renderer sharing the index may have moved it to its own TF).
+        if self.index.tf is self.tf or self.index.tf.fingerprint() == self.tf.fingerprint():
+            return False
+        t0 = time.perf_counter()
+        self.index.update_tf(self.tf)
+        self.build_ms = (time.perf_counter() - t0) * 1e3
+        return True
 
+    @_locked
     def set_spacing(self, spacing):
         """A new voxel size: the volume and its index stay on the device, only their placement
         changes (the Blender add-on folds an object's scale into the spacing this way)."""
@@ -132,15 +153,21 @@ class Renderer:
             self.volume = vol
             self.backend.set_spacing(vol.spacing)
 
+    @_locked
     def set_tf(self, tf):
         """A new TF: uploads the TF table and only the index structures that changed."""
+        if tf is self.tf or tf.fingerprint() == self.tf.fingerprint():
+            self.tf = tf
+            return
         self.tf = tf
         self.backend.set_tf(tf)
         if NEEDS[self.method]:
-            self._tf_index()
-            self.backend.set_index(self.index, self.method)
+            with self.index.lock:
+                self._tf_index()
+                self.backend.set_index(self.index, self.method)
 
     # ----- frames --------------------------------------------------------------------
+    @_locked
     def render(self, camera, step: float = 1.0, ert: float = 0.99, counters: bool = False):
         from ..camera import Camera
         if not isinstance(camera, Camera):
@@ -148,9 +175,17 @@ class Renderer:
         step, ert = check_options(self.method, self.filter, step, ert)
         t0 = time.perf_counter()
         fp = frame_params(camera, self.volume, step, ert)
-        if "leaves" in NEEDS[self.method]:
-            self.backend.set_leaves(sorted_leaf_boxes(self.index, camera, self.volume))
-        rgba, counts, ms = self.backend.render(fp, self.method, self.volume, counters, self.filter)
+        from ..limits import check_frame
+        check_frame(fp, counters)
+        if NEEDS[self.method]:
+            with self.index.lock:     # an index shared with other renderers holds still meanwhile
+                if self._tf_index():
+                    self.backend.set_index(self.index, self.method)
+                if "leaves" in NEEDS[self.method]:
+                    self.backend.set_leaves(sorted_leaf_boxes(self.index, camera, self.volume))
+                rgba, counts, ms = self.backend.render(fp, self.method, self.volume, counters, self.filter)
+        else:
+            rgba, counts, ms = self.backend.render(fp, self.method, self.volume, counters, self.filter)
         frame_ms = (time.perf_counter() - t0) * 1e3
         return rgba, self._stats(fp, ms, counts, frame_ms), counts
 

@@ -44,6 +44,7 @@ class FrameParams:
     step: float
     ert: float             # > 1 disables termination
     eps: float
+    t_far: float           # farthest box corner from the eye
 
     @property
     def shape(self):
@@ -80,7 +81,7 @@ def frame_params(camera, volume, step: float, ert: float) -> FrameParams:
         ortho=camera.projection == "orthographic", window=camera.window,
         extent=np.asarray(volume.extent, dtype=np.float64), inv_spacing=1.0 / spacing,
         dims=volume.dims, dt=step * h, step=step, ert=ert if ert < 1.0 else 2.0,
-        eps=max(EPS_VOXELS * h, EPS_OF_T * t_far))
+        eps=max(EPS_VOXELS * h, EPS_OF_T * t_far), t_far=t_far)
 
 
 def sorted_leaf_boxes(index, camera, volume) -> np.ndarray:

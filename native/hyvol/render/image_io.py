@@ -5,13 +5,10 @@ import os
 
 import numpy as np
 
-from ..errors import HyvolError
+from ..errors import OutputError
+from ..files import atomic_write
 
 IMAGE_EXTS = (".npy", ".exr", ".png")
-
-
-class OutputError(HyvolError):
-    """An output path hyvol cannot write."""
 
 
 def check_out(path) -> str:
@@ -35,21 +32,32 @@ def to_png_rgba8(rgba: np.ndarray) -> np.ndarray:
 
 
 def save_image(path, rgba: np.ndarray) -> None:
+    """Write the frame to ``path`` by its suffix; the old file stays until the new one is whole."""
     ext = check_out(path)
     rgba = np.ascontiguousarray(rgba, dtype=np.float32)
-    if ext == ".npy":
-        np.save(path, rgba)
-    elif ext == ".exr":
+    if ext == ".exr":
         try:
             import OpenEXR
         except ImportError:
             raise OutputError("writing .exr needs the OpenEXR package (pip install OpenEXR)") from None
-        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-        # EXR, like hyvol, stores premultiplied linear colour.
-        with OpenEXR.File(header, {"RGBA": rgba}) as f:
-            f.write(str(path))
-    else:
-        import matplotlib
-        matplotlib.use("Agg")
-        from matplotlib import image as mimage
-        mimage.imsave(str(path), to_png_rgba8(rgba))
+    with atomic_write(path) as tmp:
+        if ext == ".npy":
+            with open(tmp, "wb") as f:    # a file object: np.save adds no second suffix
+                np.save(f, rgba)
+        elif ext == ".exr":
+            header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+            # EXR, like hyvol, stores premultiplied linear colour.
+            with OpenEXR.File(header, {"RGBA": rgba}) as f:
+                f.write(tmp)
+        else:
+            import matplotlib
+            matplotlib.use("Agg")
+            from matplotlib import image as mimage
+            mimage.imsave(tmp, to_png_rgba8(rgba), format="png")
+
+
+def save_npy(path, array: np.ndarray) -> None:
+    """An array as .npy at exactly ``path`` (whatever its suffix's case), written atomically."""
+    with atomic_write(path) as tmp:
+        with open(tmp, "wb") as f:
+            np.save(f, array)

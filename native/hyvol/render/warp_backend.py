@@ -14,7 +14,7 @@ import shutil
 import tempfile
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 
 import numpy as np
 
@@ -25,6 +25,10 @@ _wp = None
 _cache_dir = None
 # The kernels compiled when the wheel was built (native/warp_aot_build.py), per Warp version.
 SHIPPED = pathlib.Path(__file__).resolve().parent / "warp_aot"
+#: Rows per Warp launch at most (a launch cannot be stopped once it runs).
+BAND_ROWS = 8
+#: Warp keeps array strides in 32 bits: the bytes of one x-y slice of a volume, at most.
+MAX_SLICE_BYTES = 2**31 - 1
 #: Where this process's CPU kernels came from: "shipped", "compiled" (at first launch,
 #: cached in Warp's kernel cache) or None before the first CPU render.
 kernel_origin = None
@@ -139,6 +143,11 @@ class WarpBackend:
         data = volume.data
         if data.dtype.name not in self.K.VOXEL_TYPES:
             data = data.astype(np.float32)   # float64 is marched in float32, like CUDA
+        slice_bytes = data.shape[1] * data.shape[2] * data.dtype.itemsize
+        if slice_bytes > MAX_SLICE_BYTES:
+            from ..errors import DeviceError
+            raise DeviceError(f"the CPU backend holds x-y slices of at most {MAX_SLICE_BYTES} bytes (Warp's strides "
+                              f"are 32-bit); this volume's are {slice_bytes}: render it on CUDA")
         self.vol = self.wp.array(np.ascontiguousarray(data), dtype=self.K.VOXEL_TYPES[data.dtype.name], device="cpu")
         self.uploads.append("volume")
 
@@ -225,18 +234,30 @@ class WarpBackend:
 
         t0 = time.perf_counter()
         # Rows cost unevenly (empty sky vs. dense volume): many thin bands balance the pool.
-        nb = min(h, self.threads * 8) if self._pool else 1
+        # Bands of at most BAND_ROWS rows also bound what runs on after Ctrl-C.
+        nb = min(h, max(self.threads * 8 if self._pool else 1, -(-h // BAND_ROWS)))
         edges = np.linspace(0, h, nb + 1).astype(int)
         jobs = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
         key = self.vol.dtype
         if key not in self._compiled:
-            # The first launch compiles this volume type's overload: never from two threads.
-            band(*jobs[0])
-            jobs = jobs[1:]
+            # The first launch may compile this volume type's overload: never from two threads,
+            # and one row only, since the main thread cannot take Ctrl-C while it runs.
+            a, b = jobs[0]
+            band(a, a + 1)
+            jobs = ([(a + 1, b)] if b > a + 1 else []) + jobs[1:]
             self._compiled.add(key)
         if self._pool:
-            for fut in [self._pool.submit(band, a, b) for a, b in jobs]:
-                fut.result()
+            futures = [self._pool.submit(band, a, b) for a, b in jobs]
+            try:
+                for fut in futures:
+                    fut.result()
+            except BaseException:
+                # Ctrl-C (or a failed band): bands not yet started never start, and the
+                # few running finish before the error goes on.
+                for fut in futures:
+                    fut.cancel()
+                wait(futures)
+                raise
         else:
             for a, b in jobs:
                 band(a, b)
