@@ -26,7 +26,7 @@ import hyvol
 import hyvol.files
 from hyvol import vdb
 
-from . import cache, leaves, scene as hscene, tframp
+from . import leaves, scene as hscene, tframp
 
 
 def _kind(source: str) -> str:

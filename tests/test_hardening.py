@@ -331,3 +331,35 @@ def test_a_file_beyond_the_json_size_limit_is_refused(tmp_path, monkeypatch):
 
 def test_the_output_error_type_is_the_cli_one_line():
     assert issubclass(OutputError, hyvol.HyvolError) and issubclass(BudgetError, hyvol.HyvolError)
+
+
+# ----- damaged and oversized VDB files ---------------------------------------------------------
+@pytest.mark.parametrize("keep", [200, 0.5, 0.9])
+def test_a_truncated_vdb_is_refused_in_one_line(data_dir, tmp_path, keep):
+    from conftest import openvdb_or_skip
+    openvdb_or_skip()
+    raw = (data_dir / "smoke.vdb").read_bytes()
+    cut = tmp_path / "cut.vdb"
+    cut.write_bytes(raw[: keep if isinstance(keep, int) else int(keep * len(raw))])
+    t0 = time.perf_counter()
+    rc, _, err = run_cli("info", cut)
+    assert rc == 2 and "damaged or truncated" in one_line(err) and time.perf_counter() - t0 < 20
+
+
+def test_a_vdb_whose_voxels_lie_far_apart_is_checked_against_the_budget(tmp_path, ov):
+    g = ov.FloatGrid()
+    g.name = "density"
+    acc = g.getAccessor()
+    acc.setValueOn((0, 0, 0), 1.0)
+    acc.setValueOn((1289, 1289, 1289), 1.0)
+    ov.write(str(tmp_path / "apart.vdb"), grids=[g])
+    rc, _, err = run_cli("info", tmp_path / "apart.vdb", "--max-memory", "1G")
+    assert rc == 2 and "1290x1290x1290 voxels" in one_line(err) and "budget" in err
+    far = ov.FloatGrid()
+    far.name = "density"
+    acc = far.getAccessor()
+    acc.setValueOn((-2**31 + 1, 0, 0), 1.0)
+    acc.setValueOn((2**31 - 2, 0, 0), 1.0)
+    ov.write(str(tmp_path / "far.vdb"), grids=[far])
+    rc, _, err = run_cli("info", tmp_path / "far.vdb")
+    assert rc == 2 and "budget" in one_line(err)

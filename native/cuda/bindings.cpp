@@ -53,10 +53,6 @@ NB_MODULE(_cuda, m) {
             e.set_volume(data.data(), type, int(data.shape(2)), int(data.shape(1)), int(data.shape(0)), sp,
                          texture, linear);
         }, "data"_a, "spacing"_a, "texture"_a, "linear"_a)
-        .def("set_spacing", [](hyvol::Engine &e, nb::handle spacing) {
-            double sp[3] = {nb::cast<double>(spacing[0]), nb::cast<double>(spacing[1]), nb::cast<double>(spacing[2])};
-            e.set_spacing(sp);
-        }, "spacing"_a)
         .def("set_tf", [](hyvol::Engine &e, nb::ndarray<const float, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> rgba,
                           float vmin, float vmax) {
             e.set_tf(rgba.data(), int(rgba.shape(0)), vmin, vmax);

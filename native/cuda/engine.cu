@@ -115,7 +115,9 @@ void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, cons
     vol_.ny = ny;
     vol_.nz = nz;
     vol_.type = type;
-    set_spacing(spacing);
+    vol_.extent = {float(nx * spacing[0]), float(ny * spacing[1]), float(nz * spacing[2])};
+    vol_.inv_spacing = {float(1.0 / spacing[0]), float(1.0 / spacing[1]), float(1.0 / spacing[2])};
+    for (int a = 0; a < 3; ++a) spacing_[a] = float(spacing[a]);
     // Normalised reads return v / 255, v / 65535, v / 32767 (int16: -32768 reads as -1).
     vol_.hw_scale = type == U8 ? 255.0f : type == U16 ? 65535.0f : type == I16 ? 32767.0f : 1.0f;
     size_t bytes = size_t(nx) * ny * nz * voxel_size(type);
@@ -206,18 +208,12 @@ void Engine::set_buffer(int which, const void *data, size_t bytes) {
     bytes_uploaded_ += bytes;
 }
 
-void Engine::set_spacing(const double spacing[3]) {
-    vol_.extent = {float(vol_.nx * spacing[0]), float(vol_.ny * spacing[1]), float(vol_.nz * spacing[2])};
-    vol_.inv_spacing = {float(1.0 / spacing[0]), float(1.0 / spacing[1]), float(1.0 / spacing[2])};
-    for (int a = 0; a < 3; ++a) spacing_[a] = float(spacing[a]);
-    // 16 * spacing, as the Warp backend has it: exact in float, so both put the faces on the same floats.
-    grid_.cell = {kCell * spacing_[0], kCell * spacing_[1], kCell * spacing_[2]};
-}
-
 void Engine::set_grid(int gx, int gy, int gz, int tree_p) {
     grid_.gx = gx;
     grid_.gy = gy;
     grid_.gz = gz;
+    // 16 * spacing, as the Warp backend has it: exact in float, so both put the faces on the same floats.
+    grid_.cell = {kCell * spacing_[0], kCell * spacing_[1], kCell * spacing_[2]};
     grid_.tree_p = tree_p;
 }
 

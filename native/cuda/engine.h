@@ -37,9 +37,6 @@ public:
     // extent, 1 / spacing and the cell size round to the floats the Warp backend gets.
     void set_volume(const void *data, int type, int nx, int ny, int nz, const double spacing[3],
                     bool texture, bool linear);
-    // A new voxel size for the volume on the card, which stays as it is (a Blender
-    // object's scale folds into the spacing, per instance and frame).
-    void set_spacing(const double spacing[3]);
     void set_tf(const float *rgba, int n, float vmin, float vmax);
     void set_buffer(int which, const void *data, size_t bytes);
     void set_grid(int gx, int gy, int gz, int tree_p);

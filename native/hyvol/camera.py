@@ -40,18 +40,32 @@ def _vec(obj, key, n=3):
     val = obj.get(key)
     try:
         arr = np.asarray(val, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise CameraError(f"camera {key!r} must be {n} numbers, got {val!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise CameraError(f"camera {key!r} must be {n} numbers, got {_short(val)}") from None
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise CameraError(f"camera {key!r} must be {n} finite numbers, got {val!r}")
+        raise CameraError(f"camera {key!r} must be {n} finite numbers, got {_short(val)}")
     return arr
+
+
+def _finite(val) -> bool:
+    """A JSON number that is a finite float (not a bool, not an int past float's range)."""
+    if isinstance(val, bool) or not isinstance(val, (int, float)):
+        return False
+    try:
+        return math.isfinite(val)
+    except OverflowError:
+        return False
+
+
+def _short(val, limit=60) -> str:
+    text = repr(val)
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def _positive_int(obj, key):
     val = obj.get(key)
-    if (isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val)
-            or val != int(val) or val <= 0):
-        raise CameraError(f"camera {key!r} must be a positive whole number of pixels, got {val!r}")
+    if not _finite(val) or val != int(val) or val <= 0:
+        raise CameraError(f"camera {key!r} must be a positive whole number of pixels, got {_short(val)}")
     return int(val)
 
 
@@ -90,13 +104,13 @@ class Camera:
             raise CameraError(f"camera projection must be 'perspective' or 'orthographic', got {self.projection!r}")
         if self.projection == "perspective":
             f = self.fovy_deg
-            if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) or not 0 < f < 180:
-                raise CameraError(f"camera fovy_deg must be a number in (0, 180), got {f!r}")
+            if not _finite(f) or not 0 < f < 180:
+                raise CameraError(f"camera fovy_deg must be a number in (0, 180), got {_short(f)}")
             self.fovy_deg = float(f)
         else:
             h = self.ortho_height
-            if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h) or not h > 0:
-                raise CameraError(f"camera ortho_height must be a positive number, got {h!r}")
+            if not _finite(h) or not h > 0:
+                raise CameraError(f"camera ortho_height must be a positive number, got {_short(h)}")
             self.ortho_height = float(h)
         fwd = center - eye
         dist = np.linalg.norm(fwd)

@@ -35,11 +35,25 @@ def _commands():
     return out
 
 
+def _positive(value, option):
+    if value is not None and not value > 0:
+        raise HyvolError(f"{option} must be positive, got {value:g}")
+    return value
+
+
+def _bytes(text):
+    from .limits import parse_bytes
+    return parse_bytes(text) if text is not None else None
+
+
 def main(argv=None) -> int:
     available = _commands()
     args = _parser(available).parse_args(argv)
     try:
-        return int(available[args.command].run(args) or 0)
+        from . import limits
+        with limits.overridden(max_samples=_positive(getattr(args, "max_samples", None), "--max-samples"),
+                               max_host_bytes=_bytes(getattr(args, "max_memory", None))):
+            return int(available[args.command].run(args) or 0)
     except HyvolError as e:
         print(f"hyvol: error: {e}", file=sys.stderr)
         return EXIT_INPUT

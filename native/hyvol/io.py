@@ -125,11 +125,32 @@ def load_raw(path, dims=None, dtype=None, spacing=None) -> Volume:
     return Volume(data, spacing=spacing or (1.0, 1.0, 1.0), source=str(path), name=name)
 
 
+def _npy_header(path):
+    """``(shape, dtype)`` from a .npy header, checked against the file's size before anything
+    is allocated (a damaged header could otherwise ask for any amount of memory)."""
+    fmt = np.lib.format
+    with open(path, "rb") as f:
+        major, _ = fmt.read_magic(f)
+        read = fmt.read_array_header_1_0 if major == 1 else fmt.read_array_header_2_0
+        shape, _, dtype = read(f)
+        start = f.tell()
+    if dtype.hasobject:
+        raise ValueError("it holds Python objects")
+    need = int(np.prod(shape, dtype=object)) * dtype.itemsize
+    have = os.path.getsize(path) - start
+    if need != have:
+        raise ValueError(f"its header promises {need} bytes of data, the file holds {have}")
+    return shape, dtype
+
+
 def load_npy(path, spacing=None) -> Volume:
     """A 3-D ``(nz, ny, nx)`` .npy array (any byte order: stored in the machine's own)."""
     try:
+        _npy_header(path)
         data = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError, TypeError, MemoryError) as e:
+    except MemoryError:
+        raise VolumeError(f"{path} is too large to read into memory") from None
+    except Exception as e:   # numpy's header parser raises many kinds (SyntaxError, TokenError, ...)
         raise VolumeError(f"{path} is not a readable .npy array: {str(e).splitlines()[0] if str(e) else e}") from None
     if not isinstance(data, np.ndarray) or data.ndim != 3:
         shape = getattr(data, "shape", None)

@@ -13,11 +13,14 @@ Per frame, ``check_frame`` refuses in one line, naming the number and the limit:
 - **host memory of the frame** (image and counters): at most ``budget.max_host_bytes``
   (default: half the memory available when the check runs).
 
-Raise them with ``hyvol.limits.budget.max_samples = ...`` (or ``max_host_bytes``), or on the
-command line with ``--max-samples N`` and ``--max-memory 16G``.
+Raise them with ``hyvol.limits.budget.max_samples = ...`` (or ``max_host_bytes``), for a
+block of code with ``with hyvol.limits.overridden(max_samples=...)``, or on the command line
+with ``--max-samples N`` and ``--max-memory 16G`` (which hold for that command only).
 """
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -42,6 +45,20 @@ class Budget:
 
 
 budget = Budget()
+
+
+@contextlib.contextmanager
+def overridden(**changes):
+    """``budget`` with ``changes`` (None values ignored) inside the block, as it was after."""
+    saved = dataclasses.replace(budget)
+    try:
+        for name, value in changes.items():
+            if value is not None:
+                setattr(budget, name, value)
+        yield budget
+    finally:
+        for f in dataclasses.fields(budget):
+            setattr(budget, f.name, getattr(saved, f.name))
 
 
 def available_memory() -> int:

@@ -27,7 +27,10 @@ class TransferFunction:
     name: str = ""
 
     def __post_init__(self):
-        rgba = np.asarray(self.rgba, dtype=np.float64)
+        try:
+            rgba = np.asarray(self.rgba, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            raise TransferFunctionError("TF rgba must hold numbers only") from None
         if rgba.ndim != 2 or rgba.shape[1] != 4:
             raise TransferFunctionError(f"TF rgba must be a list of [r, g, b, a] entries, got shape {rgba.shape}")
         n = rgba.shape[0]
@@ -37,7 +40,7 @@ class TransferFunction:
             raise TransferFunctionError("TF colors and alphas must be finite numbers in [0, 1]")
         try:
             vmin, vmax = (float(x) for x in self.range)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise TransferFunctionError(f"TF range must be two numbers [vmin, vmax], got {self.range!r}") from None
         if not (math.isfinite(vmin) and math.isfinite(vmax)):
             raise TransferFunctionError(f"TF range must be finite, got [{vmin}, {vmax}]")
@@ -82,7 +85,7 @@ class TransferFunction:
         try:
             arr = np.array(rgba, dtype=np.float64).reshape(-1, 4)
             rng = [float(rng[0]), float(rng[1])]
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise TransferFunctionError("TF rgba and range must hold numbers only") from None
         return cls(arr, tuple(rng), name=name)
 

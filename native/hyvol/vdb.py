@@ -9,6 +9,11 @@ A grid's active bounding box becomes the volume: ``copyToArray`` fills an array 
 spacing. OpenVDB puts voxel ``(i, j, k)``'s value at the index point ``(i, j, k)`` while
 hyvol puts it at the cell centre ``(i + 0.5, ...)``, so the volume's corner sits at the
 world point of index ``bbox_min - 0.5``: that is the volume's ``origin``.
+
+Before OpenVDB reads a file, ``vdb_file.check`` verifies its frame (a damaged or truncated
+file is refused in one line), the grid's dense box is checked against the memory budget
+(``hyvol.limits``), and after the read the active voxels are counted against the count the
+file itself lists.
 """
 from __future__ import annotations
 
@@ -54,15 +59,18 @@ def openvdb_module():
 
 
 def _read_metadata(ov, path):
+    from . import vdb_file
+    vdb_file.check(path)
     try:
         return ov.readAllGridMetadata(str(path))
     except Exception as e:  # OpenVDB raises its own IoError / ValueError kinds
         raise VolumeError(f"cannot read VDB file {path}: {_first_line(e)}") from None
 
 
-def _first_line(e) -> str:
+def _first_line(e, limit=200) -> str:
     text = str(e).strip().splitlines()
-    return text[0] if text else type(e).__name__
+    line = " ".join(text[0].split()) if text else type(e).__name__
+    return line if len(line) <= limit else line[:limit] + "..."
 
 
 def grids(path) -> list[tuple[str, str]]:
@@ -85,19 +93,43 @@ def _pick(path, listing, grid):
     return grid
 
 
+def _check_budget(path, name, dims, itemsize):
+    from .limits import budget
+    from .errors import BudgetError
+    need = int(np.prod(dims, dtype=object)) * itemsize
+    have = budget.host_bytes()
+    if need > have:
+        raise BudgetError(f"VDB grid {name!r} of {path} spans {'x'.join(map(str, dims))} voxels: as a dense box it "
+                          f"needs {need / 2**30:.3g} GiB, more than the budget of {have / 2**30:.3g} GiB "
+                          "(raise it with --max-memory or hyvol.limits.budget.max_host_bytes)")
+
+
 def load(path, grid: str | None = None, spacing=None) -> Volume:
     """The float grid ``grid`` (default: the first float grid) of a VDB file as a Volume."""
+    from . import vdb_file
     ov = openvdb_module()
     listing = [(g.name, g.valueTypeName) for g in _read_metadata(ov, path)]
     name = _pick(path, listing, grid)
+    info = next((g for g in vdb_file.check(path) if g.name == name), None)
+    itemsize = np.dtype(FLOAT_TYPES[dict(listing)[name]]).itemsize
+    lo_hi = (vdb_file.stat(info, "file_bbox_min"), vdb_file.stat(info, "file_bbox_max")) if info else (None, None)
+    if None not in lo_hi:      # the file's own bounding box: the memory is known before reading
+        _check_budget(path, name, tuple(b - a + 1 for a, b in zip(*lo_hi)), itemsize)
     try:
         g = ov.read(str(path), name)
+    except MemoryError:
+        raise VolumeError(f"VDB grid {name!r} of {path} does not fit in memory (or the file is damaged)") from None
     except Exception as e:
         raise VolumeError(f"cannot read grid {name!r} of {path}: {_first_line(e)}") from None
+    listed = vdb_file.stat(info, "file_voxel_count") if info else None
+    if listed is not None and g.activeVoxelCount() != listed:
+        raise VolumeError(f"VDB file {path} is damaged or truncated: grid {name!r} read {g.activeVoxelCount()} "
+                          f"active voxels of the {listed} the file lists")
     if g.activeVoxelCount() == 0:
         raise VolumeError(f"VDB grid {name!r} in {path} has no active voxels")
     lo, hi = g.evalActiveVoxelBoundingBox()
     dims = tuple(int(b) - int(a) + 1 for a, b in zip(lo, hi))
+    _check_budget(path, name, dims, itemsize)
     arr = np.full(dims, g.background, dtype=FLOAT_TYPES[g.valueTypeName])
     g.copyToArray(arr, ijk=lo)
     voxel = tuple(float(s) for s in g.transform.voxelSize())

@@ -89,7 +89,7 @@ def test_transfer_function_ramp_round_trips(ops):
 
 @pytest.mark.parametrize("case, words", [
     ("raw_wrong_size", "16777216 bytes"), ("raw_missing", "not found"), ("raw_directory", "directory"),
-    ("vdb_no_float_grid", "no float grid"), ("vdb_missing", "could not open"), ("vdb_unreadable", "cannot read"),
+    ("vdb_no_float_grid", "no float grid"), ("vdb_missing", "not found"), ("vdb_unreadable", "not an OpenVDB file"),
     ("from_volume_not_a_volume", "Volume object"), ("stats_unwritable", "cannot write"),
     ("tf_malformed", "malformed")])
 def test_bad_input_cancels_with_an_error_and_changes_nothing(blender, ops, case, words):

@@ -11,6 +11,9 @@ def add_volume_args(p):
     p.add_argument("--dtype", help="raw voxel type: uint8, uint16, int16, float32, float64")
     p.add_argument("--spacing", help="voxel spacing sx,sy,sz (default 1,1,1 or the VDB's)")
     p.add_argument("--grid", help="VDB grid name (default: the first float grid)")
+    p.add_argument("--max-memory", metavar="SIZE",
+                   help="refuse a volume or frame that needs more host memory than this, e.g. 16G "
+                        "(default: half the memory available; hyvol.limits)")
 
 
 def add_tf_arg(p, required=False):

@@ -26,20 +26,17 @@ def add_parser(sub):
                    help="write per-pixel counters here: int32 (2, H, W), [samples, steps]")
     p.add_argument("--max-samples", type=float, metavar="N",
                    help="refuse a frame that may take more samples than this (default 2^36; hyvol.limits)")
-    p.add_argument("--max-memory", metavar="SIZE",
-                   help="refuse a frame whose image needs more host memory than this, e.g. 16G "
-                        "(default: half the memory available)")
     p.set_defaults(command="render")
 
 
 def _colour(text):
     try:
-        c = np.array([float(x) for x in text.split(",")], dtype=np.float32)
+        c = np.array([float(x) for x in text.split(",")], dtype=np.float64)
     except ValueError:
         c = np.zeros(0)
     if c.shape != (3,) or not np.all((c >= 0) & (c <= 1)):
         raise HyvolError(f"--background must be three numbers in [0, 1] like 0.02,0.02,0.03, got {text!r}")
-    return c
+    return c.astype(np.float32)
 
 
 def run(args) -> int:
@@ -52,13 +49,6 @@ def run(args) -> int:
                   [args.volume, args.tf, args.camera])
     if args.counts and not args.counts.lower().endswith(".npy"):
         raise OutputError(f"--counts must end in .npy, got {os.path.basename(args.counts)!r}")
-    from .. import limits
-    if args.max_samples is not None:
-        if not args.max_samples > 0:
-            raise limits.BudgetError(f"--max-samples must be positive, got {args.max_samples:g}")
-        limits.budget.max_samples = args.max_samples
-    if args.max_memory is not None:
-        limits.budget.max_host_bytes = limits.parse_bytes(args.max_memory)
     background = _colour(args.background) if args.background else None
     camera = Camera.load(args.camera)
     vol = load_volume(args)

@@ -146,8 +146,9 @@ class Renderer:
 
     @_locked
     def set_spacing(self, spacing):
-        """A new voxel size: the volume and its index stay on the device, only their placement
-        changes (the Blender add-on folds an object's scale into the spacing this way)."""
+        """A new voxel size for the same voxels and index (the Blender add-on folds an object's
+        scale into the spacing this way). The CPU backend uploads nothing; the CUDA engine
+        takes the spacing with the voxels, so there they go up once more."""
         vol = dataclasses.replace(self.volume, spacing=tuple(spacing))
         if vol.spacing != self.volume.spacing:
             self.volume = vol

@@ -1,6 +1,8 @@
 """The CUDA backend: hyvol._cuda.Engine keeps the volume, TF and index on the card."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..errors import DeviceError
@@ -60,7 +62,9 @@ class CudaBackend:
         self.uploads.append("volume")
 
     def set_spacing(self, spacing):
-        self._call(self.engine.set_spacing, tuple(float(x) for x in spacing))
+        # The engine takes the spacing with the voxels: they go up once more.
+        self.set_volume(dataclasses.replace(self._volume, spacing=tuple(float(x) for x in spacing)),
+                        tuple(self._filters))
 
     def set_tf(self, tf):
         rgba = np.ascontiguousarray(tf.rgba, dtype=np.float32)
