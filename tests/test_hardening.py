@@ -88,10 +88,23 @@ def test_a_failed_write_leaves_the_old_file_whole_and_no_partial_file(tmp_path, 
         f.write(b"\x93NUMPY partial")
         raise OSError(27, "File too large")
     monkeypatch.setattr(image_io.np, "save", broken_save)
-    with pytest.raises(OSError, match="too large"):
+    with pytest.raises(OutputError, match="cannot write .* kept as it was: File too large"):
         image_io.save_image(path, np.zeros((4, 4, 4), np.float32))
     assert np.array_equal(np.load(path), good)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["img.npy"]
+
+
+def test_a_write_past_the_file_size_limit_keeps_the_previous_output(scene):
+    import resource
+    out = scene / "img.npy"
+    rc, _, err = run_cli(*render_args(scene, "--out", out))
+    assert rc == 0, err
+    good = out.read_bytes()
+    p = subprocess.run([sys.executable, "-m", "hyvol", *map(str, render_args(scene, "--out", out, "--step", "0.5"))],
+                       capture_output=True, text=True, timeout=300,
+                       preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (2000, 2000)))
+    assert p.returncode == 2 and "cannot write" in one_line(p.stderr) and "kept as it was" in p.stderr
+    assert out.read_bytes() == good and not [q for q in scene.iterdir() if q.name.startswith(".")]
 
 
 def test_an_interrupted_write_leaves_the_old_file_whole(tmp_path):
@@ -124,7 +137,8 @@ def test_a_write_keeps_the_mode_a_plain_open_gives(tmp_path):
 # ----- budgets: checked before allocating or marching --------------------------------------
 @pytest.mark.parametrize("extra, words", [
     (["--step", "1e-9"], "samples per ray"),
-    (["--spacing", "1e-50,1,1", "--ert", "1"], "samples per ray"),
+    (["--spacing", "1e-50,1,1", "--ert", "1"], "each spacing must be at least 1e-30"),
+    (["--spacing", "1e300,1,1"], "each side of the box at most 1e+30"),
     (["--max-samples", "1000"], "budget of 1e+03"),
     (["--max-memory", "1K"], "GiB of host memory"),
     (["--max-memory", "lots"], "memory size looks like"),

@@ -99,7 +99,10 @@ def atomic_write(path):
         raise OutputError(f"cannot write {path}: {e.strerror or e}") from None
     os.close(fd)
     try:
-        yield tmp
+        try:
+            yield tmp
+        except OSError as e:   # a full disk, a file-size limit: the old file is kept
+            raise OutputError(f"cannot write {path}, which is kept as it was: {e.strerror or e}") from None
         with open(tmp, "rb") as f:
             os.fsync(f.fileno())
         try:

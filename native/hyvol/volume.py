@@ -10,6 +10,8 @@ from .errors import VolumeError
 #: Voxels along one axis, at most (exclusive).
 MAX_AXIS = 2**31
 F32_MAX = float(np.finfo(np.float32).max)
+#: Spacing and box sides the float32 renderers can place (1 / spacing stays a normal float).
+MIN_SPACING, MAX_EXTENT = 1e-30, 1e30
 
 #: Voxel types a volume may hold, by the names used in raw file names and the CLI.
 DTYPES = {
@@ -59,9 +61,16 @@ class Volume:
             # The native core and the renderers read x-fastest memory; one copy here
             # keeps every later stage copy-free.
             self.data = np.ascontiguousarray(data)
-        sp = tuple(float(s) for s in self.spacing)
+        try:
+            sp = tuple(float(s) for s in self.spacing)
+        except (TypeError, ValueError, OverflowError):
+            raise VolumeError(f"spacing must be three positive numbers, got {self.spacing}") from None
         if len(sp) != 3 or not all(np.isfinite(s) and s > 0 for s in sp):
             raise VolumeError(f"spacing must be three positive numbers, got {self.spacing}")
+        if not all(MIN_SPACING <= s and s * n <= MAX_EXTENT for s, n in zip(sp, data.shape[::-1])):
+            raise VolumeError(f"spacing {sp} with dims {dims_str(data.shape[::-1])}: the renderers work in float32, "
+                              f"so each spacing must be at least {MIN_SPACING:g} and each side of the box at most "
+                              f"{MAX_EXTENT:g}")
         self.spacing = sp
         self.origin = tuple(float(o) for o in self.origin)
         if self._range is None and self.data.dtype.kind == "f":
