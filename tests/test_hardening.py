@@ -176,6 +176,27 @@ def test_the_budget_can_be_raised(monkeypatch):
     assert img.shape == (8, 8, 4)
 
 
+def test_uploads_to_the_card_are_checked_against_its_free_memory_and_the_budget(monkeypatch):
+    # The CUDA backend asks limits.check_device before each upload (tests/gpu runs it on a card).
+    gib = 2**30
+    card = (4 * gib, 80 * gib)
+    limits.check_device("volume", 3 * gib, 0, 10 * gib, card)
+    limits.check_device("volume", 6 * gib, 3 * gib, 10 * gib, card)       # replaces what it frees
+    with pytest.raises(DeviceError, match=r"needs 5 GiB more on the card, which has 4 GiB of 80 GiB free"):
+        limits.check_device("volume", 5 * gib, 0, 10 * gib, card)
+    limits.check_device("volume", 5 * gib, 0, 10 * gib, None)            # a card that cannot say
+    monkeypatch.setattr(limits.budget, "max_device_bytes", 12 * gib)
+    limits.check_device("frame", 2 * gib, 0, 10 * gib, None)
+    with pytest.raises(BudgetError, match=r"frame would take the card's share to 13 GiB, more than the budget of 12"):
+        limits.check_device("frame", 3 * gib, 0, 10 * gib, card)
+    assert not isinstance(BudgetError("x"), DeviceError)
+
+
+def test_max_device_memory_is_a_render_option(scene):
+    rc, _, err = run_cli(*render_args(scene, "--out", scene / "x.npy", "--max-device-memory", "lots"))
+    assert rc == 2 and "memory size looks like" in one_line(err) and not (scene / "x.npy").exists()
+
+
 def test_an_x_y_slice_past_the_cpu_backends_2_gib_is_refused():
     # 16385 x 32768 float32 voxels a slice: 2 GiB + 128 KiB of zero pages, never touched.
     vol = hyvol.Volume(np.zeros((1, 16385, 32768), np.float32))

@@ -42,6 +42,11 @@ NB_MODULE(_cuda, m) {
         return std::make_pair(ok, why);
     }, "(ok, reason): whether a CUDA device works here.");
     m.def("device_name", &hyvol::device_name);
+    m.def("device_memory", []() -> nb::object {
+        size_t free_bytes = 0, total_bytes = 0;
+        if (!hyvol::device_memory(free_bytes, total_bytes)) return nb::none();
+        return nb::make_tuple(free_bytes, total_bytes);
+    }, "(free, total) bytes of the current device, or None where it cannot say.");
 
     nb::class_<hyvol::Engine>(m, "Engine")
         .def(nb::init<>())

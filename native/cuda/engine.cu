@@ -67,6 +67,13 @@ bool device_status(std::string &why) {
     return true;
 }
 
+bool device_memory(size_t &free_bytes, size_t &total_bytes) {
+    free_bytes = total_bytes = 0;
+    if (cudaMemGetInfo(&free_bytes, &total_bytes) == cudaSuccess) return true;
+    cudaGetLastError();
+    return false;
+}
+
 std::string device_name() {
     cudaDeviceProp prop{};
     int dev = 0;

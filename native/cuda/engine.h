@@ -21,6 +21,9 @@ struct DeviceFailure : std::runtime_error {
 // (ok, reason): whether a CUDA device can be used here. Never throws.
 bool device_status(std::string &why);
 std::string device_name();
+// Free and total bytes of the current device, for the budget checked before an upload.
+// False (and zeros) where the device cannot say.
+bool device_memory(size_t &free_bytes, size_t &total_bytes);
 
 // Index structures uploaded separately, so a TF change uploads only what changed.
 enum Buffer : int { LEAVES = 0, NODES = 1, OCCUPIED = 2, MINMAX = 3, TREE = 4, N_BUFFERS = 5 };

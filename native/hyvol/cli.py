@@ -52,7 +52,8 @@ def main(argv=None) -> int:
     try:
         from . import limits
         with limits.overridden(max_samples=_positive(getattr(args, "max_samples", None), "--max-samples"),
-                               max_host_bytes=_bytes(getattr(args, "max_memory", None))):
+                               max_host_bytes=_bytes(getattr(args, "max_memory", None)),
+                               max_device_bytes=_bytes(getattr(args, "max_device_memory", None))):
             return int(available[args.command].run(args) or 0)
     except HyvolError as e:
         print(f"hyvol: error: {e}", file=sys.stderr)

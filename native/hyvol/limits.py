@@ -13,7 +13,13 @@ Per frame, ``check_frame`` refuses in one line, naming the number and the limit:
 - **host memory of the frame** (image and counters): at most ``budget.max_host_bytes``
   (default: half the memory available when the check runs).
 
-Raise them with ``hyvol.limits.budget.max_samples = ...`` (or ``max_host_bytes``), for a
+Per upload to the card (volume, index, the frame's buffers), ``check_device`` refuses what
+would take the CUDA engine past ``budget.max_device_bytes`` (default: what the card has free,
+plus what the upload replaces), so an oversized volume is a one-line error before
+``cudaMalloc`` and the volume already on the card stays usable.
+
+Raise them with ``hyvol.limits.budget.max_samples = ...`` (or ``max_host_bytes``,
+``max_device_bytes``), for a
 block of code with ``with hyvol.limits.overridden(max_samples=...)``, or on the command line
 with ``--max-samples N`` and ``--max-memory 16G`` (which hold for that command only).
 """
@@ -27,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BudgetError
+from .errors import BudgetError, DeviceError
 
 MAX_RAY_SAMPLES = 2**24
 #: Bytes per pixel of the frame's host arrays: RGBA float32, and the three int32 counters.
@@ -39,6 +45,7 @@ COUNTER_BYTES_PER_PIXEL = 12
 class Budget:
     max_samples: int = 2**36
     max_host_bytes: int | None = None      # None: half the memory available now
+    max_device_bytes: int | None = None    # None: what the card has free now
 
     def host_bytes(self) -> int:
         return int(self.max_host_bytes) if self.max_host_bytes is not None else available_memory() // 2
@@ -111,3 +118,26 @@ def check_frame(fp, counters: bool) -> None:
     if need > have:
         raise BudgetError(f"this {w}x{h} frame needs {need / 2**30:.3g} GiB of host memory, more than the budget of "
                           f"{have / 2**30:.3g} GiB (raise it with --max-memory or hyvol.limits.budget.max_host_bytes)")
+
+
+def check_device(what: str, need: int, replaced: int, in_use: int, card) -> None:
+    """Refuse an upload of ``need`` bytes to the card that frees ``replaced`` bytes first.
+
+    ``in_use`` is what the engine holds now; ``card`` is ``(free, total)`` bytes of the device,
+    or None where it cannot say (then only an explicit ``max_device_bytes`` is checked).
+    Past the stated budget is a BudgetError; past the card's free memory a DeviceError, as the
+    card's own out-of-memory is, so ``backend="auto"`` moves that work to the CPU.
+    """
+    grow = int(need) - int(replaced)
+    if grow <= 0:
+        return
+    if budget.max_device_bytes is not None:
+        after = int(in_use) + grow
+        if after > budget.max_device_bytes:
+            raise BudgetError(f"the {what} would take the card's share to {after / 2**30:.3g} GiB, more than the "
+                              f"budget of {budget.max_device_bytes / 2**30:.3g} GiB "
+                              f"(raise it with --max-device-memory or hyvol.limits.budget.max_device_bytes)")
+    elif card is not None and grow > card[0]:
+        raise DeviceError(f"the {what} needs {grow / 2**30:.3g} GiB more on the card, which has "
+                          f"{card[0] / 2**30:.3g} GiB of {card[1] / 2**30:.3g} GiB free: use a smaller volume or "
+                          f"frame, or the CPU backend")

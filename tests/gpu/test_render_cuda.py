@@ -11,6 +11,7 @@ import pytest
 
 import hyvol
 from hyvol.camera import Camera
+from hyvol import limits
 from hyvol.errors import DeviceError
 from test_render_reference import reference
 
@@ -181,10 +182,8 @@ def test_state_persists_camera_moves_upload_only_the_leaf_order(vols):
     assert eng.bytes_uploaded - before == 2 * tf.rgba.nbytes   # table + texture, not the volume
 
 
-def test_out_of_gpu_memory_is_one_line(vols, tmp_path):
-    from hyvol import _cuda
-    # 256 GiB, more than any card: a sparse file mapped read-only, so the host holds none of
-    # it; the engine allocates on the card before it reads a byte.
+def _huge_volume(tmp_path):
+    # 256 GiB, more than any card: a sparse file mapped read-only, so the host holds none of it.
     path = tmp_path / "huge.raw"
     shape = (4096, 8192, 8192)
     try:
@@ -193,10 +192,37 @@ def test_out_of_gpu_memory_is_one_line(vols, tmp_path):
         data = np.memmap(path, dtype=np.uint8, mode="r", shape=shape)
     except (OSError, ValueError) as e:
         pytest.skip(f"no sparse file here: {e}")
-    huge = hyvol.Volume(data, name="huge")
-    tf = hyvol.tf.default_for(huge)
+    return hyvol.Volume(data, name="huge")
+
+
+def test_a_volume_past_the_cards_free_memory_is_refused_before_allocating(vols, tmp_path):
+    from hyvol import _cuda
+    from hyvol.errors import BudgetError
+    free, total = _cuda.device_memory()
+    assert 0 < free <= total
+    huge = _huge_volume(tmp_path)
     with pytest.raises(DeviceError) as e:
-        hyvol.Renderer(huge, tf, "naive", backend="cuda")
+        hyvol.Renderer(huge, hyvol.tf.default_for(huge), "naive", backend="cuda")
+    assert "GiB free" in str(e.value) and "\n" not in str(e.value)
+    # A stated budget is checked the same way, and a renderer keeps its volume when it refuses.
+    vol = vols["nbody"]
+    r = hyvol.Renderer(vol, hyvol.tf.default_for(vol), "naive", backend="cuda")
+    before, _, _ = r.render(Camera.orbit(vol, width=16, height=16))
+    with limits.overridden(max_device_bytes=r.backend.engine.device_bytes):
+        with pytest.raises(BudgetError, match="budget of"):
+            r.render(Camera.orbit(vol, width=64, height=64))
+    after, _, _ = r.render(Camera.orbit(vol, width=16, height=16))
+    assert np.array_equal(before, after)
+
+
+def test_out_of_gpu_memory_is_one_line(vols, tmp_path):
+    from hyvol import _cuda
+    huge = _huge_volume(tmp_path)
+    tf = hyvol.tf.default_for(huge)
+    # Past the budget's check (a budget of a petabyte), the engine's own cudaMalloc fails.
+    with limits.overridden(max_device_bytes=1 << 50):
+        with pytest.raises(DeviceError) as e:
+            hyvol.Renderer(huge, tf, "naive", backend="cuda")
     assert "out of GPU memory" in str(e.value) and "\n" not in str(e.value)
     # the device still works afterwards
     img, _, _ = hyvol.render(vols["nbody"], hyvol.tf.default_for(vols["nbody"]),

@@ -26,6 +26,9 @@ def add_parser(sub):
                    help="write per-pixel counters here: int32 (2, H, W), [samples, steps]")
     p.add_argument("--max-samples", type=float, metavar="N",
                    help="refuse a frame that may take more samples than this (default 2^36; hyvol.limits)")
+    p.add_argument("--max-device-memory", metavar="SIZE",
+                   help="refuse an upload that takes the CUDA engine past this much card memory, e.g. 8G "
+                        "(default: what the card has free)")
     p.set_defaults(command="render")
 
 

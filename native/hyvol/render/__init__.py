@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from ..errors import CameraError, DeviceError, MethodError
+from ..errors import BudgetError, CameraError, DeviceError, MethodError
 from .frame import FILTERS, METHOD_IDS, NEEDS, check_options, frame_params, sorted_leaf_boxes
 
 BACKENDS = ("auto", "cuda", "cpu")
@@ -107,7 +107,7 @@ class Renderer:
     def _upload_volume(self, asked):
         try:
             self.backend.set_volume(self.volume, (self.filter,))
-        except DeviceError as e:
+        except (DeviceError, BudgetError) as e:
             # Only `auto` may move the work, and only where the CPU has the filter asked for.
             if asked != "auto" or self.backend.name != "cuda" or self.filter != "sw":
                 raise

@@ -5,6 +5,7 @@ import dataclasses
 
 import numpy as np
 
+from .. import limits
 from ..errors import DeviceError
 from .frame import METHOD_IDS
 
@@ -24,6 +25,8 @@ class CudaBackend:
         self._host = {}
         self._volume = None
         self._filters = set()
+        self._volume_bytes = 0   # what the volume holds on the card (linear copy + texture)
+        self._frame_bytes = 0    # the frame buffer the engine keeps (it only grows)
         self.uploads = []   # names uploaded by the last set_* calls (tests read it)
 
     def _call(self, fn, *args):
@@ -34,12 +37,16 @@ class CudaBackend:
         except self._cuda.DeviceFailure as e:
             raise DeviceError(str(e).splitlines()[0]) from None
 
+    def _check_device(self, what, need, replaced):
+        limits.check_device(what, need, replaced, self.engine.device_bytes, self._cuda.device_memory())
+
     def _upload(self, name, host, fn, *args):
         """Run the upload ``fn(*args)`` unless ``host`` is what went up last time under ``name``.
         The copy is kept only once the upload succeeded, so a failed one is retried."""
         old = self._host.get(name)
         if old is not None and old.shape == host.shape and old.dtype == host.dtype and np.array_equal(old, host):
             return
+        self._check_device(name.replace("_", " "), host.nbytes, old.nbytes if old is not None else 0)
         self._host.pop(name, None)
         self._call(fn, *args)
         self._host[name] = host.copy()
@@ -50,10 +57,14 @@ class CudaBackend:
         if data.dtype == np.float64:
             data = data.astype(np.float32)   # the card marches float32 either way
         data = np.ascontiguousarray(data)
+        need = data.nbytes * (("hw" in filters) + ("sw" in filters))
+        self._check_device("volume", need, self._volume_bytes)
         self._volume = volume
         self._filters = set(filters)
+        self._volume_bytes = 0   # the engine frees the old volume first, even if the upload fails
         self._call(self.engine.set_volume, data, tuple(float(s) for s in volume.spacing),
                    "hw" in self._filters, "sw" in self._filters)
+        self._volume_bytes = need
         nx, ny, nz = volume.dims
         self._gdims = tuple(-(-n // _CELL) for n in (nx, ny, nz))
         # A second upload (another filter mode) keeps the range tree already on the card.
@@ -102,6 +113,9 @@ class CudaBackend:
             "y0": fp.window[1], "width": w, "height": h, "dt": fp.dt, "step": fp.step, "ert": fp.ert,
             "eps": fp.eps,
         }
+        need = w * h * (limits.IMAGE_BYTES_PER_PIXEL + (limits.COUNTER_BYTES_PER_PIXEL if counters else 0))
+        self._check_device("frame", need, self._frame_bytes)
+        self._frame_bytes = max(self._frame_bytes, need)
         image = np.empty((h, w, 4), np.float32)
         samples = np.empty((h, w), np.int32) if counters else None
         steps = np.empty((h, w), np.int32) if counters else None
