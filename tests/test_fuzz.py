@@ -22,7 +22,9 @@ from hyvol import cli
 from hyvol.camera import Camera
 
 EXAMPLES = int(os.environ.get("HYVOL_FUZZ_EXAMPLES", "30"))
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize="HYVOL_FUZZ_SEED" not in os.environ,
+# A case past 20 s counts as a hang (DeadlineExceeded): the slowest take well under a second.
+HANG_MS = 20_000
+FUZZ = settings(max_examples=EXAMPLES, deadline=HANG_MS, derandomize="HYVOL_FUZZ_SEED" not in os.environ,
                 suppress_health_check=list(HealthCheck))
 VOL = hyvol.generate.nbody(16, seed=5)
 TF = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 0.2 * VOL.value_range[1]))
@@ -158,6 +160,7 @@ option_values = {
     "--background": st.one_of(st.tuples(*[numbers] * 3).map(lambda t: ",".join(map(str, t))), st.text(max_size=8)),
     "--max-samples": st.one_of(numbers.map(str), st.text(max_size=5)),
     "--max-memory": st.one_of(st.sampled_from(["1K", "16G", "0", "-1M", "1e400", "x"]), st.text(max_size=5)),
+    "--max-device-memory": st.one_of(st.sampled_from(["1K", "8G", "0", "nan", "1e400"]), st.text(max_size=5)),
 }
 
 
@@ -210,7 +213,7 @@ def test_fuzz_vdb_bytes(edit, smoke_bytes, tmp_path_factory):
     path = tmp_path_factory.mktemp("vdb") / "smoke.vdb"
     path.write_bytes(bytes(raw))
     p = subprocess.run([sys.executable, "-m", "hyvol", "info", str(path)], capture_output=True, text=True,
-                       timeout=20, preexec_fn=_child_limits, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+                       timeout=HANG_MS / 1000, preexec_fn=_child_limits, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert p.returncode in (0, 2), (p.returncode, p.stderr[-2000:])
     if p.returncode == 2:
         lines = p.stderr.strip().splitlines()
