@@ -2,7 +2,7 @@
 HyvolError line; never another exception, a crash, a hang or a wrong image.
 
 Each target runs HYVOL_FUZZ_EXAMPLES cases (default 30, so CI stays fast); docs/RESULTS.md
-reports a run of 1,000 per target. VDB cases run in a child process under a memory limit,
+reports a run of 1,130 per target. VDB cases run in a child process under a memory limit,
 so that a reader that crashes or runs away fails the case instead of the test run.
 """
 import json
@@ -21,6 +21,8 @@ import hyvol
 from hyvol import cli
 from hyvol.camera import Camera
 
+# An overflow or invalid value on the way (numpy's RuntimeWarning) is a silent inf or NaN: a failure.
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
 EXAMPLES = int(os.environ.get("HYVOL_FUZZ_EXAMPLES", "30"))
 # A case past 20 s counts as a hang (DeadlineExceeded): the slowest take well under a second.
 HANG_MS = 20_000

@@ -66,6 +66,11 @@ def test_json_round_trip(tmp_path):
     ({"range": [0, 1], "rgba": [[0, 0, 0, 0]]}, "2 to 8192"),
     ({"range": [0, 1], "rgba": [[0, 0, 0, 0], [0, 0, 2, 1]]}, "[0, 1]"),
     ({"range": [1, 1], "rgba": [[0, 0, 0, 0], [1, 1, 1, 1]]}, "vmin < vmax"),
+    # Found by the fuzzer: a range that is one point in float32 gave naive and skipping
+    # methods different pictures.
+    ({"range": [0, 4.35e-175], "rgba": [[0, 0, 0, 0], [0, 0, 0, 1]]}, "too narrow for float32"),
+    ({"range": [1, 1 + 1e-9], "rgba": [[0, 0, 0, 0], [0, 0, 0, 1]]}, "too narrow for float32"),
+    ({"range": [0, 1e39], "rgba": [[0, 0, 0, 0], [0, 0, 0, 1]]}, "beyond float32's range"),
     ({"range": [0, 1]}, "lacks 'rgba'"),
     ({"range": [0, 1], "rgba": [[0, 0, 0], [1, 1, 1]]}, "[r, g, b, a]"),
     ({"range": [0, "x"], "rgba": [[0, 0, 0, 0], [1, 1, 1, 1]]}, "numbers"),

@@ -71,3 +71,23 @@ def test_shipped_kernels_that_do_not_load_fall_back_to_compiling_with_one_warnin
     assert len(warnings) == 1 and "compiling them once" in warnings[0], err[-2000:]
     assert list((tmp_path / "cache").rglob("*.o"))      # compiled into the cache given
     assert np.array_equal(img, want)
+
+
+def test_warps_start_up_keeps_its_native_lines_but_the_cpu_only_notice(capfd):
+    # Warp's native library prints the notice on every machine without a CUDA driver, past
+    # config.quiet; what else it writes at start-up is passed on.
+    with warp_backend._without_cpu_only_notice():
+        os.write(2, b"Warp CUDA warning: Could not find or load the NVIDIA CUDA driver. Proceeding in CPU-only mode.\n")
+        os.write(2, b"Warp Warning: Version mismatch detected in Warp native library.\n")
+    err = capfd.readouterr().err
+    assert "CPU-only" not in err and "Version mismatch detected" in err
+
+
+def test_a_cpu_render_prints_no_line_of_warps_own(tmp_path):
+    cam = tmp_path / "cam.json"
+    cam.write_text(hyvol.Camera.orbit(hyvol.generate.nbody(16), width=6, height=5).to_json())
+    p = subprocess.run([sys.executable, "-m", "hyvol", "render", "gen:nbody:16", "--camera", str(cam),
+                        "--backend", "cpu", "--out", str(tmp_path / "x.npy")], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "Warp" not in p.stderr, p.stderr

@@ -105,6 +105,12 @@ def check_frame(fp, counters: bool) -> None:
     if not per_ray <= MAX_RAY_SAMPLES:
         raise BudgetError(f"step {fp.step:g} takes up to {per_ray:.3g} samples per ray across this volume, "
                           f"more than the {MAX_RAY_SAMPLES} a ray may take: use a larger step")
+    if not fp.dt <= np.finfo(np.float32).max:
+        raise BudgetError(f"step {fp.step:g} makes the sample distance {fp.dt:.3g}, beyond float32's range: "
+                          "use a smaller step")
+    if not abs(fp.t_far) <= np.finfo(np.float32).max:
+        raise BudgetError(f"the camera is {fp.t_far:.3g} from the far side of the volume, beyond float32's range: "
+                          "bring it closer")
     t_far = np.float32(fp.t_far)
     if not np.float32(t_far + np.float32(fp.dt)) > t_far:
         raise BudgetError(f"the sample distance {fp.dt:.3g} is below float32's resolution at the camera's distance "

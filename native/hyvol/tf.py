@@ -46,6 +46,14 @@ class TransferFunction:
             raise TransferFunctionError(f"TF range must be finite, got [{vmin}, {vmax}]")
         if not vmin < vmax:
             raise TransferFunctionError(f"TF range needs vmin < vmax, got [{vmin}, {vmax}]")
+        # The renderers look entries up in float32, by (v - vmin) * n / (vmax - vmin).
+        f32 = np.finfo(np.float32)
+        if max(abs(vmin), abs(vmax)) > f32.max:
+            raise TransferFunctionError(f"TF range [{vmin:g}, {vmax:g}] lies beyond float32's range, which the "
+                                        "renderers work in")
+        if not (np.float32(vmin) < np.float32(vmax) and n / (vmax - vmin) <= f32.max):
+            raise TransferFunctionError(f"TF range [{vmin:g}, {vmax:g}] is too narrow for float32, which the "
+                                        "renderers work in: widen it")
         self.rgba = np.ascontiguousarray(rgba, dtype=np.float32)
         self.range = (vmin, vmax)
 

@@ -8,9 +8,11 @@ compiler; with another Warp, or a build that had no Warp, it compiles at first u
 from __future__ import annotations
 
 import atexit
+import contextlib
 import os
 import pathlib
 import shutil
+import sys
 import tempfile
 import threading
 import time
@@ -63,14 +65,42 @@ def warp():
                 wp.config.kernel_cache_dir = _cache_dir
             elif "WARP_CACHE_PATH" not in os.environ and not _user_cache_writable():
                 wp.config.kernel_cache_dir = _private_cache()
-            try:
-                wp.init()
-            except OSError:   # a cache folder that could not be made after all
-                wp.config.kernel_cache_dir = _private_cache()
-                wp.init()
+            with _without_cpu_only_notice():
+                try:
+                    wp.init()
+                except OSError:   # a cache folder that could not be made after all
+                    wp.config.kernel_cache_dir = _private_cache()
+                    wp.init()
             _load_shipped_kernels(wp)
             _wp = wp
     return _wp
+
+
+#: What Warp's native library prints, past `config.quiet`, on every machine without a CUDA
+#: driver: hyvol uses Warp for the CPU only and says itself when there is no usable card.
+_CPU_ONLY_NOTICE = b"Proceeding in CPU-only mode"
+
+
+@contextlib.contextmanager
+def _without_cpu_only_notice():
+    """Run the block with file descriptor 2 caught, and pass on all it wrote but that notice."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):
+        yield   # no usable descriptor 2 (some embedded interpreters): let it through
+        return
+    with tempfile.TemporaryFile() as caught:
+        os.dup2(caught.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            caught.seek(0)
+            kept = [line for line in caught.read().splitlines(keepends=True) if _CPU_ONLY_NOTICE not in line]
+            if kept:
+                os.write(2, b"".join(kept))
 
 
 def _private_cache() -> str:
