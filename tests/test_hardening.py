@@ -381,6 +381,21 @@ def test_a_truncated_vdb_is_refused_in_one_line(data_dir, tmp_path, keep):
     assert rc == 2 and "damaged or truncated" in one_line(err) and time.perf_counter() - t0 < 20
 
 
+def test_a_vdb_metadata_type_that_disagrees_with_its_size_is_refused_at_once(data_dir, tmp_path):
+    # Found by the fuzzer: "vec3i" turned into "vec2i" made OpenVDB read 8 of the value's 12
+    # bytes, lose its frame and spend a minute reading garbage as a string length.
+    from conftest import openvdb_or_skip
+    openvdb_or_skip()
+    raw = bytearray((data_dir / "smoke.vdb").read_bytes())
+    at = raw.index(b"vec3i")
+    raw[at + 3] = ord("2")
+    bad = tmp_path / "bad.vdb"
+    bad.write_bytes(bytes(raw))
+    t0 = time.perf_counter()
+    rc, _, err = run_cli("info", bad)
+    assert rc == 2 and "of type vec2i holds 12 bytes" in one_line(err) and time.perf_counter() - t0 < 20
+
+
 def test_a_vdb_whose_voxels_lie_far_apart_is_checked_against_the_budget(tmp_path, ov):
     g = ov.FloatGrid()
     g.name = "density"

@@ -117,11 +117,12 @@ def test_smoke_vdb_against_openvdb(data_dir, ov):
         assert vol.data[k, j, i] == np.float32(acc.getValue(ijk))
     vs = grid.transform.voxelSize()
     assert vol.spacing == pytest.approx(tuple(vs))
-    corner = grid.transform.indexToWorld((lo[0] - 0.5, lo[1] - 0.5, lo[2] - 0.5))
-    assert vol.origin == pytest.approx(tuple(corner))
-    # the first voxel's centre lands on OpenVDB's world position of index lo
-    centre = np.array(vol.origin) + 0.5 * np.array(vol.spacing)
-    assert centre == pytest.approx(np.array(grid.transform.indexToWorld(lo)))
+    # Blender draws voxel i as the cell [i, i + 1]: the box's corner is index lo, its far
+    # corner index hi + 1, and the first voxel's centre index lo + 0.5.
+    assert vol.origin == pytest.approx(tuple(grid.transform.indexToWorld(lo)))
+    far = np.array(vol.origin) + np.array(vol.extent)
+    assert far == pytest.approx(np.array(grid.transform.indexToWorld(tuple(h + 1.0 for h in hi))))
+    assert vol.rotation is None and vol.grid_class == "fog"
 
 
 def _write_vdb(ov, path, grids):
@@ -148,14 +149,14 @@ def test_vdb_grid_choice_and_values(tmp_path, ov):
     vol = io.load(path)  # default: the first float grid
     assert vol.name == "multi:b_density" and vol.dtype == "float32"
     assert vol.dims == (4, 6, 3)  # bbox (3,4,5)-(6,9,7)
-    assert vol.spacing == (0.5, 0.5, 0.5) and vol.origin == pytest.approx((1.25, 1.75, 2.25))
+    assert vol.spacing == (0.5, 0.5, 0.5) and vol.origin == pytest.approx((1.5, 2.0, 2.5))
     for (i, j, k), v in cells.items():
         assert vol.data[k - 5, j - 4, i - 3] == v
     assert np.count_nonzero(vol.data) == len(cells)
 
     t = io.load(path, grid="c_temperature")
     assert t.dtype == "float64" and t.dims == (1, 1, 1) and t.data[0, 0, 0] == 300.0
-    assert t.origin == pytest.approx((-2.5, -0.5, 0.5))
+    assert t.origin == pytest.approx((-2.0, 0.0, 1.0))
     assert io.load(path, spacing=(2, 2, 2)).spacing == (2.0, 2.0, 2.0)
 
 

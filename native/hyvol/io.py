@@ -1,6 +1,6 @@
 """Loading volumes: raw files, .npy arrays, OpenVDB grids and generated volumes.
 
-``load(path)`` picks the reader by suffix (``.raw``, ``.npy``, ``.vdb``) or by the
+``load(path)`` picks the reader by suffix (``.raw``, ``.npy``, ``.vdb``, ``.nvdb``) or by the
 ``gen:KIND[:N[:SEED]]`` form (see ``hyvol.generate``). Raw and .npy files are read into
 memory once, not memory-mapped: a mapped file that another program truncates kills the
 reading process (SIGBUS), while a read notices the missing bytes and says so. No input file
@@ -8,6 +8,7 @@ is ever written.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 
@@ -18,7 +19,7 @@ from .volume import DTYPES, Volume, dims_str
 
 #: ``NAME_XxYxZ_TYPE.raw``, e.g. ``bonsai_256x256x256_uint8.raw``.
 RAW_NAME = re.compile(r"^(?P<name>.*?)_(?P<dims>\d+x\d+x\d+)_(?P<type>[a-z0-9]+)\.raw$", re.IGNORECASE)
-SUFFIXES = (".raw", ".npy", ".vdb")
+SUFFIXES = (".raw", ".npy", ".vdb", ".nvdb")
 
 
 def load(path, dims=None, dtype=None, spacing=None, grid=None) -> Volume:
@@ -37,13 +38,17 @@ def load(path, dims=None, dtype=None, spacing=None, grid=None) -> Volume:
     suffix = os.path.splitext(text)[1].lower()
     if suffix not in SUFFIXES:
         raise VolumeError(f"unknown volume file type {suffix or '(no suffix)'!r} of {text} "
-                          f"(use .raw, .npy, .vdb or gen:KIND[:N])")
+                          f"(use .raw, .npy, .vdb, .nvdb or gen:KIND[:N])")
     if suffix == ".raw":
         _only(text, "raw files", grid=grid)
         return load_raw(text, dims=dims, dtype=dtype, spacing=spacing)
     if suffix == ".npy":
         _only(text, ".npy files", dims=dims, dtype=dtype, grid=grid)
         return load_npy(text, spacing=spacing)
+    if suffix == ".nvdb":
+        _only(text, "NanoVDB files", dims=dims, dtype=dtype)
+        from . import nvdb
+        return nvdb.load(text, grid=grid, spacing=spacing)
     _only(text, "VDB files", dims=dims, dtype=dtype)
     from . import vdb
     return vdb.load(text, grid=grid, spacing=spacing)
@@ -185,5 +190,5 @@ def _generated(text, spacing) -> Volume:
     kind, n, seed = parse_gen(text)
     vol = generate.by_name(kind, n, seed)
     if spacing is not None:
-        vol = Volume(vol.data, spacing=spacing, origin=vol.origin, source=vol.source, name=vol.name)
+        vol = dataclasses.replace(vol, spacing=spacing)
     return vol

@@ -6,9 +6,10 @@ Blender 4.4+; 4.2/4.3 name it ``pyopenvdb``). So ``import hyvol`` never imports 
 
 A grid's active bounding box becomes the volume: ``copyToArray`` fills an array indexed
 ``[i, j, k]`` (x first), which is transposed to ``(nz, ny, nx)``. The voxel size becomes the
-spacing. OpenVDB puts voxel ``(i, j, k)``'s value at the index point ``(i, j, k)`` while
-hyvol puts it at the cell centre ``(i + 0.5, ...)``, so the volume's corner sits at the
-world point of index ``bbox_min - 0.5``: that is the volume's ``origin``.
+spacing. Blender draws (and Cycles renders) voxel ``(i, j, k)`` as the cell from index
+``(i, j, k)`` to ``(i + 1, j + 1, k + 1)``, as hyvol does, so the volume's corner, its
+``origin``, is the world point of index ``bbox_min``; a rotating transform becomes the
+volume's ``rotation``.
 
 Before OpenVDB reads a file, ``vdb_file.check`` verifies its frame (a damaged or truncated
 file is refused in one line), the grid's dense box is checked against the memory budget
@@ -27,6 +28,10 @@ from .volume import Volume
 
 #: Grid value types that hold scalars hyvol renders, and the numpy type each becomes.
 FLOAT_TYPES = {"float": np.float32, "double": np.float64}
+#: Grid value types read by conversion to float32 (integers as they are, vectors as their
+#: length), with the numpy type OpenVDB copies them into.
+CONVERTED = {"int32": np.int32, "int64": np.int64, "bool": np.bool_,
+             "vec3s": np.float32, "vec3d": np.float64, "vec3i": np.int32}
 
 
 def openvdb_module():
@@ -81,15 +86,18 @@ def grids(path) -> list[tuple[str, str]]:
 
 def _pick(path, listing, grid):
     floats = [name for name, kind in listing if kind in FLOAT_TYPES]
+    readable = floats + [name for name, kind in listing if kind in CONVERTED]
     if grid is None:
-        if not floats:
+        if not readable:
             have = ", ".join(f"{n} ({k})" for n, k in listing) or "no grids"
-            raise VolumeError(f"VDB file {path} has no float grid to render (it holds {have})")
-        return floats[0]
-    if grid not in floats:
-        there = ", ".join(floats) if floats else "none"
-        what = "is not a float grid" if grid in dict(listing) else "does not exist"
-        raise VolumeError(f"VDB grid {grid!r} {what} in {path} (float grids: {there})")
+            raise VolumeError(f"VDB file {path} has no grid hyvol can render (it holds {have}; hyvol reads "
+                              f"{', '.join([*FLOAT_TYPES, *CONVERTED])} grids)")
+        return readable[0]
+    if grid not in readable:
+        there = ", ".join(f"{n} ({k})" for n, k in listing if n in readable) or "none"
+        kinds = dict(listing)
+        what = f"holds {kinds[grid]} values, which hyvol cannot render" if grid in kinds else "does not exist"
+        raise VolumeError(f"VDB grid {grid!r} {what} in {path} (grids it can: {there})")
     return grid
 
 
@@ -104,14 +112,54 @@ def _check_budget(path, name, dims, itemsize):
                           "(raise it with --max-memory or hyvol.limits.budget.max_host_bytes)")
 
 
+def level_set_density(phi: np.ndarray, background: float) -> np.ndarray:
+    """A level set's signed distances as a density: 1 inside, 0 outside, 0.5 on the surface,
+    linear across the narrow band (``background`` is its half-width, in the distances' units)."""
+    half = float(background) if background and float(background) > 0 else 1.0
+    return np.clip(0.5 - phi.astype(np.float32) / np.float32(2.0 * half), 0.0, 1.0).astype(np.float32)
+
+
+def placement(index_to_world, lo, path, name):
+    """``(spacing, origin, rotation)`` of the dense box whose first voxel is index ``lo``.
+
+    ``index_to_world`` maps an index-space point (a 3-sequence) to world space. Blender draws
+    voxel ``i`` as the cell ``[i, i + 1]``, so the box's corner is the world point of index
+    ``lo``; each axis's length is a spacing, their directions the rotation. A transform that
+    shears or is not affine cannot be a spacing and a rotation and is refused.
+    """
+    o = np.asarray(index_to_world((0.0, 0.0, 0.0)), dtype=np.float64)
+    cols = np.stack([np.asarray(index_to_world(tuple(float(i == j) for i in range(3))), dtype=np.float64) - o
+                     for j in range(3)], axis=1)
+    mid = np.asarray(index_to_world((0.5, 0.5, 0.5)), dtype=np.float64)
+    if not np.allclose(mid, o + cols @ np.full(3, 0.5), rtol=1e-9, atol=1e-9 * (1 + np.abs(o).max())):
+        raise VolumeError(f"VDB grid {name!r} of {path} has a non-linear (frustum) transform: hyvol places "
+                          "volumes by spacing and rotation only; resample the grid to a linear transform")
+    spacing = np.linalg.norm(cols, axis=0)
+    if not np.all(spacing > 0):
+        raise VolumeError(f"VDB grid {name!r} of {path} has a transform that flattens an axis")
+    rot = cols / spacing
+    if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6):
+        raise VolumeError(f"VDB grid {name!r} of {path} has a transform that shears its voxels: hyvol places "
+                          "volumes by spacing and rotation only; resample the grid without shear")
+    origin = o + cols @ np.asarray(lo, dtype=np.float64)
+    return tuple(spacing.tolist()), tuple(origin.tolist()), tuple(map(tuple, rot.tolist()))
+
+
 def load(path, grid: str | None = None, spacing=None) -> Volume:
-    """The float grid ``grid`` (default: the first float grid) of a VDB file as a Volume."""
+    """Grid ``grid`` of a VDB file as a Volume (default: the first float grid, else the first
+    grid that converts, see ``CONVERTED``).
+
+    Fog volumes keep their values; level sets become a density (``level_set_density``);
+    integer grids become float32, vector grids their length. The grid's transform gives the
+    spacing, the origin and a rotation.
+    """
     from . import vdb_file
     ov = openvdb_module()
     listing = [(g.name, g.valueTypeName) for g in _read_metadata(ov, path)]
     name = _pick(path, listing, grid)
+    kind = dict(listing)[name]
     info = next((g for g in vdb_file.check(path) if g.name == name), None)
-    itemsize = np.dtype(FLOAT_TYPES[dict(listing)[name]]).itemsize
+    itemsize = _bytes_per_voxel(kind)
     lo_hi = (vdb_file.stat(info, "file_bbox_min"), vdb_file.stat(info, "file_bbox_max")) if info else (None, None)
     if None not in lo_hi:      # the file's own bounding box: the memory is known before reading
         _check_budget(path, name, tuple(b - a + 1 for a, b in zip(*lo_hi)), itemsize)
@@ -127,14 +175,53 @@ def load(path, grid: str | None = None, spacing=None) -> Volume:
                           f"active voxels of the {listed} the file lists")
     if g.activeVoxelCount() == 0:
         raise VolumeError(f"VDB grid {name!r} in {path} has no active voxels")
+    if not _attr(g.transform.isLinear):
+        raise VolumeError(f"VDB grid {name!r} of {path} has a non-linear (frustum) transform: hyvol places "
+                          "volumes by spacing and rotation only; resample the grid to a linear transform")
     lo, hi = g.evalActiveVoxelBoundingBox()
     dims = tuple(int(b) - int(a) + 1 for a, b in zip(lo, hi))
     _check_budget(path, name, dims, itemsize)
-    arr = np.full(dims, g.background, dtype=FLOAT_TYPES[g.valueTypeName])
-    g.copyToArray(arr, ijk=lo)
-    voxel = tuple(float(s) for s in g.transform.voxelSize())
-    origin = tuple(float(c) for c in g.transform.indexToWorld(tuple(float(a) - 0.5 for a in lo)))
+    voxel, origin, rotation = placement(g.transform.indexToWorld, lo, path, name)
+    grid_class = {"fog volume": "fog", "level set": "level set"}.get(_class_name(g.gridClass), "")
+    arr = _dense(g, kind, dims, lo)
+    if grid_class == "level set":
+        arr = level_set_density(arr, float(g.background))
     del g  # drop OpenVDB objects now: ones left at exit make nanobind print leak warnings
     stem = os.path.splitext(os.path.basename(str(path)))[0]
     return Volume(np.ascontiguousarray(arr.transpose(2, 1, 0)), spacing=spacing or voxel, origin=origin,
-                  source=str(path), name=f"{stem}:{name}")
+                  source=str(path), name=f"{stem}:{name}", grid_class=grid_class, rotation=rotation)
+
+
+def _bytes_per_voxel(kind: str) -> int:
+    """Peak bytes per voxel of the dense box while a grid of ``kind`` is read and converted."""
+    if kind in FLOAT_TYPES:
+        return np.dtype(FLOAT_TYPES[kind]).itemsize
+    src = np.dtype(CONVERTED[kind])
+    return src.itemsize * (3 if kind.startswith("vec3") else 1) + 4
+
+
+def _dense(g, kind: str, dims, lo) -> np.ndarray:
+    """The grid's values over the box ``dims`` from ``lo``, ``[i, j, k]``, as a renderable type."""
+    if kind in FLOAT_TYPES:
+        arr = np.full(dims, g.background, dtype=FLOAT_TYPES[kind])
+        g.copyToArray(arr, ijk=lo)
+        return arr
+    src = np.dtype(CONVERTED[kind])
+    if kind.startswith("vec3"):
+        arr = np.empty(dims + (3,), dtype=src)
+        arr[...] = np.asarray(g.background, dtype=src)
+        g.copyToArray(arr, ijk=lo)
+        return np.linalg.norm(arr.astype(np.float32, copy=False), axis=-1).astype(np.float32)
+    arr = np.full(dims, g.background, dtype=src)
+    g.copyToArray(arr, ijk=lo)
+    return arr.astype(np.float32)
+
+
+def _attr(value):
+    # OpenVDB's modules differ on which getters are properties and which are methods.
+    return value() if callable(value) else value
+
+
+def _class_name(grid_class) -> str:
+    """``"fog volume"``, ``"level set"``, ...: modules give a string or an enum member."""
+    return str(getattr(grid_class, "name", grid_class)).lower().replace("_", " ")

@@ -29,6 +29,12 @@ GRID_INSTANCING, BOOST_UUID, SELECTIVE_COMPRESSION, NODE_MASK_COMPRESSION = 216,
 MAX_NAME = 1 << 16                 # a name or type string, at most
 MAX_VALUE = 1 << 26                # one metadata value, at most
 MAX_ENTRIES = 1 << 16              # metadata entries or grids, at most
+#: Bytes of each fixed-size metadata type OpenVDB registers. OpenVDB reads such a value by
+#: its type, not by the size the file gives, so a size that disagrees puts the reader off
+#: its frame (a damaged type name once made it read 57 s of garbage as a string length).
+FIXED_SIZE = {"bool": 1, "int32": 4, "int64": 8, "float": 4, "double": 8,
+              "vec2i": 8, "vec2s": 8, "vec2d": 16, "vec3i": 12, "vec3s": 12, "vec3d": 24,
+              "vec4i": 16, "vec4s": 16, "vec4d": 32, "mat4s": 64, "mat4d": 128}
 
 
 @dataclass
@@ -81,7 +87,11 @@ class _Reader:
         for _ in range(count):
             name = self.string(end).decode("utf-8", "replace")
             kind = self.string(end).decode("utf-8", "replace")
+            at = self.pos
             value = self.string(end, MAX_VALUE)
+            if kind in FIXED_SIZE and len(value) != FIXED_SIZE[kind]:
+                raise _Damaged(f"metadata {name!r} of type {kind} holds {len(value)} bytes at byte {at}, "
+                               f"not {FIXED_SIZE[kind]}")
             if name in keep:
                 out[name] = (kind, value)
         return out

@@ -29,8 +29,9 @@ class Volume:
 
     ``data`` has shape ``(nz, ny, nx)``, C order, x fastest. Voxel ``(i, j, k)`` covers
     ``[i, i+1] x [j, j+1] x [k, k+1]`` times ``spacing``; its value sits at the centre.
-    ``origin`` is where volume space's corner sits in the source's world (a VDB's index
-    offset times its voxel size); the add-on places the object there.
+    ``origin`` is where volume space's corner sits in the source's world (for a VDB, the
+    world point of its first voxel's corner); the add-on places the object there, turned
+    by ``rotation``.
     """
 
     data: np.ndarray
@@ -38,6 +39,12 @@ class Volume:
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     source: str = ""
     name: str = ""
+    #: What the values mean, where the source says: ``"fog"`` (a density), ``"level set"``
+    #: (read as a density in [0, 1] that is 0.5 on the surface), or ``""`` (not known).
+    grid_class: str = ""
+    #: The rotation (3x3, rows) of volume space in the source's world: a VDB's transform may
+    #: turn its grid; None for none. The world point of volume point p is origin + rotation @ p.
+    rotation: tuple | None = None
     _range: tuple[float, float] | None = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -73,6 +80,11 @@ class Volume:
                               f"{MAX_EXTENT:g}")
         self.spacing = sp
         self.origin = tuple(float(o) for o in self.origin)
+        if self.rotation is not None:
+            r = np.asarray(self.rotation, dtype=np.float64)
+            if r.shape != (3, 3) or not np.allclose(r @ r.T, np.eye(3), atol=1e-6):
+                raise VolumeError(f"rotation must be an orthonormal 3x3 matrix, got {self.rotation}")
+            self.rotation = None if np.allclose(r, np.eye(3), atol=1e-12) else tuple(map(tuple, r.tolist()))
         if self._range is None and self.data.dtype.kind == "f":
             self._check_finite()
 

@@ -2,6 +2,7 @@
 common command-line options, frame timing and the CSV rows (machine columns first)."""
 from __future__ import annotations
 
+import dataclasses
 import os
 import pathlib
 import re
@@ -85,7 +86,7 @@ def load(name: str, data=None):
 
 def _renamed(vol, name):
     from ..volume import Volume
-    return Volume(vol.data, spacing=vol.spacing, origin=vol.origin, source=vol.source, name=name)
+    return dataclasses.replace(vol, name=name)
 
 
 def tf_for(vol, kind: str = "default"):
