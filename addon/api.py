@@ -24,6 +24,7 @@ import bpy
 import mathutils
 import hyvol
 import hyvol.files
+import hyvol.sequence
 from hyvol import vdb
 
 from . import leaves, scene as hscene, tframp
@@ -33,17 +34,22 @@ def _kind(source: str) -> str:
     if source.startswith("gen:"):
         return "GENERATED"
     ext = os.path.splitext(source)[1].lower()
-    return {".raw": "RAW", ".vdb": "VDB", ".npy": "NPY"}.get(ext, "RAW")
+    return {".raw": "RAW", ".vdb": "VDB", ".nvdb": "VDB", ".npy": "NPY"}.get(ext, "RAW")
 
 
 def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=None,
-               parent=None, relative=None, context=None, file_data=None) -> bpy.types.Object:
+               parent=None, relative=None, context=None, file_data=None, sequence=None) -> bpy.types.Object:
     """Load a volume and add it to the scene as a hyvol volume object (made active).
 
-    ``source`` is a .raw, .vdb or .npy path or ``gen:KIND[:N[:SEED]]``. The volume is read
-    before anything in the scene changes, so a bad file leaves the scene untouched. The
-    object's world matrix maps volume space into the scene; a VDB's index origin becomes
-    its location (relative to ``parent`` when given).
+    ``source`` is a .raw, .vdb, .nvdb or .npy path or ``gen:KIND[:N[:SEED]]``. The volume is
+    read before anything in the scene changes, so a bad file leaves the scene untouched. The
+    object's world matrix maps volume space into the scene; a VDB's transform becomes its
+    location and rotation (relative to ``parent`` when given).
+
+    A numbered file plays as a sequence, one file per frame, when ``source`` names it with
+    ``#`` (``smoke_####.vdb``: every file found) or ``sequence`` is true (the run of
+    consecutive numbers this file is in). As Blender's own Volume import does, frame 1
+    shows the run's first file, and the datablock's sequence settings can change that.
 
     A file's path is kept as Blender keeps its own: relative to the saved .blend (``//``)
     when ``relative`` is true (default: the Relative Paths preference), else absolute;
@@ -53,7 +59,11 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
     source = str(source)
     kind = _kind(source)
     path = source if kind == "GENERATED" else os.path.normpath(bpy.path.abspath(source))
-    if kind == "VDB" and not grid:
+    run = None if kind == "GENERATED" or file_data is not None else _sequence_run(path, sequence)
+    if run is not None:
+        seq, first, count = run
+        path = source = seq.path(first)
+    if kind == "VDB" and not grid and path.lower().endswith(".vdb"):
         grid = first_float_grid(path)
     vol = hyvol.load(path, dims=dims, dtype=dtype, spacing=spacing, grid=grid)
     obj = _new_volume_object(context, name or vol.name or "HyVol", vol, parent)
@@ -63,12 +73,51 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
         s.source = source
     else:
         s.source_file = file_data or _file_datablock(source, relative, context)
+        if run is not None:
+            data = s.source_file
+            data.is_sequence = True
+            data.frame_start, data.frame_offset, data.frame_duration = 1, first - 1, count
     s.dims, s.dtype, s.spacing = vol.dims, vol.dtype, vol.spacing
     s.grid = grid or ""
-    hscene.data_cache().volume(hscene.cache_key(obj), lambda: vol)
+    s.placed = [x for row in _placement(vol) for x in row]
+    if hscene.source_path(obj) == path:
+        hscene.data_cache().volume(hscene.cache_key(obj), lambda: vol)
     s.tf_range = hyvol.tf.value_range_for(vol)
     tframp.set_preset(obj, hyvol.tf.preset_for(vol))
     return obj
+
+
+def _sequence_run(path, sequence):
+    """``(Sequence, first number, count)`` of the files ``path`` plays, or None for one file."""
+    named = "#" in os.path.basename(path)
+    if not (named or sequence):
+        return None
+    seq = hyvol.sequence.Sequence.parse(path)
+    if seq is None:
+        raise hyvol.errors.VolumeError(f"{os.path.basename(path)} has no frame number to play as a sequence "
+                                       "(name the files like smoke_0001.vdb)")
+    numbers = seq.numbers()
+    if not numbers:
+        raise hyvol.errors.VolumeError(f"no file of the sequence {seq.pattern} exists")
+    start = numbers[0]
+    if not named:
+        here = int(os.path.basename(path)[len(os.path.basename(seq.head)):len(os.path.basename(path)) - len(seq.tail)])
+        start = here
+        while start - 1 in numbers:
+            start -= 1
+    count = 1
+    while start + count in numbers:
+        count += 1
+    return seq, start, count
+
+
+def _placement(vol) -> np.ndarray:
+    """The 4x4 matrix that places the volume's space in its file's world."""
+    m = np.eye(4)
+    if vol.rotation is not None:
+        m[:3, :3] = vol.rotation
+    m[:3, 3] = vol.origin
+    return m
 
 
 def blend_path(path: str, relative=None, context=None) -> str:
@@ -115,9 +164,10 @@ def _new_volume_object(context, name, vol, parent):
     if parent is not None:
         obj.parent = parent
         obj.matrix_parent_inverse.identity()
-    obj.location = vol.origin
-    for o in context.view_layer.objects.selected:
-        o.select_set(False)
+    obj.matrix_basis = mathutils.Matrix(_placement(vol).tolist())
+    for o in list(context.view_layer.objects.selected):
+        if o is not None:       # an object removed since the view layer last updated
+            o.select_set(False)
     context.view_layer.objects.active = obj
     obj.select_set(True)
     return obj
@@ -131,11 +181,17 @@ def from_volume_object(vobj, grid=None, context=None) -> bpy.types.Object:
     if vobj is None or vobj.type != "VOLUME":
         raise hyvol.errors.VolumeError("select a Blender Volume object (one that shows a .vdb file)")
     vdata = vobj.data
-    if vdata.is_sequence:
-        raise hyvol.errors.VolumeError(f"{vobj.name} plays a VDB sequence; hyvol renders single files")
     if not vdata.filepath:
         raise hyvol.errors.VolumeError(f"{vobj.name} has no .vdb file")
     path = bpy.path.abspath(vdata.filepath, library=vdata.library)
+    if vdata.is_sequence:
+        # The file this frame shows (the first one where it shows none): the two play in step.
+        seq = hyvol.sequence.Sequence.parse(os.path.normpath(path))
+        if seq is not None:
+            number = hyvol.sequence.blender_file_number(
+                (context or bpy.context).scene.frame_current, vdata.frame_start, vdata.frame_offset,
+                vdata.frame_duration, vdata.sequence_mode)
+            path = seq.path(vdata.frame_offset + 1 if number is None else number)
     return add_volume(path, grid=grid, name=f"{vobj.name} hyvol", parent=vobj, context=context, file_data=vdata)
 
 

@@ -72,6 +72,10 @@ class DataCache:
             r = entry.renderers[rkey] = make()
         return r
 
+    def peek_volume(self, key):
+        entry = self._entries.get(key)
+        return entry.volume if entry else None
+
     def peek_index(self, key, method: str):
         entry = self._entries.get(key)
         return entry.indexes.get(method) if entry else None

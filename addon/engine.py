@@ -53,16 +53,19 @@ def final_pixels(engine, depsgraph, warn=None):
     if cam_obj is None:
         raise hyvol.errors.CameraError("the scene has no camera: add one or set Scene > Camera")
     cam_eval = cam_obj.evaluated_get(depsgraph)
-    objects = hscene.render_volumes(depsgraph)
+    objects = hscene.render_volumes(depsgraph, warn)
     W, H = hcamera.frame_size(scene.render)
     crop = hcamera.border_crop(scene.render, W, H) or [0, 0, W, H]
     h, w = crop[3] - crop[1], crop[2] - crop[0]
     if objects:
+        now = scene.frame_current
+        for obj, _ in objects:      # an animation's next frame reads while this one renders
+            hscene.read_ahead(obj, now + scene.frame_step)
         rgba, samples, _ = frame.render(
             objects, lambda m: hcamera.scene_camera(scene, cam_eval, m),
             np.array(cam_eval.matrix_world)[:3, 3], hscene.resolved_backend(scene, warn), bands=True,
             progress=engine.update_progress if engine else None,
-            cancelled=engine.test_break if engine else None)
+            cancelled=engine.test_break if engine else None, frame=now)
     else:
         rgba, samples = np.zeros((h, w, 4), np.float32), np.zeros((h, w), np.float32)
     if not scene.render.film_transparent:
@@ -146,12 +149,12 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
 def viewport_pixels(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn=None):
     """The viewport's picture (premultiplied RGBA, row 0 on top) for its view and projection."""
     scene = depsgraph.scene
-    objects = hscene.render_volumes(depsgraph)
+    objects = hscene.render_volumes(depsgraph, warn)
     if objects:
         eye = np.linalg.inv(np.array(view_matrix, dtype=np.float64))[:3, 3]
         rgba, _, _ = frame.render(
             objects, lambda m: hcamera.view_camera(view_matrix, window_matrix, width, height, m, is_perspective),
-            eye, hscene.resolved_backend(scene, warn))
+            eye, hscene.resolved_backend(scene, warn), frame=scene.frame_current)
     else:
         rgba = np.zeros((height, width, 4), np.float32)
     if not scene.render.film_transparent:

@@ -21,16 +21,17 @@ class Cancelled(Exception):
     pass
 
 
-def _order(items, eye_world):
+def _order(items, eye_world, frame):
     """Volumes nearest the camera first (their box centres), for front-to-back compositing."""
     def dist(item):
         obj, matrix = item
-        c = np.array(matrix, dtype=np.float64) @ np.r_[0.5 * np.asarray(hscene.volume(obj).extent), 1.0]
+        c = np.array(matrix, dtype=np.float64) @ np.r_[0.5 * np.asarray(hscene.volume(obj, frame).extent), 1.0]
         return float(np.linalg.norm(c[:3] - eye_world))
     return sorted(items, key=dist)
 
 
-def render(items, camera_for, eye_world, backend: str, bands: bool = False, progress=None, cancelled=None):
+def render(items, camera_for, eye_world, backend: str, bands: bool = False, progress=None, cancelled=None,
+           frame=None):
     """Render hyvol volumes and composite them front to back.
 
     ``items`` are ``(object, world matrix)`` pairs, one per instance (the depsgraph's
@@ -38,22 +39,23 @@ def render(items, camera_for, eye_world, backend: str, bands: bool = False, prog
     ``camera_for(matrix_world)`` gives the hyvol Camera in that placement's space; the
     placement's scale folds into the renderer's spacing. ``backend`` is ``cuda`` or
     ``cpu``. Returns premultiplied linear RGBA ``(h, w, 4)`` float32 with row 0 on top,
-    the per-pixel sample counts ``(h, w)`` and the stats of each volume.
+    the per-pixel sample counts ``(h, w)`` and the stats of each volume. ``frame`` picks
+    each sequence's file (default: the scene's current frame).
     """
     rgba = samples = None
     stats = {}
-    items = _order(items, np.asarray(eye_world, dtype=np.float64))
+    items = _order(items, np.asarray(eye_world, dtype=np.float64), frame)
     for i, (obj, matrix) in enumerate(items):
         orig = getattr(obj, "original", obj)
         s = orig.hyvol
         cam = camera_for(matrix)
         tf = hscene.transfer_function(orig)
-        r = hscene.renderer(orig, tf, backend)
+        r = hscene.renderer(orig, tf, backend, frame)
         # Renderers are shared (F12, the viewport, operators): one TF and one placement for
         # every band of this frame, whatever another thread asks of the renderer meanwhile.
         with r.lock:
             r.set_tf(tf)
-            r.set_spacing(np.asarray(hscene.volume(orig).spacing) * hcam.placement(matrix).scale)
+            r.set_spacing(np.asarray(hscene.volume(orig, frame).spacing) * hcam.placement(matrix).scale)
             img, cnt, st = _render_one(r, cam, s.step, s.ert, bands, progress, cancelled, i, len(items))
         if rgba is None:
             rgba, samples = img, cnt

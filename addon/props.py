@@ -13,7 +13,7 @@ import bpy
 import hyvol
 from hyvol.volume import DTYPES
 
-SOURCE_KINDS = [("RAW", "Raw", "A raw voxel file"), ("VDB", "OpenVDB", "A float grid of an OpenVDB file"),
+SOURCE_KINDS = [("RAW", "Raw", "A raw voxel file"), ("VDB", "OpenVDB", "A grid of an OpenVDB (.vdb) or NanoVDB (.nvdb) file"),
                 ("NPY", "NumPy", "A 3-D .npy array"), ("GENERATED", "Generated", "A generated volume (gen:KIND:N:SEED)")]
 METHOD_DESCRIPTIONS = {
     "naive": "Ray marching without skipping (the reference every method equals)",
@@ -52,6 +52,10 @@ class HyvolVolumeSettings(bpy.types.PropertyGroup):
     spacing: bpy.props.FloatVectorProperty(name="Spacing", size=3, min=1e-9, default=(1.0, 1.0, 1.0),
                                            precision=4, description="Voxel size along x, y, z")
     grid: bpy.props.StringProperty(name="Grid", description="The OpenVDB grid read")
+    placed: bpy.props.FloatVectorProperty(
+        name="Placed Frame", size=16, default=(0.0,) * 16,
+        description="Where the volume read at import sits in its file's world (origin and rotation, "
+                    "row-major 4x4): a sequence's later frames are placed relative to it")
 
     method: bpy.props.EnumProperty(name="Method", items=METHOD_ITEMS, default="hybrid-pc",
                                    description="Empty-space skipping method (every one renders the same picture)")

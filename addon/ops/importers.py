@@ -99,13 +99,21 @@ class HYVOL_OT_import_vdb(_FileImport, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     filename_ext = ".vdb"
-    filter_glob: bpy.props.StringProperty(default="*.vdb", options={"HIDDEN"})
+    filter_glob: bpy.props.StringProperty(default="*.vdb;*.nvdb", options={"HIDDEN"})
+    files: bpy.props.CollectionProperty(type=bpy.types.OperatorFileListElement, options={"HIDDEN", "SKIP_SAVE"})
+    directory: bpy.props.StringProperty(subtype="DIR_PATH", options={"HIDDEN", "SKIP_SAVE"})
     grid: bpy.props.EnumProperty(name="Grid", items=_grid_items,
                                  description="The float grid to read (the file's float grids)")
+    use_sequence: bpy.props.BoolProperty(
+        name="Sequence", default=False,
+        description="Play the numbered files beside this one (smoke_0001.vdb, smoke_0002.vdb, ...) as an "
+                    "animation, one file per frame, as selecting several of them does")
 
     def execute(self, context):
         grid = None if self.grid == _NO_GRID else self.grid
-        obj = guarded(self, lambda: api.add_volume(self.filepath, grid=grid, relative=self.relative(), context=context))
+        sequence = self.use_sequence or len(self.files) > 1
+        obj = guarded(self, lambda: api.add_volume(self.filepath, grid=grid, relative=self.relative(), context=context,
+                                                   sequence=sequence))
         return _finish(self, obj)
 
 

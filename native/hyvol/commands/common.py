@@ -31,12 +31,16 @@ def _triple(text, what, cast):
     return vals
 
 
-def load_volume(args):
-    from .. import io
+def load_settings(args) -> dict:
+    """The reading options of ``hyvol.load`` that the arguments give."""
     dims = _triple(args.dims, "--dims", int) if getattr(args, "dims", None) else None
     spacing = _triple(args.spacing, "--spacing", float) if getattr(args, "spacing", None) else None
-    return io.load(args.volume, dims=dims, dtype=getattr(args, "dtype", None), spacing=spacing,
-                   grid=getattr(args, "grid", None))
+    return dict(dims=dims, dtype=getattr(args, "dtype", None), spacing=spacing, grid=getattr(args, "grid", None))
+
+
+def load_volume(args):
+    from .. import io
+    return io.load(args.volume, **load_settings(args))
 
 
 def load_tf(args, volume):

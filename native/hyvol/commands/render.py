@@ -1,5 +1,15 @@
-"""`hyvol render VOLUME --camera CAM.json --out IMG`: one frame to .npy / .exr / .png (DESIGN.md §8)."""
+"""`hyvol render VOLUME --camera CAM.json --out IMG`: one frame to .npy / .exr / .png (DESIGN.md §8).
+
+A numbered VOLUME (``smoke_####.vdb``, or ``smoke_0001.vdb`` with ``--frames 1-100``) renders
+one image per file to ``--out out_####.png``; the next file is read and indexed while the
+current one renders (``hyvol.sequence.frames``). The camera and the default TF are those of
+the first frame: a frame whose box moved (a VDB's bounding box grows with a simulation) is
+seen from the same place in the source's world.
+"""
 from __future__ import annotations
+
+import os
+import time
 
 import numpy as np
 
@@ -18,7 +28,11 @@ def add_parser(sub):
     p.add_argument("--filter", default="sw", choices=("sw", "hw"))
     p.add_argument("--step", type=float, default=1.0, help="sample distance in voxels (default 1)")
     p.add_argument("--ert", type=float, default=0.99, help="early ray termination opacity (1 turns it off)")
-    p.add_argument("--out", required=True, metavar="IMG", help="output image: .npy, .exr or .png")
+    p.add_argument("--out", required=True, metavar="IMG",
+                   help="output image: .npy, .exr or .png (for several frames a name with #### for the number)")
+    p.add_argument("--frames", metavar="A-B",
+                   help="render frames A to B of a numbered volume sequence, e.g. 1-100, 1-100:2 or 1,5,9 "
+                        "(default for a VOLUME with ####: every file found)")
     p.add_argument("--background", metavar="R,G,B",
                    help="composite over this opaque linear colour (default: transparent black)")
     p.add_argument("--stats", metavar="S.json", help="write the stats JSON here")
@@ -43,6 +57,8 @@ def _colour(text):
 
 
 def run(args) -> int:
+    if args.frames is not None or "#" in os.path.basename(args.volume):
+        return _run_frames(args)
     from ..camera import Camera
     from ..files import check_outputs, write_json
     from ..render import Renderer
@@ -59,19 +75,100 @@ def run(args) -> int:
     renderer = Renderer(vol, tf, args.method, backend=args.backend, filter=args.filter)
     counters = bool(args.stats or args.counts)
     rgba, stats, counts = renderer.render(camera, step=args.step, ert=args.ert, counters=counters)
-    if background is not None:
-        # Premultiplied colour composites over an opaque background as C + (1 - A)·B.
-        rgba = rgba.copy()
-        rgba[..., :3] += (1.0 - rgba[..., 3:4]) * background
-        rgba[..., 3] = 1.0
-    save_image(args.out, rgba)
-    if args.counts:
-        save_npy(args.counts, np.stack([counts["samples"], counts["steps"]]).astype(np.int32))
-    if args.stats:
-        write_json(args.stats, stats)
+    _write(args, args.out, args.stats, args.counts, rgba, stats, counts, background)
     print(f"rendered {vol.name or vol.source} {stats['width']}x{stats['height']} with {stats['method']} "
           f"({stats['backend']}, {stats['filter']}) in {stats['render_ms']:.1f} ms "
           f"(index {stats['build_ms']:.1f} ms) -> {args.out}")
     if counters:
         print(f"samples {stats['samples']}, steps {stats['steps']}")
+    return 0
+
+
+def _write(args, out, stats_path, counts_path, rgba, stats, counts, background):
+    from ..files import write_json
+    from ..render.image_io import save_image, save_npy
+    if background is not None:
+        # Premultiplied colour composites over an opaque background as C + (1 - A)·B.
+        rgba = rgba.copy()
+        rgba[..., :3] += (1.0 - rgba[..., 3:4]) * background
+        rgba[..., 3] = 1.0
+    save_image(out, rgba)
+    if counts_path:
+        save_npy(counts_path, np.stack([counts["samples"], counts["steps"]]).astype(np.int32))
+    if stats_path:
+        write_json(stats_path, stats)
+
+
+def _numbered(option, text):
+    """The Sequence an output option names (``out_####.png``), or a one-line error."""
+    from ..render.image_io import OutputError
+    from ..sequence import Sequence
+    if text is None:
+        return None
+    if "#" not in os.path.basename(text):
+        raise OutputError(f"with several frames, {option} names each frame's file with #### for its number "
+                          f"(e.g. out_####.png), got {os.path.basename(text)!r}")
+    return Sequence.parse(text)
+
+
+def _run_frames(args) -> int:
+    from .. import io, sequence
+    from ..camera import Camera
+    from ..errors import VolumeError
+    from ..files import check_outputs
+    from ..index import build
+    from ..render import NEEDS, Renderer
+    from ..render.image_io import OutputError, check_out
+    from .common import load_settings
+    seq = sequence.Sequence.parse(args.volume)
+    if seq is None:
+        raise VolumeError(f"--frames needs a numbered volume file (smoke_0001.vdb or smoke_####.vdb), got "
+                          f"{os.path.basename(args.volume)!r}")
+    numbers = sequence.parse_frames(args.frames) if args.frames is not None else seq.numbers()
+    if not numbers:
+        raise VolumeError(f"no file of the sequence {seq.pattern} exists")
+    paths = seq.check(numbers)
+    outs = {opt: _numbered(opt, val) for opt, val in (("--out", args.out), ("--stats", args.stats),
+                                                       ("--counts", args.counts))}
+    if args.counts and not args.counts.lower().endswith(".npy"):
+        raise OutputError(f"--counts must end in .npy, got {os.path.basename(args.counts)!r}")
+    check_out(outs["--out"].path(numbers[0]))
+    for n, path in zip(numbers, paths):
+        check_outputs({opt: s.path(n) for opt, s in outs.items() if s is not None}, [path, args.tf, args.camera])
+    background = _colour(args.background) if args.background else None
+    camera = Camera.load(args.camera)
+    settings = load_settings(args)
+    first = io.load(paths[0], **settings)
+    tf = load_tf(args, first)
+    method = args.method
+
+    def prepare(path):
+        t0 = time.perf_counter()
+        vol = first if path == paths[0] else io.load(path, **settings)
+        t1 = time.perf_counter()
+        src = build(vol, tf, method) if method == "auto" or NEEDS[method] else vol
+        return src, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3
+
+    counters = bool(args.stats or args.counts)
+    renderer = None
+    t_all = time.perf_counter()
+    for n, (path, (src, load_ms, build_ms)) in zip(numbers, sequence.frames(paths, prepare)):
+        vol = getattr(src, "volume", src)
+        how = getattr(src, "method", method)
+        if renderer is None:
+            renderer = Renderer(src, tf, how, backend=args.backend, filter=args.filter)
+        else:
+            renderer.set_source(src, how)
+        rgba, stats, counts = renderer.render(sequence.camera_between(camera, first, vol), step=args.step,
+                                              ert=args.ert, counters=counters)
+        stats = {**stats, "frame": n, "source": path, "load_ms": load_ms, "build_ms": build_ms}
+        out = outs["--out"].path(n)
+        _write(args, out, outs["--stats"] and outs["--stats"].path(n), outs["--counts"] and outs["--counts"].path(n),
+               rgba, stats, counts, background)
+        print(f"frame {n}: {os.path.basename(path)} {stats['width']}x{stats['height']} with {stats['method']} "
+              f"({stats['backend']}) in {stats['render_ms']:.1f} ms (read {load_ms:.0f} ms, index "
+              f"{build_ms:.0f} ms, ahead) -> {out}", flush=True)
+    total = time.perf_counter() - t_all
+    print(f"rendered {len(numbers)} frames of {seq.pattern} in {total:.2f} s ({total / len(numbers) * 1e3:.1f} ms "
+          "per frame)")
     return 0

@@ -96,6 +96,7 @@ class Renderer:
         self.filter = filter
         self.build_ms = 0.0
         self._threads = threads
+        self._asked = backend
         self.backend = _make_backend(backend, filter, threads)
         if filter not in self.backend.filters:
             # Warp has only the software filter: say so instead of silently changing it.
@@ -118,6 +119,20 @@ class Renderer:
         self.backend.set_tf(self.tf)
 
     # ----- state changes -------------------------------------------------------------
+    @_locked
+    def set_source(self, source, method: str | None = None):
+        """Another volume or index for this renderer, e.g. the next frame of a sequence: the
+        backend (and on CUDA its buffers, where the sizes allow) carries over. ``method``
+        defaults to an index's own, else the renderer's."""
+        index = source if _is_index(source) else None
+        volume = index.volume if index is not None else source
+        from ..volume import Volume
+        if not isinstance(volume, Volume):
+            raise MethodError("render needs a hyvol.Volume or an Index from hyvol.build")
+        self.index, self.volume = index, volume
+        self._upload_volume(self._asked)
+        self.set_method(method or (index.method if index is not None else self.method))
+
     @_locked
     def set_method(self, method: str):
         if method != "auto" and method not in METHOD_IDS:

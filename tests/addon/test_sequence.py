@@ -1,0 +1,41 @@
+"""VDB sequences in Blender (scripts/sequence_checks.py): one file per frame, in step with
+Blender's own Volume objects, every frame of an animation written, the next one read ahead."""
+import pytest
+
+
+@pytest.fixture(scope="module")
+def seq(blender):
+    res = blender.run("sequence_checks.py", timeout=900)
+    if res["openvdb_error"] is not None:
+        assert "\n" not in res["openvdb_error"]
+        pytest.skip(f"Blender {blender.line} reads no .vdb files: {res['openvdb_error']}")
+    return res
+
+
+def test_a_numbered_import_plays_as_blender_imports_a_sequence(seq):
+    # As bpy.ops.object.volume_import does for four selected files: frame 1 shows the first.
+    assert seq["datablock"] == [True, 1, 0, 4]
+    assert seq["blender_datablock"] == [True, 1, 0, 4]
+
+
+def test_every_frame_of_an_animation_render_is_its_own_file_where_that_file_puts_it(seq):
+    # the same TF shown in a second ramp differs by float rounding, so the images by as little
+    assert max(seq["ramp_deviation"]) < 1e-6
+    assert max(seq["frame_vs_single"]) < 1e-5
+    assert min(seq["frame_alpha"]) > 0.02 and seq["frames_differ"] > 0.05
+
+
+def test_a_frame_past_a_clipped_sequence_shows_nothing(seq):
+    assert seq["after_end_alpha"] == 0.0
+
+
+def test_the_file_of_each_frame_is_the_one_blender_shows_in_every_mode(seq):
+    assert seq["modes_disagree"] == [] and seq["modes_agree"] == 4 * 3 * 17
+
+
+def test_the_next_frame_is_read_and_indexed_while_this_one_renders(seq):
+    assert seq["ahead_pending"] and seq["ahead_taken"] and seq["ahead_index"]
+
+
+def test_a_missing_file_of_a_sequence_shows_nothing_and_the_render_goes_on(seq):
+    assert seq["missing_frame"] == [None, 0.0]
