@@ -36,6 +36,13 @@ def ov():
     return openvdb_or_skip()
 
 
+def one_line(err):
+    """The one ``hyvol: error:`` line a refused command printed (asserting it is one line)."""
+    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("Warp CUDA warning")]
+    assert len(lines) == 1 and lines[0].startswith("hyvol: error:") and "Traceback" not in err, err
+    return lines[0]
+
+
 def run_cli(*args, timeout=600):
     """Run `python -m hyvol ARGS` in a subprocess: exit code, stdout, stderr."""
     p = subprocess.run([sys.executable, "-m", "hyvol", *map(str, args)], capture_output=True,

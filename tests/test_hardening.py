@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import hyvol
-from conftest import run_cli
+from conftest import one_line, run_cli
 from hyvol import files, limits
 from hyvol.camera import Camera
 from hyvol.errors import BudgetError, CameraError, DeviceError, OutputError, TransferFunctionError, VolumeError
@@ -34,12 +34,6 @@ def scene(tmp_path):
 
 def render_args(d, *extra):
     return ["render", d / "vol.npy", "--tf", d / "tf.json", "--camera", d / "cam.json", "--backend", "cpu", *extra]
-
-
-def one_line(err):
-    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("Warp CUDA warning")]
-    assert len(lines) == 1 and lines[0].startswith("hyvol: error:") and "Traceback" not in err, err
-    return lines[0]
 
 
 # ----- outputs never touch inputs ---------------------------------------------------------
