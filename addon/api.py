@@ -56,6 +56,7 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
     ``file_data`` names an existing Volume datablock to read the path from instead.
     """
     context = context or bpy.context
+    hscene.data_cache()         # the preferences' memory budget, before anything is read
     source = str(source)
     kind = _kind(source)
     path = source if kind == "GENERATED" else os.path.normpath(bpy.path.abspath(source))

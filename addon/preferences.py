@@ -1,4 +1,5 @@
-"""Add-on preferences: the default device and the size of the engine-side data cache.
+"""Add-on preferences: the default device, the size of the engine-side data cache and the
+memory budget a volume or frame is checked against (``hyvol.limits``).
 
 No property here has an ``update=`` callback: in Blender 4.2 one makes the process crash
 at exit. The cache reads its size from here each time it is used (``scene.data_cache``).
@@ -21,10 +22,16 @@ class HYVOL_AP_preferences(bpy.types.AddonPreferences):
         description="Memory the loaded volumes and their indexes may hold before the least recently "
                     "used ones are dropped (they reload from their files on demand)")
 
+    max_memory_mib: bpy.props.IntProperty(
+        name="Memory Budget (MiB)", default=0, min=0, soft_max=1 << 20,
+        description="Most host memory one volume (as its dense box) or one frame may take; a VDB file "
+                    "past it is refused before it is read. 0: half the memory free at the time")
+
     def draw(self, context):
         col = self.layout.column()
         col.prop(self, "device")
         col.prop(self, "cache_mib")
+        col.prop(self, "max_memory_mib")
 
 
 def get(context=None):

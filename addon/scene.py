@@ -10,6 +10,7 @@ import os
 import bpy
 import numpy as np
 import hyvol
+import hyvol.limits
 from hyvol import sequence
 
 from . import cache, preferences, tframp
@@ -21,10 +22,12 @@ PLAYING: dict = {}
 
 
 def data_cache() -> cache.DataCache:
-    """The engine-side cache, sized as the preferences say now."""
+    """The engine-side cache, sized as the preferences say now; the engine's memory budget
+    (``hyvol.limits.budget``) follows them too."""
     prefs = preferences.get()
     if prefs is not None:
         cache.CACHE.max_bytes = int(prefs.cache_mib) << 20
+        hyvol.limits.budget.max_host_bytes = (int(prefs.max_memory_mib) << 20) or None
     return cache.CACHE
 
 

@@ -229,4 +229,44 @@ def frames(paths, prepare):
         ahead.close()
 
 
-__all__ = ["MODES", "Sequence", "blender_file_number", "parse_frames", "ReadAhead", "frames"]
+def render_frames(paths, camera, tf=None, method: str = "hybrid-pc", backend: str = "auto", filter: str = "sw",
+                  step: float = 1.0, ert: float = 0.99, counters: bool = False, load=None):
+    """Render one file per frame: ``(path, rgba, stats, counts)`` per frame, in order.
+
+    ``camera`` is in the first frame's volume space and follows each frame's box (see
+    ``camera_between``); ``tf`` defaults to the first frame's default. ``load(path)`` reads
+    a frame (default ``hyvol.io.load``). Each next frame is read and indexed on the
+    read-ahead thread while this one renders; one renderer serves every frame, so device
+    buffers carry over. ``stats`` add ``source``, ``load_ms`` and ``build_ms`` (the
+    read-ahead's, which overlapped the frame before).
+    """
+    import time
+    from . import io
+    from .index import build
+    from .render import NEEDS, Renderer
+    from .tf import default_for
+    load = load or io.load
+    paths = list(paths)
+    first = load(paths[0])
+    tf = tf or default_for(first)
+
+    def prepare(path):
+        t0 = time.perf_counter()
+        vol = first if path is paths[0] else load(path)
+        t1 = time.perf_counter()
+        src = build(vol, tf, method) if method == "auto" or NEEDS[method] else vol
+        return src, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3
+
+    renderer = None
+    for path, (src, load_ms, build_ms) in frames(paths, prepare):
+        how = getattr(src, "method", method)
+        if renderer is None:
+            renderer = Renderer(src, tf, how, backend=backend, filter=filter)
+        else:
+            renderer.set_source(src, how)
+        rgba, stats, counts = renderer.render(camera_between(camera, first, getattr(src, "volume", src)),
+                                              step=step, ert=ert, counters=counters)
+        yield path, rgba, {**stats, "source": str(path), "load_ms": load_ms, "build_ms": build_ms}, counts
+
+
+__all__ = ["MODES", "Sequence", "blender_file_number", "parse_frames", "ReadAhead", "frames", "render_frames", "camera_between"]

@@ -39,3 +39,9 @@ def test_the_next_frame_is_read_and_indexed_while_this_one_renders(seq):
 
 def test_a_missing_file_of_a_sequence_shows_nothing_and_the_render_goes_on(seq):
     assert seq["missing_frame"] == [None, 0.0]
+
+
+def test_the_preferences_memory_budget_refuses_a_vdb_before_reading_it(seq):
+    err, added = seq["budget_refusal"]
+    assert added == 0 and "\n" not in err and "1 MiB" not in err and "budget of 0.000977 GiB" in err
+    assert "needs 0.0103 GiB" in err and seq["budget_after"] is None

@@ -116,8 +116,6 @@ def _run_frames(args) -> int:
     from ..camera import Camera
     from ..errors import VolumeError
     from ..files import check_outputs
-    from ..index import build
-    from ..render import NEEDS, Renderer
     from ..render.image_io import OutputError, check_out
     from .common import load_settings
     seq = sequence.Sequence.parse(args.volume)
@@ -140,34 +138,19 @@ def _run_frames(args) -> int:
     settings = load_settings(args)
     first = io.load(paths[0], **settings)
     tf = load_tf(args, first)
-    method = args.method
-
-    def prepare(path):
-        t0 = time.perf_counter()
-        vol = first if path == paths[0] else io.load(path, **settings)
-        t1 = time.perf_counter()
-        src = build(vol, tf, method) if method == "auto" or NEEDS[method] else vol
-        return src, (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3
-
+    load = lambda p: first if p is paths[0] else io.load(p, **settings)
     counters = bool(args.stats or args.counts)
-    renderer = None
     t_all = time.perf_counter()
-    for n, (path, (src, load_ms, build_ms)) in zip(numbers, sequence.frames(paths, prepare)):
-        vol = getattr(src, "volume", src)
-        how = getattr(src, "method", method)
-        if renderer is None:
-            renderer = Renderer(src, tf, how, backend=args.backend, filter=args.filter)
-        else:
-            renderer.set_source(src, how)
-        rgba, stats, counts = renderer.render(sequence.camera_between(camera, first, vol), step=args.step,
-                                              ert=args.ert, counters=counters)
-        stats = {**stats, "frame": n, "source": path, "load_ms": load_ms, "build_ms": build_ms}
+    done = sequence.render_frames(paths, camera, tf, args.method, args.backend, args.filter, args.step, args.ert,
+                                  counters, load)
+    for n, (path, rgba, stats, counts) in zip(numbers, done):
+        stats["frame"] = n
         out = outs["--out"].path(n)
         _write(args, out, outs["--stats"] and outs["--stats"].path(n), outs["--counts"] and outs["--counts"].path(n),
                rgba, stats, counts, background)
         print(f"frame {n}: {os.path.basename(path)} {stats['width']}x{stats['height']} with {stats['method']} "
-              f"({stats['backend']}) in {stats['render_ms']:.1f} ms (read {load_ms:.0f} ms, index "
-              f"{build_ms:.0f} ms, ahead) -> {out}", flush=True)
+              f"({stats['backend']}) in {stats['render_ms']:.1f} ms (read {stats['load_ms']:.0f} ms, index "
+              f"{stats['build_ms']:.0f} ms, ahead) -> {out}", flush=True)
     total = time.perf_counter() - t_all
     print(f"rendered {len(numbers)} frames of {seq.pattern} in {total:.2f} s ({total / len(numbers) * 1e3:.1f} ms "
           "per frame)")

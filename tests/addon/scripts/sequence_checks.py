@@ -126,3 +126,13 @@ if R["openvdb_error"] is None:
     scene.frame_set(4)
     err = _boot.error_of(lambda: still(W / "missing.exr"))
     R["missing_frame"] = [err, float(_boot.rgba_of(_boot.read_exr(W / "missing.exr"))[..., 3].max()) if err is None else None]
+
+    # 5. The memory budget of the preferences: a VDB past it is refused before it is read.
+    prefs = bpy.context.preferences.addons[_boot.ADDON].preferences
+    prefs.max_memory_mib = 1
+    scene = _boot.new_scene()
+    before = len(bpy.data.objects)
+    err = _boot.error_of(lambda: bpy.ops.hyvol.import_vdb(filepath=str(_boot.DATA / "smoke.vdb")))
+    R["budget_refusal"] = [err, len(bpy.data.objects) - before]
+    prefs.max_memory_mib = 0
+    R["budget_after"] = _boot.error_of(lambda: bpy.ops.hyvol.import_vdb(filepath=str(_boot.DATA / "smoke.vdb")))
