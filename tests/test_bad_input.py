@@ -103,14 +103,10 @@ def unknown_suffix(d):
 
 def vdb_no_float_grid(d):
     ov = openvdb_or_skip()
-    b = ov.BoolGrid()
-    b.name = "mask"
-    b.getAccessor().setValueOn((1, 1, 1), True)
-    v = ov.Vec3SGrid()
-    v.name = "velocity"
-    v.getAccessor().setValueOn((1, 2, 3), (1.0, 0.0, 0.0))
-    p = d / "vectors.vdb"
-    ov.write(str(p), grids=[b, v])
+    pts = ov.PointDataGrid()        # points, not values on voxels: nothing hyvol reads or converts
+    pts.name = "points"
+    p = d / "points.vdb"
+    ov.write(str(p), grids=[pts])
     return p, [], {}
 
 
@@ -163,8 +159,8 @@ CASES = {
     missing_file: r"volume file not found",
     directory: r"is a directory, not a volume file",
     unknown_suffix: r"unknown volume file type '\.nrrd'",
-    vdb_no_float_grid: r"has no float grid to render \(it holds .*mask \(bool\).*velocity \(vec3s\)",
-    vdb_unknown_grid: r"grid 'smoke' does not exist .*\(float grids: density, heat\)",
+    vdb_no_float_grid: r"has no grid hyvol can render \(it holds points \(ptdataidx32\); hyvol reads float, ",
+    vdb_unknown_grid: r"grid 'smoke' does not exist .*\(grids it can: density \(float\), heat \(float\)\)",
     vdb_empty: r"grid 'density' .* has no active voxels",
     vdb_garbage: r"cannot read VDB file",
     raw_with_grid_flag: r"--grid do not apply to raw files",

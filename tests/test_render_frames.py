@@ -16,23 +16,28 @@ FRAMES = pathlib.Path(__file__).resolve().parent / "gpu" / "warp_frames.npz"
 SCENES = ("bonsai-crop-hybrid-pc", "aneurism-ortho-kd-deep", "nbody-inside-grid")
 
 
+def _tf(name):
+    # The TFs the frames were saved with, named so that a change of the defaults keeps them.
+    return hyvol.tf.preset(name, value_range=(0.0, 255.0))
+
+
 def scene(name, vols):
     """(volume, tf, camera, method, step, ert) of a saved frame; vols maps names to volumes."""
     if name == "bonsai-crop-hybrid-pc":
         vol = vols["bonsai"]
         d = Camera.orbit(vol, width=200, height=200, azimuth_deg=60).to_dict()
         d["crop"] = [70, 60, 118, 108]
-        return vol, hyvol.tf.default_for(vol), Camera.from_dict(d), "hybrid-pc", 1.0, 0.99
+        return vol, _tf("ct-soft-tissue"), Camera.from_dict(d), "hybrid-pc", 1.0, 0.99
     if name == "aneurism-ortho-kd-deep":
         vol = vols["aneurism"]
         ext = np.asarray(vol.extent)
         cam = Camera.orthographic(ext * [0.5, -1.5, 0.8], ext / 2, (0, 0, 1), 48, 40, ortho_height=float(ext[2]))
-        return vol, hyvol.tf.default_for(vol), cam, "kd-deep", 0.5, 1.0
+        return vol, _tf("angiography"), cam, "kd-deep", 0.5, 1.0
     if name == "nbody-inside-grid":
         vol = vols["nbody"]
         ext = np.asarray(vol.extent)
         cam = Camera.look_at(ext * 0.45, ext * [0.9, 0.7, 0.6], (0, 0, 1), 40, 40, fovy_deg=75)
-        return vol, hyvol.tf.default_for(vol), cam, "grid", 2.0, 0.99
+        return vol, _tf("sparse-simulation"), cam, "grid", 2.0, 0.99
     raise KeyError(name)
 
 

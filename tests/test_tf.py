@@ -98,12 +98,16 @@ def test_malformed_json_file_gives_one_line_cli_error(tmp_path):
 
 
 def test_presets_exist_and_default_follows_the_data_kind():
+    # The kind comes from the data and its grid class, not the name (tests/test_tf_defaults.py).
     from hyvol.volume import Volume
-    assert set(tfmod.preset_names()) >= {"ct-bone", "ct-soft-tissue", "angiography", "sparse-simulation", "smoke"}
-    v = Volume(np.zeros((4, 4, 4), np.uint8), name="aneurism")
-    assert tfmod.default_for(v).name == "angiography"
-    v = Volume(np.zeros((4, 4, 4), np.float32), source="x/smoke.vdb")
+    assert set(tfmod.preset_names()) >= {"ct-bone", "ct-soft-tissue", "angiography", "sparse-simulation", "smoke",
+                                         "surface", "diverging"}
+    v = Volume(np.zeros((4, 4, 4), np.float32), source="x/smoke.vdb", name="aneurism")
+    assert tfmod.default_for(v).name == "sparse-simulation"
+    v = Volume(np.zeros((4, 4, 4), np.float32), grid_class="fog")
     assert tfmod.default_for(v).name == "smoke"
+    v = Volume(np.zeros((4, 4, 4), np.float32), grid_class="level set")
+    assert tfmod.default_for(v).name == "surface"
 
 
 def test_alpha_lookup_equals_the_full_rgba_lookup():

@@ -200,7 +200,8 @@ def from_points(points, value_range, n: int = 256, name: str = "") -> TransferFu
 
 
 # Control points over the normalised value range. Low values get zero alpha in every
-# preset, which removes the faint noise real scans and compressed data carry.
+# preset, which removes the faint noise real scans and compressed data carry; "diverging"
+# gives zero alpha to the middle instead, where it puts the background.
 PRESETS = {
     "ct-bone": [(0.0, 0, 0, 0, 0), (0.36, 0.9, 0.85, 0.75, 0), (0.45, 0.95, 0.9, 0.8, 0.15),
                 (1.0, 1.0, 1.0, 0.95, 0.6)],
@@ -212,30 +213,95 @@ PRESETS = {
                           (0.5, 1.0, 0.6, 0.2, 0.3), (1.0, 1.0, 1.0, 0.9, 0.9)],
     "smoke": [(0.0, 0.8, 0.8, 0.8, 0), (0.05, 0.8, 0.8, 0.8, 0), (0.3, 0.9, 0.9, 0.9, 0.08),
               (1.0, 1.0, 1.0, 1.0, 0.4)],
+    # A level set read as a density (0.5 on the surface): opaque from just inside the
+    # surface; the darker rim, where grazing rays stop on the band's outer part, outlines it.
+    "surface": [(0.0, 0.45, 0.3, 0.2, 0), (0.44, 0.45, 0.3, 0.2, 0), (0.5, 0.8, 0.7, 0.55, 0.5),
+                (0.56, 0.95, 0.92, 0.85, 0.95), (1.0, 0.95, 0.92, 0.85, 0.95)],
+    # Signed data around its background at u = 0.5: blue below, orange above, opacity
+    # growing with the distance as in "sparse-simulation".
+    "diverging": [(0.0, 0.15, 0.35, 1.0, 0.9), (0.25, 0.3, 0.55, 1.0, 0.3), (0.4, 0.6, 0.75, 1.0, 0.05),
+                  (0.45, 0.8, 0.85, 1.0, 0), (0.55, 1.0, 0.85, 0.7, 0), (0.6, 1.0, 0.7, 0.4, 0.05),
+                  (0.75, 1.0, 0.5, 0.15, 0.3), (1.0, 1.0, 0.3, 0.05, 0.9)],
 }
 
-# Which preset suits a volume, by words in its name or source.
-_PRESET_HINTS = [
-    (("smoke", "fire", "cloud", "fog", ".vdb"), "smoke"),
-    (("aneurism", "aneurysm", "angio", "vessel"), "angiography"),
-    (("nbody", "n-body", "cluster", "galax", "sim"), "sparse-simulation"),
-    (("bone", "skull", "foot", "engine"), "ct-bone"),
-    (("bonsai", "ct", "head", "tissue"), "ct-soft-tissue"),
-]
+#: Voxels the default's statistics look at, at most (a strided subsample of bigger volumes).
+SAMPLE_VOXELS = 1 << 20
+#: The percentile of the distances from the background that a default range reaches: values
+#: beyond it (outliers) look like the end entries, as the lookup clamps.
+TOP_PERCENTILE = 99.5
+#: uint8 data reaching this far above its background keeps the type's scale [background, 255]:
+#: the scale 8-bit data is quantised to and the presets' thresholds (``generate.EDGE``) are
+#: tuned on. Below it (labels, masks) the data's own range applies.
+UINT8_FULL_SCALE_FROM = 32
 
 
 def preset_names() -> list[str]:
     return list(PRESETS)
 
 
+def _sample(data: np.ndarray) -> np.ndarray:
+    k = max(1, math.ceil((data.size / SAMPLE_VOXELS) ** (1.0 / 3.0)))
+    return np.asarray(data[::k, ::k, ::k], dtype=np.float64).ravel()
+
+
+def _background(volume, s: np.ndarray) -> float:
+    """The value that means "nothing here"."""
+    if volume.grid_class == "fog":
+        return 0.0
+    vals, counts = np.unique(s, return_counts=True)
+    i = int(np.argmax(counts))
+    if s.size - counts[i] < 1e-3 * s.size:
+        # One value fills the box but for a few specks: it is the structure, shown against 0.
+        return 0.0
+    if counts[i] >= 0.1 * s.size:
+        return float(vals[i])
+    # No exact background: the histogram's peak (air in a scan, zero in a signed field)
+    # where it stands out, else the low end, from which the values rise.
+    lo, hi = np.percentile(s, [100.0 - TOP_PERCENTILE, TOP_PERCENTILE])
+    hist, edges = np.histogram(s, bins=256, range=(lo, hi) if hi > lo else None)
+    j = int(np.argmax(hist))
+    if hist[j] >= 4 * s.size / hist.size:
+        return float(0.5 * (edges[j] + edges[j + 1]))
+    return float(lo)
+
+
+def _choose(volume) -> tuple[str, tuple[float, float]]:
+    """The default preset and value range of ``volume`` (the rule is ``default_for``'s)."""
+    if volume.grid_class == "level set":
+        return "surface", (0.0, 1.0)
+    s = _sample(volume.data)
+    bg = _background(volume, s)
+    far = s[s != bg] - bg
+    if far.size == 0:
+        # The subsample saw only the background: the exact extremes are all there is to go by.
+        far = np.array(volume.value_range, dtype=np.float64) - bg
+        far = far[far != 0]
+    one_sided = "smoke" if volume.grid_class == "fog" else "sparse-simulation"
+    if far.size == 0:
+        return one_sided, _widen(bg, bg + 1.0)
+    mag = np.abs(far)
+    top = float(np.percentile(mag, TOP_PERCENTILE))
+    beyond = mag > 0.1 * top
+    # Signed: a fair share of what stands out of the background lies below it.
+    if volume.grid_class != "fog" and np.count_nonzero(far[beyond] < 0) >= 0.2 * np.count_nonzero(beyond):
+        return "diverging", _widen(bg - top, bg + top)
+    above = far[far > 0]
+    hi = bg + (float(np.percentile(above, TOP_PERCENTILE)) if above.size else top)
+    if volume.dtype == "uint8" and hi - bg >= UINT8_FULL_SCALE_FROM:
+        hi = 255.0
+    return one_sided, _widen(bg, hi)
+
+
+def _widen(lo: float, hi: float) -> tuple[float, float]:
+    # A range the float32 renderers can resolve and hold (TransferFunction refuses others).
+    f32 = float(np.finfo(np.float32).max)
+    lo, hi = max(lo, -f32), min(hi, f32)
+    return (float(lo), float(max(hi, lo + max(abs(lo), abs(hi), 1e-25) * 1e-6)))
+
+
 def value_range_for(volume) -> tuple[float, float]:
-    """The value range a preset spans: the type's range for 8-bit data, else the data's."""
-    if volume.dtype == "uint8":
-        return (0.0, 255.0)
-    lo, hi = volume.value_range
-    if not hi > lo:
-        hi = lo + 1.0
-    return (lo, hi)
+    """The value range ``default_for`` spans (and the one presets get for ``volume``)."""
+    return _choose(volume)[1]
 
 
 def preset(name: str, volume=None, value_range=None, n: int = 256) -> TransferFunction:
@@ -247,13 +313,26 @@ def preset(name: str, volume=None, value_range=None, n: int = 256) -> TransferFu
 
 
 def preset_for(volume) -> str:
-    words = f"{volume.name} {os.path.basename(volume.source)}".lower()
-    for keys, name in _PRESET_HINTS:
-        if any(k in words for k in keys):
-            return name
-    return "sparse-simulation"
+    """The preset ``default_for`` uses for ``volume``."""
+    return _choose(volume)[0]
 
 
 def default_for(volume) -> TransferFunction:
-    """The TF hyvol uses when none is given: the preset that suits the volume's kind."""
-    return preset(preset_for(volume), volume)
+    """The TF hyvol uses when none is given, chosen from the data (never its name).
+
+    - A level set (``grid_class``, read as a density 0.5 on the surface): "surface" over [0, 1].
+    - Otherwise the background is 0 for a fog volume; else the most common value when it
+      holds at least 10 % of the voxels; else the histogram's peak where it stands out (4x
+      the mean of 256 bins); else the 0.5th percentile. A volume of one value
+      (but for specks under 0.1 %) is a block, shown against a background of 0.
+    - The range reaches the 99.5th percentile of the distances from the background, so
+      a few outliers clamp to the top entry instead of squeezing the rest.
+    - Signed data (at least a fifth of the voxels that stand out lie below the background):
+      "diverging" over [bg - d, bg + d], blue below, orange above, clear around bg.
+    - Else "smoke" (fog) or "sparse-simulation" over [bg, bg + d], d the percentile over
+      the values above bg; uint8 data with d >= 32 keeps the type's scale, [bg, 255].
+
+    Statistics come from a strided subsample of at most ``SAMPLE_VOXELS`` voxels.
+    """
+    name, value_range = _choose(volume)
+    return preset(name, value_range=value_range)

@@ -85,15 +85,27 @@ def load(name: str, data=None):
 
 
 def _renamed(vol, name):
-    from ..volume import Volume
     return dataclasses.replace(vol, name=name)
 
 
-def tf_for(vol, kind: str = "default"):
-    """``default``: the TF that suits the volume; ``dense``: the same colours with alpha
-    raised so that no value is empty (nothing can be skipped)."""
+#: The presets the published figures use, by dataset name, over the range they used (the
+#: type's for 8-bit data, else the data's). Kept apart from ``tf.default_for``, which now
+#: looks at the data, so that every figure stays comparable with its earlier runs.
+_FIGURE_PRESETS = (("bonsai", "ct-soft-tissue"), ("aneurism", "angiography"), ("smoke", "smoke"))
+
+
+def figure_tf(vol):
     from .. import tf as T
-    tf = T.default_for(vol)
+    name = next((p for key, p in _FIGURE_PRESETS if key in vol.name), "sparse-simulation")
+    lo, hi = (0.0, 255.0) if vol.dtype == "uint8" else vol.value_range
+    return T.preset(name, value_range=(lo, hi if hi > lo else lo + 1.0))
+
+
+def tf_for(vol, kind: str = "default"):
+    """``default``: the figures' TF of the volume (``figure_tf``); ``dense``: the same colours
+    with alpha raised so that no value is empty (nothing can be skipped)."""
+    from .. import tf as T
+    tf = figure_tf(vol)
     if kind == "default":
         return tf
     if kind == "dense":

@@ -222,7 +222,7 @@ def run(args) -> int:
             "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "")}
     table, times, study = [], [], []
     for name, vol in _volumes(args):
-        tf = tfmod.default_for(vol)
+        tf = figure_tf(vol)
         _core.set_num_threads(max_threads)
         table += _table1({**base, "threads": max_threads}, name, vol, tf)
         print(f"{name}: " + "; ".join(f"{r['tree']} height {r['height']} nodes {r['nodes']} {r['kb']} KB"
