@@ -47,9 +47,9 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
     location and rotation (relative to ``parent`` when given).
 
     A numbered file plays as a sequence, one file per frame, when ``source`` names it with
-    ``#`` (``smoke_####.vdb``: every file found) or ``sequence`` is true (the run of
-    consecutive numbers this file is in). As Blender's own Volume import does, frame 1
-    shows the run's first file, and the datablock's sequence settings can change that.
+    ``#`` (``smoke_####.vdb``: the files found) or ``sequence`` is true (the consecutive
+    files from this one on) or a count (that many of them). As Blender's own Volume import
+    does, frame 1 shows the first, and the datablock's sequence settings can change that.
 
     A file's path is kept as Blender keeps its own: relative to the saved .blend (``//``)
     when ``relative`` is true (default: the Relative Paths preference), else absolute;
@@ -89,7 +89,11 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
 
 
 def _sequence_run(path, sequence):
-    """``(Sequence, first number, count)`` of the files ``path`` plays, or None for one file."""
+    """``(Sequence, first number, count)`` of the files ``path`` plays, or None for one file.
+
+    ``smoke_####.vdb``: the run of consecutive numbers from the first file found. A numbered
+    file with ``sequence`` true: the run from it on; with ``sequence`` a number: that many
+    files from it (Blender's importer plays the selected files this way)."""
     named = "#" in os.path.basename(path)
     if not (named or sequence):
         return None
@@ -97,17 +101,15 @@ def _sequence_run(path, sequence):
     if seq is None:
         raise hyvol.errors.VolumeError(f"{os.path.basename(path)} has no frame number to play as a sequence "
                                        "(name the files like smoke_0001.vdb)")
-    numbers = seq.numbers()
+    numbers = set(seq.numbers())
     if not numbers:
         raise hyvol.errors.VolumeError(f"no file of the sequence {seq.pattern} exists")
-    start = numbers[0]
-    if not named:
-        here = int(os.path.basename(path)[len(os.path.basename(seq.head)):len(os.path.basename(path)) - len(seq.tail)])
-        start = here
-        while start - 1 in numbers:
-            start -= 1
+    if named:
+        start = min(numbers)
+    else:
+        start = next(n for n in sorted(numbers) if os.path.samefile(seq.path(n), path))
     count = 1
-    while start + count in numbers:
+    while start + count in numbers and (sequence is True or named or count < int(sequence)):
         count += 1
     return seq, start, count
 

@@ -3,6 +3,7 @@ import os
 
 import bpy
 import hyvol
+import hyvol.sequence
 from bpy_extras.io_utils import ImportHelper
 
 from .. import api
@@ -111,10 +112,31 @@ class HYVOL_OT_import_vdb(_FileImport, bpy.types.Operator):
 
     def execute(self, context):
         grid = None if self.grid == _NO_GRID else self.grid
-        sequence = self.use_sequence or len(self.files) > 1
-        obj = guarded(self, lambda: api.add_volume(self.filepath, grid=grid, relative=self.relative(), context=context,
+        path, sequence = self.filepath, self.use_sequence
+        picked = [f.name for f in self.files if f.name]
+        if len(picked) > 1:
+            # As Blender's Volume import: the selected files from the lowest number on, while consecutive.
+            path, sequence = _selected_run(self.directory or os.path.dirname(self.filepath), picked)
+        obj = guarded(self, lambda: api.add_volume(path, grid=grid, relative=self.relative(), context=context,
                                                    sequence=sequence))
         return _finish(self, obj)
+
+
+def _selected_run(folder, names):
+    """The first of the selected numbered files and how many consecutive ones follow it."""
+    numbered = {}
+    for name in names:
+        seq = hyvol.sequence.Sequence.parse(os.path.join(folder, name))
+        if seq is not None:
+            number = int(name[len(os.path.basename(seq.head)):len(name) - len(seq.tail)])
+            numbered[number] = os.path.join(folder, name)
+    if not numbered:
+        return os.path.join(folder, names[0]), False
+    first = min(numbered)
+    count = 1
+    while first + count in numbered:
+        count += 1
+    return numbered[first], count
 
 
 class HYVOL_OT_from_volume_object(bpy.types.Operator):

@@ -45,3 +45,12 @@ def test_the_preferences_memory_budget_refuses_a_vdb_before_reading_it(seq):
     err, added = seq["budget_refusal"]
     assert added == 0 and "\n" not in err and "1 MiB" not in err and "budget of 0.000977 GiB" in err
     assert "needs 0.0103 GiB" in err and seq["budget_after"] is None
+
+
+def test_the_importer_plays_several_selected_files_as_a_sequence(seq):
+    assert seq["importer_sequence"] == [True, 1, 1, 2]      # the two selected, s_0002 and s_0003
+    assert seq["importer_single"] is False
+
+
+def test_a_rotated_vdb_is_placed_as_openvdb_places_it(seq):
+    assert seq["rotated_corner_error"] < 1e-6

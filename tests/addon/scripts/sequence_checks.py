@@ -136,3 +136,34 @@ if R["openvdb_error"] is None:
     R["budget_refusal"] = [err, len(bpy.data.objects) - before]
     prefs.max_memory_mib = 0
     R["budget_after"] = _boot.error_of(lambda: bpy.ops.hyvol.import_vdb(filepath=str(_boot.DATA / "smoke.vdb")))
+
+    # 6. The importer: several numbered files selected play as a sequence; one file does not.
+    scene = _boot.new_scene()
+    bpy.ops.hyvol.import_vdb(filepath=str(W / "seq" / "s_0002.vdb"), directory=str(W / "seq") + "/",
+                             files=[{"name": "s_0002.vdb"}, {"name": "s_0003.vdb"}])
+    d = bpy.context.active_object.hyvol.source_file
+    R["importer_sequence"] = [d.is_sequence, d.frame_start, d.frame_offset, d.frame_duration]
+    bpy.ops.hyvol.import_vdb(filepath=str(W / "seq" / "s_0002.vdb"))
+    R["importer_single"] = bpy.context.active_object.hyvol.source_file.is_sequence
+
+    # 7. A rotating VDB transform places the object as OpenVDB places the grid.
+    ov = _boot.openvdb_module()
+    g = ov.FloatGrid()
+    g.name = "density"
+    for ijk in ((2, 3, 4), (6, 3, 4), (2, 5, 7)):
+        g.getAccessor().setValueOn(ijk, 1.0)
+    xf = ov.createLinearTransform(voxelSize=0.25)
+    xf.postRotate(0.6, ov.Axis.Y)
+    xf.postTranslate((1.0, -2.0, 0.5))
+    g.transform = xf
+    ov.write(str(W / "turned.vdb"), grids=[g])
+    turned = api.add_volume(str(W / "turned.vdb"))
+    bpy.context.view_layer.update()
+    m = np.array(turned.matrix_world)
+    worst = 0.0
+    for corner in ((2, 3, 4), (7, 3, 4), (2, 6, 4), (2, 3, 8), (7, 6, 8)):
+        local = (np.array(corner, float) - (2, 3, 4)) * 0.25
+        want = np.array(xf.indexToWorld(tuple(float(c) for c in corner)))
+        worst = max(worst, float(np.abs((m @ np.r_[local, 1.0])[:3] - want).max()))
+    R["rotated_corner_error"] = worst
+    del g
