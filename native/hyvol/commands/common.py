@@ -6,11 +6,13 @@ from ..errors import VolumeError
 
 def add_volume_args(p):
     p.add_argument("volume", metavar="VOLUME",
-                   help="a .raw, .npy or .vdb file, or gen:KIND[:N] for a generated volume (e.g. gen:nbody:256)")
+                   help="a .raw, .npy, .vdb or .nvdb file, gen:KIND[:N] for a generated volume (e.g. gen:nbody:256), "
+                        "or a numbered sequence of files (smoke_####.vdb)")
     p.add_argument("--dims", help="raw dims nx,ny,nz (default: from the file name)")
     p.add_argument("--dtype", help="raw voxel type: uint8, uint16, int16, float32, float64")
     p.add_argument("--spacing", help="voxel spacing sx,sy,sz (default 1,1,1 or the VDB's)")
-    p.add_argument("--grid", help="VDB grid name (default: the first float grid)")
+    p.add_argument("--grid", help="VDB or NanoVDB grid name (default: the first float grid, else the first "
+                                  "that converts: integers to float, vectors to their length)")
     p.add_argument("--max-memory", metavar="SIZE",
                    help="refuse a volume or frame that needs more host memory than this, e.g. 16G "
                         "(default: half the memory available; hyvol.limits)")
