@@ -141,6 +141,25 @@ def run(args) -> int:
           f"single file {single_ms:.1f} ms (read {row['load_ms']:.1f} + index {row['build_ms']:.1f} + render "
           f"{render_ms:.1f}): {row['sequence_over_single']:.2f}x a single file's frame, "
           f"{row['sequence_over_render']:.2f}x a re-render -> {out}")
+    if not args.no_plot:
+        plot(out, fields)
     if tmp is not None:
         tmp.cleanup()
     return 0
+
+
+def plot(csv_path, fields):
+    """Bars per run recorded in the CSV: one file's frame, a sequence's frame, a re-render."""
+    import csv
+    from ._plots import grouped_bars, pyplot, save
+    plt = pyplot()
+    if plt is None:
+        return None
+    with open(csv_path) as f:
+        rows = list(csv.DictReader(f))
+    groups = [f"{r['source'].split(':')[0]} {r['dims']} {r['format']}\n{r['backend']} {r['image']}" for r in rows]
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.6 * len(rows)), 3.2))
+    grouped_bars(ax, groups, {"single file (read + index + render)": [r["single_ms"] for r in rows],
+                              "sequence, per frame": [r["sequence_ms"] for r in rows],
+                              "re-render": [r["render_ms"] for r in rows]}, ylabel="ms per frame")
+    return save(fig, str(csv_path).replace(".csv", ".png"), fields, f"{rows[-1]['frames']}-frame sequences")
