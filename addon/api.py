@@ -67,7 +67,7 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
     if kind == "VDB" and not grid and path.lower().endswith(".vdb"):
         grid = first_float_grid(path)
     vol = hyvol.load(path, dims=dims, dtype=dtype, spacing=spacing, grid=grid)
-    obj = _new_volume_object(context, name or vol.name or "HyVol", vol, parent)
+    obj = _new_volume_object(context, name or vol.name or "HyVol", vol, parent, hscene.placement_matrix(kind, vol))
     s = obj.hyvol
     s.is_volume, s.kind = True, kind
     if kind == "GENERATED":
@@ -80,7 +80,7 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
             data.frame_start, data.frame_offset, data.frame_duration = 1, first - 1, count
     s.dims, s.dtype, s.spacing = vol.dims, vol.dtype, vol.spacing
     s.grid = grid or ""
-    s.placed = [x for row in _placement(vol) for x in row]
+    s.placed = [x for row in hscene.placement_matrix(kind, vol) for x in row]
     if hscene.source_path(obj) == path:
         hscene.data_cache().volume(hscene.cache_key(obj), lambda: vol)
     s.tf_range = hyvol.tf.value_range_for(vol)
@@ -112,15 +112,6 @@ def _sequence_run(path, sequence):
     while start + count in numbers and (sequence is True or named or count < int(sequence)):
         count += 1
     return seq, start, count
-
-
-def _placement(vol) -> np.ndarray:
-    """The 4x4 matrix that places the volume's space in its file's world."""
-    m = np.eye(4)
-    if vol.rotation is not None:
-        m[:3, :3] = vol.rotation
-    m[:3, 3] = vol.origin
-    return m
 
 
 def blend_path(path: str, relative=None, context=None) -> str:
@@ -159,7 +150,7 @@ def float_grids(path) -> list[str]:
     return [n for n, k in vdb.grids(path) if k in vdb.FLOAT_TYPES]
 
 
-def _new_volume_object(context, name, vol, parent):
+def _new_volume_object(context, name, vol, parent, placement):
     mesh = leaves.wire_mesh(name, [[0, 0, 0, *vol.dims]], vol.spacing)
     obj = bpy.data.objects.new(name, mesh)
     context.collection.objects.link(obj)
@@ -167,7 +158,7 @@ def _new_volume_object(context, name, vol, parent):
     if parent is not None:
         obj.parent = parent
         obj.matrix_parent_inverse.identity()
-    obj.matrix_basis = mathutils.Matrix(_placement(vol).tolist())
+    obj.matrix_basis = mathutils.Matrix(placement.tolist())
     for o in list(context.view_layer.objects.selected):
         if o is not None:       # an object removed since the view layer last updated
             o.select_set(False)

@@ -154,6 +154,23 @@ def read_ahead(obj, frame) -> None:
     READ_AHEAD.submit(key, work)
 
 
+#: Blender before 5.0 draws VDB voxel i as the cell [i, i + 1], half a voxel from OpenVDB's
+#: convention, [i - 0.5, i + 0.5], which hyvol reads VDBs in and Blender 5 draws them in.
+VDB_CELLS_START_AT_INDEX = bpy.app.version < (5, 0)
+
+
+def placement_matrix(kind: str, vol) -> np.ndarray:
+    """The 4x4 matrix that places the volume's space where this Blender draws the file's
+    voxels: its origin and rotation, half a voxel further on Blender 4 for a VDB."""
+    m = np.eye(4)
+    if vol.rotation is not None:
+        m[:3, :3] = vol.rotation
+    m[:3, 3] = vol.origin
+    if kind == "VDB" and VDB_CELLS_START_AT_INDEX:
+        m[:3, 3] += m[:3, :3] @ (0.5 * np.asarray(vol.spacing))
+    return m
+
+
 def frame_matrix(obj, matrix_world, frame=None):
     """The world matrix of the object's volume space at ``frame``: a sequence's frames differ
     in box (a simulation grows), so each is placed by its own origin relative to the first's."""
@@ -161,9 +178,7 @@ def frame_matrix(obj, matrix_world, frame=None):
     placed = np.array(obj.hyvol.placed, dtype=np.float64).reshape(4, 4)
     if not placed.any():        # saved before placements were kept: the object's matrix holds
         return matrix_world
-    here = np.eye(4)
-    here[:3, :3] = np.eye(3) if vol.rotation is None else np.asarray(vol.rotation)
-    here[:3, 3] = vol.origin
+    here = placement_matrix(obj.hyvol.kind, vol)
     if np.allclose(placed, here, rtol=0, atol=0):
         return matrix_world
     import mathutils

@@ -117,11 +117,13 @@ def test_smoke_vdb_against_openvdb(data_dir, ov):
         assert vol.data[k, j, i] == np.float32(acc.getValue(ijk))
     vs = grid.transform.voxelSize()
     assert vol.spacing == pytest.approx(tuple(vs))
-    # Blender draws voxel i as the cell [i, i + 1]: the box's corner is index lo, its far
-    # corner index hi + 1, and the first voxel's centre index lo + 0.5.
-    assert vol.origin == pytest.approx(tuple(grid.transform.indexToWorld(lo)))
+    # OpenVDB's values sit at index points: voxel i is the cell [i - 0.5, i + 0.5], its
+    # centre (where hyvol puts the value) index i.
+    assert vol.origin == pytest.approx(tuple(grid.transform.indexToWorld(tuple(a - 0.5 for a in lo))))
     far = np.array(vol.origin) + np.array(vol.extent)
-    assert far == pytest.approx(np.array(grid.transform.indexToWorld(tuple(h + 1.0 for h in hi))))
+    assert far == pytest.approx(np.array(grid.transform.indexToWorld(tuple(h + 0.5 for h in hi))))
+    centre = np.array(vol.origin) + 0.5 * np.array(vol.spacing)
+    assert centre == pytest.approx(np.array(grid.transform.indexToWorld(lo)))
     assert vol.rotation is None and vol.grid_class == "fog"
 
 
@@ -149,14 +151,14 @@ def test_vdb_grid_choice_and_values(tmp_path, ov):
     vol = io.load(path)  # default: the first float grid
     assert vol.name == "multi:b_density" and vol.dtype == "float32"
     assert vol.dims == (4, 6, 3)  # bbox (3,4,5)-(6,9,7)
-    assert vol.spacing == (0.5, 0.5, 0.5) and vol.origin == pytest.approx((1.5, 2.0, 2.5))
+    assert vol.spacing == (0.5, 0.5, 0.5) and vol.origin == pytest.approx((1.25, 1.75, 2.25))
     for (i, j, k), v in cells.items():
         assert vol.data[k - 5, j - 4, i - 3] == v
     assert np.count_nonzero(vol.data) == len(cells)
 
     t = io.load(path, grid="c_temperature")
     assert t.dtype == "float64" and t.dims == (1, 1, 1) and t.data[0, 0, 0] == 300.0
-    assert t.origin == pytest.approx((-2.0, 0.0, 1.0))
+    assert t.origin == pytest.approx((-2.5, -0.5, 0.5))
     assert io.load(path, spacing=(2, 2, 2)).spacing == (2.0, 2.0, 2.0)
 
 

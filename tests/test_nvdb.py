@@ -220,9 +220,9 @@ def test_values_and_placement_of_a_translated_scaled_grid(tmp_path, wp, lo, voxe
     vol = hyvol.load(path)
     assert vol.dims == (17, 13, 11) and vol.data.dtype == np.float32 and np.array_equal(vol.data, data)
     assert vol.spacing == pytest.approx(tuple(s), rel=1e-12)
-    # Blender's convention, as hyvol.vdb's: voxel i is the cell [i, i + 1], so the box's
-    # corner is the world point of the first index.
-    assert vol.origin == pytest.approx(tuple(np.asarray(t) + s * lo), rel=1e-12, abs=1e-12)
+    # hyvol.vdb's convention: voxel i's value sits at index point i, the centre of the cell
+    # [i - 0.5, i + 0.5], so the box's corner is the world point of the first index - 0.5.
+    assert vol.origin == pytest.approx(tuple(np.asarray(t) + s * (np.asarray(lo) - 0.5)), rel=1e-12, abs=1e-12)
     assert vol.rotation is None and vol.grid_class == "fog"
     assert hyvol.load(path, spacing=(3, 3, 3)).spacing == (3.0, 3.0, 3.0)
 
@@ -236,7 +236,7 @@ def test_a_rotated_grid_keeps_its_rotation_and_a_sheared_one_is_refused(tmp_path
     vol = hyvol.load(path)
     assert np.array_equal(vol.data, SMALL) and vol.spacing == pytest.approx(tuple(s))
     assert np.allclose(vol.rotation, r, atol=1e-12)
-    assert np.allclose(vol.origin, t + r @ np.diag(s) @ lo, atol=1e-12)
+    assert np.allclose(vol.origin, t + r @ np.diag(s) @ (np.asarray(lo) - 0.5), atol=1e-12)
     shear = np.array([[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     path = warp_save(wp, tmp_path / "sheared.nvdb", [nano_grid(SMALL, matrix=shear)])
     with pytest.raises(VolumeError, match="shears its voxels"):
@@ -260,7 +260,7 @@ def test_a_level_set_becomes_a_density_as_in_hyvol_vdb(tmp_path, wp):
     vol = hyvol.load(warp_save(wp, tmp_path / "ball.nvdb", [grid]))
     assert vol.grid_class == "level set" and vol.name == "ball:surface"
     # the box is the narrow band's, one voxel in from the array's edge on every side
-    assert vol.dims == (22, 22, 22) and vol.origin == pytest.approx((-1.1, -1.1, -1.1))
+    assert vol.dims == (22, 22, 22) and vol.origin == pytest.approx((-1.15, -1.15, -1.15))
     assert np.array_equal(vol.data, level_set_density(phi[1:-1, 1:-1, 1:-1], half))
     assert vol.data[11, 11, 11] == 1.0 and vol.data[0, 0, 0] == 0.0
 
@@ -327,7 +327,7 @@ def test_cli_info_reads_an_nvdb(tmp_path, wp):
     path = warp_save(wp, tmp_path / "g.nvdb", [nano_grid(SMALL, (-3, 2, 9), matrix=np.eye(3) * 2.0)])
     rc, out, err = run_cli("info", path, timeout=60)
     assert rc == 0, err
-    assert "dims        7 x 6 x 5" in out and "spacing     2 x 2 x 2" in out and "origin      -6, 4, 18" in out
+    assert "dims        7 x 6 x 5" in out and "spacing     2 x 2 x 2" in out and "origin      -7, 3, 17" in out
 
 
 def test_hybrid_pc_renders_an_nvdb_exactly_as_naive(tmp_path, wp):

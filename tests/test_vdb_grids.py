@@ -22,9 +22,9 @@ def test_a_level_set_reads_as_a_density_that_is_half_on_its_surface(tmp_path, ov
     assert vol.grid_class == "level set" and vol.dtype == "float32"
     assert vol.data.min() == 0.0 and vol.data.max() == 1.0
     # every voxel's density follows its distance to the sphere: 0.5 - d / (2 * half width)
-    # OpenVDB samples voxel i's distance at index point i; the volume's corner is index lo
+    # OpenVDB samples voxel i's distance at index point i, the centre of hyvol's voxel
     nz, ny, nx = vol.data.shape
-    z, y, x = np.meshgrid(*(np.arange(n) + o for n, o in zip((nz, ny, nx), vol.origin[::-1])), indexing="ij")
+    z, y, x = np.meshgrid(*(np.arange(n) + 0.5 + o for n, o in zip((nz, ny, nx), vol.origin[::-1])), indexing="ij")
     d = np.sqrt(x ** 2 + y ** 2 + z ** 2) - 10.0
     band = np.abs(d) < 2.0
     expect = np.clip(0.5 - d / 6.0, 0.0, 1.0)
@@ -79,7 +79,7 @@ def test_a_rotated_transform_becomes_the_volumes_rotation(tmp_path, ov):
     back = ov.read(str(tmp_path / "turned.vdb"), "density").transform
     for corner in ((0, 0, 0), (4, 0, 0), (0, 2, 0), (0, 0, 3), (4, 2, 3)):
         world = np.asarray(vol.origin) + r @ (np.asarray(corner, float) * np.asarray(vol.spacing))
-        assert world == pytest.approx(np.asarray(back.indexToWorld(tuple(float(c) for c in corner))), abs=1e-9)
+        assert world == pytest.approx(np.asarray(back.indexToWorld(tuple(c - 0.5 for c in corner))), abs=1e-9)
     assert r[0, 0] == pytest.approx(math.cos(math.radians(30.0)))
 
 
@@ -106,7 +106,7 @@ def test_non_uniform_voxel_sizes_become_the_spacing(tmp_path, ov):
     _write(ov, tmp_path / "aniso.vdb", g)
     vol = hyvol.load(tmp_path / "aniso.vdb")
     assert vol.spacing == pytest.approx((0.5, 2.0, 3.0)) and vol.rotation is None
-    assert vol.origin == pytest.approx((1.0, 6.0, 12.0))
+    assert vol.origin == pytest.approx((0.75, 5.0, 10.5))
 
 
 def test_a_rotation_that_is_not_orthonormal_is_refused():

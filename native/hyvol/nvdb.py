@@ -16,9 +16,10 @@ the active voxels the tree's masks hold against the count the grid lists. The de
 checked against the memory budget (``hyvol.limits``) before it is allocated, then filled on
 the CPU by a Warp kernel that looks up every voxel of the grid's index bounding box.
 
-Placement is ``hyvol.vdb``'s: voxel ``i`` is the cell ``[i, i + 1]``, the box's corner (the
-``origin``) is the world point of the bounding box's first index, and the grid's map gives
-the spacing and a rotation. Level sets become a density as ``hyvol.vdb`` makes them.
+Placement is ``hyvol.vdb``'s: voxel ``i``'s value sits at index point ``i``, the centre of
+the cell ``[i - 0.5, i + 0.5]``, so the box's corner (the ``origin``) is the world point of
+the bounding box's first index minus a half; the grid's map gives the spacing and a
+rotation. Level sets become a density as ``hyvol.vdb`` makes them.
 """
 from __future__ import annotations
 

@@ -6,10 +6,12 @@ Blender 4.4+; 4.2/4.3 name it ``pyopenvdb``). So ``import hyvol`` never imports 
 
 A grid's active bounding box becomes the volume: ``copyToArray`` fills an array indexed
 ``[i, j, k]`` (x first), which is transposed to ``(nz, ny, nx)``. The voxel size becomes the
-spacing. Blender draws (and Cycles renders) voxel ``(i, j, k)`` as the cell from index
-``(i, j, k)`` to ``(i + 1, j + 1, k + 1)``, as hyvol does, so the volume's corner, its
-``origin``, is the world point of index ``bbox_min``; a rotating transform becomes the
-volume's ``rotation``.
+spacing. OpenVDB puts voxel ``(i, j, k)``'s value at the index point ``(i, j, k)``, which
+hyvol, putting values at cell centres, reads as the cell from ``(i, j, k) - 0.5`` to
+``(i, j, k) + 0.5``: the volume's corner, its ``origin``, is the world point of index
+``bbox_min - 0.5``; a rotating transform becomes the volume's ``rotation``. Blender 5 and
+Houdini draw VDB voxels so; Blender 4 draws voxel ``i`` as ``[i, i + 1]``, and the add-on
+moves its objects by that half voxel there.
 
 Before OpenVDB reads a file, ``vdb_file.check`` verifies its frame (a damaged or truncated
 file is refused in one line), the grid's dense box is checked against the memory budget
@@ -122,10 +124,11 @@ def level_set_density(phi: np.ndarray, background: float) -> np.ndarray:
 def placement(index_to_world, lo, path, name):
     """``(spacing, origin, rotation)`` of the dense box whose first voxel is index ``lo``.
 
-    ``index_to_world`` maps an index-space point (a 3-sequence) to world space. Blender draws
-    voxel ``i`` as the cell ``[i, i + 1]``, so the box's corner is the world point of index
-    ``lo``; each axis's length is a spacing, their directions the rotation. A transform that
-    shears or is not affine cannot be a spacing and a rotation and is refused.
+    ``index_to_world`` maps an index-space point (a 3-sequence) to world space. Voxel ``i``'s
+    value sits at index point ``i``, the centre of its cell ``[i - 0.5, i + 0.5]``, so the
+    box's corner is the world point of index ``lo - 0.5``; each axis's length is a spacing,
+    their directions the rotation. A transform that shears or is not affine cannot be a
+    spacing and a rotation and is refused.
     """
     o = np.asarray(index_to_world((0.0, 0.0, 0.0)), dtype=np.float64)
     cols = np.stack([np.asarray(index_to_world(tuple(float(i == j) for i in range(3))), dtype=np.float64) - o
@@ -141,7 +144,7 @@ def placement(index_to_world, lo, path, name):
     if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6):
         raise VolumeError(f"VDB grid {name!r} of {path} has a transform that shears its voxels: hyvol places "
                           "volumes by spacing and rotation only; resample the grid without shear")
-    origin = o + cols @ np.asarray(lo, dtype=np.float64)
+    origin = o + cols @ (np.asarray(lo, dtype=np.float64) - 0.5)
     return tuple(spacing.tolist()), tuple(origin.tolist()), tuple(map(tuple, rot.tolist()))
 
 

@@ -30,7 +30,7 @@ class Volume:
     ``data`` has shape ``(nz, ny, nx)``, C order, x fastest. Voxel ``(i, j, k)`` covers
     ``[i, i+1] x [j, j+1] x [k, k+1]`` times ``spacing``; its value sits at the centre.
     ``origin`` is where volume space's corner sits in the source's world (for a VDB, the
-    world point of its first voxel's corner); the add-on places the object there, turned
+    world point of index ``bbox_min - 0.5``: OpenVDB's values sit at index points); the add-on places the object there, turned
     by ``rotation``.
     """
 

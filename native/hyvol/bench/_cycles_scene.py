@@ -18,7 +18,17 @@ import sys
 import time
 
 
-def _vdb(spec, path):
+def blender_cell_start(version) -> float:
+    """Where, in index space, the cell Blender renders voxel ``i`` as starts, minus ``i``.
+
+    Blender 4.5 renders voxel ``i`` as the cell ``[i, i + 1]``, Blender 5.2 as
+    ``[i - 0.5, i + 0.5]`` (OpenVDB's convention); tests/addon/test_placement_cycles.py
+    measures both. 5.0 and 5.1 were not measured.
+    """
+    return 0.0 if tuple(version) < (5, 0) else -0.5
+
+
+def _vdb(spec, path, version):
     import numpy as np
     import openvdb as vdb
     data = np.load(spec["voxels"]).astype(np.float32)
@@ -27,8 +37,11 @@ def _vdb(spec, path):
     grid.name = "density"
     s = float(spec["spacing"][0])
     xf = vdb.createLinearTransform(voxelSize=s)
-    # hyvol puts voxel (i, j, k)'s value at the cell centre (i + 0.5) * s.
-    xf.postTranslate((0.5 * s, 0.5 * s, 0.5 * s))
+    # hyvol's voxel (i, j, k) is the cell from (i, j, k) * s to (i + 1, j + 1, k + 1) * s
+    # (its value at the centre): shift Blender's cell for the voxel onto it.
+    shift = -blender_cell_start(version) * s
+    if shift:
+        xf.postTranslate((shift, shift, shift))
     grid.transform = xf
     vdb.write(str(path), grids=[grid])
 
@@ -108,7 +121,7 @@ def main(spec_path):
     t0 = time.perf_counter()
     bpy.ops.wm.read_factory_settings(use_empty=True)
     vdb_path = f"{work}/volume.vdb"
-    _vdb(spec, vdb_path)
+    _vdb(spec, vdb_path, bpy.app.version)
     scene = bpy.context.scene
     vol = bpy.data.volumes.new("hyvol_volume")
     vol.filepath = vdb_path

@@ -161,9 +161,11 @@ if R["openvdb_error"] is None:
     bpy.context.view_layer.update()
     m = np.array(turned.matrix_world)
     worst = 0.0
+    # where this Blender draws the cell of voxel i: [i, i + 1] before 5.0, [i - 0.5, i + 0.5] after
+    start = 0.0 if bpy.app.version < (5, 0) else -0.5
     for corner in ((2, 3, 4), (7, 3, 4), (2, 6, 4), (2, 3, 8), (7, 6, 8)):
         local = (np.array(corner, float) - (2, 3, 4)) * 0.25
-        want = np.array(xf.indexToWorld(tuple(float(c) for c in corner)))
+        want = np.array(xf.indexToWorld(tuple(float(c) + start for c in corner)))
         worst = max(worst, float(np.abs((m @ np.r_[local, 1.0])[:3] - want).max()))
     R["rotated_corner_error"] = worst
     del g
