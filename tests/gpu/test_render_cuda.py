@@ -262,3 +262,24 @@ def test_set_spacing_on_the_card_equals_a_volume_of_that_spacing(vols, filt):
         want, _, _ = hyvol.Renderer(scaled, tf, method, backend="cuda", filter=filt).render(cam)
         assert want[..., 3].max() > 0.3
         assert np.abs(got - want).max() <= 1e-5, method
+
+
+@pytest.mark.parametrize("method", ["hybrid-pc", "naive"])
+def test_a_sequence_on_the_card_renders_each_frame_as_its_own_file(tmp_path, method):
+    """One renderer for every frame (Renderer.set_source, buffers reused) gives each file's
+    own picture, frames of other sizes included."""
+    from hyvol import sequence
+    base = hyvol.generate.nbody(64, seed=7).data
+    frames = [np.roll(base, 5 * k, axis=2) for k in range(3)] + [base[:, :40, :50].copy()]
+    paths = []
+    for k, data in enumerate(frames, start=1):
+        paths.append(str(tmp_path / f"f_{k:04d}.npy"))
+        np.save(paths[-1], data)
+    first = hyvol.load(paths[0])
+    tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
+    cam = Camera.orbit(first, width=96, height=80)
+    got = [rgba for _, rgba, _, _ in sequence.render_frames(paths, cam, tf, method, backend="cuda")]
+    for path, rgba in zip(paths, got):
+        one, _, _ = hyvol.render(hyvol.load(path), tf, cam, method=method, backend="cuda")
+        assert np.array_equal(rgba, one)
+    assert not np.array_equal(got[0], got[1])
