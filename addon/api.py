@@ -65,7 +65,7 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
         seq, first, count = run
         path = source = seq.path(first)
     if kind == "VDB" and not grid and path.lower().endswith(".vdb"):
-        grid = first_float_grid(path)
+        grid = default_grid(path)
     vol = hyvol.load(path, dims=dims, dtype=dtype, spacing=spacing, grid=grid)
     obj = _new_volume_object(context, name or vol.name or "HyVol", vol, parent, hscene.placement_matrix(kind, vol))
     s = obj.hyvol
@@ -137,17 +137,15 @@ def _file_datablock(source, relative, context) -> bpy.types.Volume:
     return data
 
 
-def first_float_grid(path) -> str:
-    """The name of the first float grid of a VDB file (the one loaded by default)."""
-    floats = float_grids(path)
-    if not floats:
-        have = ", ".join(f"{n} ({k})" for n, k in vdb.grids(path)) or "no grids"
-        raise hyvol.errors.VolumeError(f"VDB file {path} has no float grid to render (it holds {have})")
-    return floats[0]
+def default_grid(path) -> str:
+    """The grid of a VDB file read by default: the first float grid, else the first that
+    converts (integers to float, vectors to their length)."""
+    return vdb.default_grid(path)
 
 
-def float_grids(path) -> list[str]:
-    return [n for n, k in vdb.grids(path) if k in vdb.FLOAT_TYPES]
+def readable_grids(path) -> list[tuple[str, str]]:
+    """``(name, value type)`` of the grids of a VDB file that hyvol renders or converts."""
+    return [(n, k) for n, k in vdb.grids(path) if k in vdb.FLOAT_TYPES or k in vdb.CONVERTED]
 
 
 def _new_volume_object(context, name, vol, parent, placement):

@@ -84,12 +84,12 @@ def _grid_items(self, context):
     path = bpy.path.abspath(self.filepath)
     stamp = (path, os.path.getmtime(path)) if os.path.isfile(path) else (path, None)
     if stamp not in _GRID_ITEMS:
-        why = "this file holds no float grid hyvol can render"
+        why = "this file holds no grid hyvol can render"
         try:
-            floats = api.float_grids(path) if stamp[1] is not None else []
+            found = api.readable_grids(path) if stamp[1] is not None and path.lower().endswith(".vdb") else []
         except hyvol.HyvolError as e:
-            floats, why = [], str(e)
-        _GRID_ITEMS[stamp] = [(g, g, f"float grid {g!r}") for g in floats] or [(_NO_GRID, "No Float Grids", why)]
+            found, why = [], str(e)
+        _GRID_ITEMS[stamp] = [(g, g, f"{kind} grid {g!r}") for g, kind in found] or [(_NO_GRID, "No Grids", why)]
     return _GRID_ITEMS[stamp]
 
 
@@ -104,7 +104,8 @@ class HYVOL_OT_import_vdb(_FileImport, bpy.types.Operator):
     files: bpy.props.CollectionProperty(type=bpy.types.OperatorFileListElement, options={"HIDDEN", "SKIP_SAVE"})
     directory: bpy.props.StringProperty(subtype="DIR_PATH", options={"HIDDEN", "SKIP_SAVE"})
     grid: bpy.props.EnumProperty(name="Grid", items=_grid_items,
-                                 description="The float grid to read (the file's float grids)")
+                                 description="The grid to read (float grids as they are, integer grids as float, "
+                                             "vector grids as their length)")
     use_sequence: bpy.props.BoolProperty(
         name="Sequence", default=False,
         description="Play the numbered files beside this one (smoke_0001.vdb, smoke_0002.vdb, ...) as an "

@@ -86,6 +86,11 @@ def grids(path) -> list[tuple[str, str]]:
     return [(g.name, g.valueTypeName) for g in _read_metadata(ov, path)]
 
 
+def default_grid(path) -> str:
+    """The grid ``load`` reads when none is named, or a VolumeError naming what the file holds."""
+    return _pick(path, [(g.name, g.valueTypeName) for g in _read_metadata(openvdb_module(), path)], None)
+
+
 def _pick(path, listing, grid):
     floats = [name for name, kind in listing if kind in FLOAT_TYPES]
     readable = floats + [name for name, kind in listing if kind in CONVERTED]

@@ -32,7 +32,9 @@ def test_import_vdb_and_from_volume_object(blender, ops):
     s = ops["smoke"]
     assert s["grid"] == "density"
     assert s["dims"] == [111, 222, 112]               # active bbox (1,2,1)-(111,223,112)
-    assert np.allclose(s["location"], s["origin"], atol=1e-6)
+    # placed where this Blender draws the file's voxels: [i - 0.5, i + 0.5] (5.x), [i, i + 1] (4.x)
+    half = 0.5 * np.array(s["spacing"]) if blender.version < (5, 0) else 0.0
+    assert np.allclose(s["location"], np.array(s["origin"]) + half, atol=1e-6)
     f = ops["from_volume"]
     assert f["parent"] == "Smoke" and f["is_volume"]
     assert f["matrix_error"] < 1e-5                    # follows the Blender volume object
@@ -89,7 +91,7 @@ def test_transfer_function_ramp_round_trips(ops):
 
 @pytest.mark.parametrize("case, words", [
     ("raw_wrong_size", "16777216 bytes"), ("raw_missing", "not found"), ("raw_directory", "directory"),
-    ("vdb_no_float_grid", "no float grid"), ("vdb_missing", "not found"), ("vdb_unreadable", "not an OpenVDB file"),
+    ("vdb_no_float_grid", "no grid hyvol can render"), ("vdb_missing", "not found"), ("vdb_unreadable", "not an OpenVDB file"),
     ("from_volume_not_a_volume", "Volume object"), ("stats_unwritable", "cannot write"),
     ("tf_malformed", "malformed")])
 def test_bad_input_cancels_with_an_error_and_changes_nothing(blender, ops, case, words):
@@ -114,5 +116,5 @@ def test_panels_draw_existing_properties_and_operators(ops):
     assert props == {"method", "step", "ert", "filter", "device"}
     assert ["operator", "hyvol.export_stats"] in p["HYVOL_PT_stats"]
     assert ["label", "Leaves"] in p["HYVOL_PT_stats"] and ["label", "Build Time"] in p["HYVOL_PT_stats"]
-    assert {x[1] for x in p["preferences"]} == {"device", "cache_mib"}
+    assert {x[1] for x in p["preferences"]} == {"device", "cache_mib", "max_memory_mib"}
     assert p["render_poll"] is True

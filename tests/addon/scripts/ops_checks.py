@@ -63,11 +63,10 @@ else:
     R["smoke"] = {"grid": smoke.hyvol.grid, "dims": list(smoke.hyvol.dims), "location": list(smoke.location),
                   "origin": list(sv.origin), "spacing": list(smoke.hyvol.spacing)}
     openvdb = _boot.openvdb_module()
-    vec = openvdb.Vec3SGrid()
-    vec.name = "velocity"
-    vec.copyFromArray(np.ones((4, 4, 4, 3), np.float32))
-    novdb = W / "vectors.vdb"
-    openvdb.write(str(novdb), grids=[vec])
+    pts = openvdb.PointDataGrid()          # points, no values on voxels: nothing to render
+    pts.name = "points"
+    novdb = W / "points.vdb"
+    openvdb.write(str(novdb), grids=[pts])
     failed("vdb_no_float_grid", lambda: ops.import_vdb(filepath=str(novdb)))
     failed("vdb_missing", lambda: ops.import_vdb(filepath=str(W / "missing.vdb")))
     garbage = W / "garbage.vdb"
@@ -84,7 +83,7 @@ else:
     ops.from_volume_object()
     fv = bpy.context.active_object
     bpy.context.view_layer.update()
-    want = vobj.matrix_world @ mathutils.Matrix.Translation(sv.origin)
+    want = vobj.matrix_world @ mathutils.Matrix.Translation(tuple(smoke.location))   # as this Blender places it
     R["from_volume"] = {"parent": fv.parent.name if fv.parent else None, "is_volume": fv.hyvol.is_volume,
                         "shares_datablock": fv.hyvol.source_file == vdata,
                         "matrix_error": max(abs(a - b) for ra, rb in zip(fv.matrix_world, want) for a, b in zip(ra, rb))}
