@@ -150,7 +150,8 @@ def placement(index_to_world, lo, path, name):
         raise VolumeError(f"VDB grid {name!r} of {path} has a transform that shears its voxels: hyvol places "
                           "volumes by spacing and rotation only; resample the grid without shear")
     origin = o + cols @ (np.asarray(lo, dtype=np.float64) - 0.5)
-    return tuple(spacing.tolist()), tuple(origin.tolist()), tuple(map(tuple, rot.tolist()))
+    turned = None if np.allclose(rot, np.eye(3), rtol=0, atol=1e-12) else tuple(map(tuple, rot.tolist()))
+    return tuple(spacing.tolist()), tuple(origin.tolist()), turned
 
 
 def load(path, grid: str | None = None, spacing=None) -> Volume:
