@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BudgetError, VolumeError
+from .errors import VolumeError
 from .volume import Volume
 
 SEGMENT_MAGIC = (b"NanoVDB0", b"NanoVDB2")
@@ -323,13 +323,8 @@ def _read_grid(f, size, g: GridInfo):
 
 
 def _check_budget(path, name, dims, itemsize):
-    from .limits import budget
-    need = int(np.prod(dims, dtype=object)) * itemsize
-    have = budget.host_bytes()
-    if need > have:
-        raise BudgetError(f"NanoVDB grid {name!r} of {path} spans {'x'.join(map(str, dims))} voxels: as a dense box "
-                          f"it needs {need / 2**30:.3g} GiB, more than the budget of {have / 2**30:.3g} GiB "
-                          "(raise it with --max-memory or hyvol.limits.budget.max_host_bytes)")
+    from .limits import check_box
+    check_box(f"NanoVDB grid {name!r} of {path}", dims, itemsize)
 
 
 _kernels = None

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import importlib
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -109,14 +110,68 @@ def _pick(path, listing, grid):
 
 
 def _check_budget(path, name, dims, itemsize):
-    from .limits import budget
-    from .errors import BudgetError
-    need = int(np.prod(dims, dtype=object)) * itemsize
-    have = budget.host_bytes()
-    if need > have:
-        raise BudgetError(f"VDB grid {name!r} of {path} spans {'x'.join(map(str, dims))} voxels: as a dense box it "
-                          f"needs {need / 2**30:.3g} GiB, more than the budget of {have / 2**30:.3g} GiB "
-                          "(raise it with --max-memory or hyvol.limits.budget.max_host_bytes)")
+    from .limits import check_box
+    check_box(f"VDB grid {name!r} of {path}", dims, itemsize)
+
+
+@dataclass(eq=False)
+class OpenGrid:
+    """A grid read and checked: the OpenVDB grid, its box and how it is placed."""
+    grid: object
+    name: str
+    kind: str                 # the value type's name
+    lo: tuple                 # the active bounding box's first index
+    dims: tuple               # (nx, ny, nz)
+    spacing: tuple
+    origin: tuple
+    rotation: tuple | None
+    grid_class: str
+
+
+def open_grid(path, grid: str | None = None, dense: bool = True) -> OpenGrid:
+    """Grid ``grid`` (default: the first float grid, else the first that converts) read and
+    checked: the file's frame before OpenVDB reads it, its voxel count against the file's,
+    its transform. With ``dense`` the box is checked against the memory budget, from the
+    file's own bounding box before the read and from the grid's after it."""
+    from . import vdb_file
+    ov = openvdb_module()
+    listing = [(g.name, g.valueTypeName) for g in _read_metadata(ov, path)]
+    name = _pick(path, listing, grid)
+    kind = dict(listing)[name]
+    info = next((g for g in vdb_file.check(path) if g.name == name), None)
+    lo_hi = (vdb_file.stat(info, "file_bbox_min"), vdb_file.stat(info, "file_bbox_max")) if info else (None, None)
+    if dense and None not in lo_hi:      # the file's own bounding box: the memory is known before reading
+        _check_budget(path, name, tuple(b - a + 1 for a, b in zip(*lo_hi)), _bytes_per_voxel(kind))
+    try:
+        g = ov.read(str(path), name)
+    except MemoryError:
+        raise VolumeError(f"VDB grid {name!r} of {path} does not fit in memory (or the file is damaged)") from None
+    except Exception as e:
+        raise VolumeError(f"cannot read grid {name!r} of {path}: {_first_line(e)}") from None
+    listed = vdb_file.stat(info, "file_voxel_count") if info else None
+    if listed is not None and g.activeVoxelCount() != listed:
+        raise VolumeError(f"VDB file {path} is damaged or truncated: grid {name!r} read {g.activeVoxelCount()} "
+                          f"active voxels of the {listed} the file lists")
+    if g.activeVoxelCount() == 0:
+        raise VolumeError(f"VDB grid {name!r} in {path} has no active voxels")
+    if not _attr(g.transform.isLinear):
+        raise VolumeError(f"VDB grid {name!r} of {path} has a non-linear (frustum) transform: hyvol places "
+                          "volumes by spacing and rotation only; resample the grid to a linear transform")
+    lo, hi = g.evalActiveVoxelBoundingBox()
+    dims = tuple(int(b) - int(a) + 1 for a, b in zip(lo, hi))
+    if dense:
+        _check_budget(path, name, dims, _bytes_per_voxel(kind))
+    spacing, origin, rotation = placement(g.transform.indexToWorld, lo, path, name)
+    grid_class = {"fog volume": "fog", "level set": "level set"}.get(_class_name(g.gridClass), "")
+    return OpenGrid(g, name, kind, tuple(int(a) for a in lo), dims, spacing, origin, rotation, grid_class)
+
+
+def dense_values(o: OpenGrid) -> np.ndarray:
+    """The grid's converted values over its box, ``[i, j, k]``."""
+    arr = _dense(o.grid, o.kind, o.dims, o.lo)
+    if o.grid_class == "level set":
+        arr = level_set_density(arr, float(o.grid.background))
+    return arr
 
 
 def level_set_density(phi: np.ndarray, background: float) -> np.ndarray:
@@ -162,43 +217,13 @@ def load(path, grid: str | None = None, spacing=None) -> Volume:
     integer grids become float32, vector grids their length. The grid's transform gives the
     spacing, the origin and a rotation.
     """
-    from . import vdb_file
-    ov = openvdb_module()
-    listing = [(g.name, g.valueTypeName) for g in _read_metadata(ov, path)]
-    name = _pick(path, listing, grid)
-    kind = dict(listing)[name]
-    info = next((g for g in vdb_file.check(path) if g.name == name), None)
-    itemsize = _bytes_per_voxel(kind)
-    lo_hi = (vdb_file.stat(info, "file_bbox_min"), vdb_file.stat(info, "file_bbox_max")) if info else (None, None)
-    if None not in lo_hi:      # the file's own bounding box: the memory is known before reading
-        _check_budget(path, name, tuple(b - a + 1 for a, b in zip(*lo_hi)), itemsize)
-    try:
-        g = ov.read(str(path), name)
-    except MemoryError:
-        raise VolumeError(f"VDB grid {name!r} of {path} does not fit in memory (or the file is damaged)") from None
-    except Exception as e:
-        raise VolumeError(f"cannot read grid {name!r} of {path}: {_first_line(e)}") from None
-    listed = vdb_file.stat(info, "file_voxel_count") if info else None
-    if listed is not None and g.activeVoxelCount() != listed:
-        raise VolumeError(f"VDB file {path} is damaged or truncated: grid {name!r} read {g.activeVoxelCount()} "
-                          f"active voxels of the {listed} the file lists")
-    if g.activeVoxelCount() == 0:
-        raise VolumeError(f"VDB grid {name!r} in {path} has no active voxels")
-    if not _attr(g.transform.isLinear):
-        raise VolumeError(f"VDB grid {name!r} of {path} has a non-linear (frustum) transform: hyvol places "
-                          "volumes by spacing and rotation only; resample the grid to a linear transform")
-    lo, hi = g.evalActiveVoxelBoundingBox()
-    dims = tuple(int(b) - int(a) + 1 for a, b in zip(lo, hi))
-    _check_budget(path, name, dims, itemsize)
-    voxel, origin, rotation = placement(g.transform.indexToWorld, lo, path, name)
-    grid_class = {"fog volume": "fog", "level set": "level set"}.get(_class_name(g.gridClass), "")
-    arr = _dense(g, kind, dims, lo)
-    if grid_class == "level set":
-        arr = level_set_density(arr, float(g.background))
-    del g  # drop OpenVDB objects now: ones left at exit make nanobind print leak warnings
+    o = open_grid(path, grid)
+    arr = dense_values(o)
+    o.grid = None  # drop OpenVDB objects now: ones left at exit make nanobind print leak warnings
+    name = o.name
     stem = os.path.splitext(os.path.basename(str(path)))[0]
-    return Volume(np.ascontiguousarray(arr.transpose(2, 1, 0)), spacing=spacing or voxel, origin=origin,
-                  source=str(path), name=f"{stem}:{name}", grid_class=grid_class, rotation=rotation)
+    return Volume(np.ascontiguousarray(arr.transpose(2, 1, 0)), spacing=spacing or o.spacing, origin=o.origin,
+                  source=str(path), name=f"{stem}:{name}", grid_class=o.grid_class, rotation=o.rotation)
 
 
 def _bytes_per_voxel(kind: str) -> int:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import vdb
-from .errors import BudgetError, VolumeError
+from .errors import BudgetError
 
 BRICK = 8
 
@@ -83,41 +83,17 @@ def read(path, grid: str | None = None, via: str = "auto") -> GridBricks:
     grid holds), ``"box"`` reads the dense box and cuts it (fast where the box is small),
     ``"auto"`` takes the box up to ``DENSE_SHARE`` of the memory budget. Both give the same.
     """
-    from . import vdb_file
     from .limits import budget
-    ov = vdb.openvdb_module()
-    listing = [(m.name, m.valueTypeName) for m in vdb._read_metadata(ov, path)]
-    name = vdb._pick(path, listing, grid)
-    kind = dict(listing)[name]
-    info = next((i for i in vdb_file.check(path) if i.name == name), None)
-    try:
-        g = ov.read(str(path), name)
-    except MemoryError:
-        raise VolumeError(f"VDB grid {name!r} of {path} does not fit in memory (or the file is damaged)") from None
-    except Exception as e:
-        raise VolumeError(f"cannot read grid {name!r} of {path}: {vdb._first_line(e)}") from None
-    listed = vdb_file.stat(info, "file_voxel_count") if info else None
-    if listed is not None and g.activeVoxelCount() != listed:
-        raise VolumeError(f"VDB file {path} is damaged or truncated: grid {name!r} read {g.activeVoxelCount()} "
-                          f"active voxels of the {listed} the file lists")
-    if g.activeVoxelCount() == 0:
-        raise VolumeError(f"VDB grid {name!r} in {path} has no active voxels")
-    if not vdb._attr(g.transform.isLinear):
-        raise VolumeError(f"VDB grid {name!r} of {path} has a non-linear (frustum) transform: hyvol places "
-                          "volumes by spacing and rotation only; resample the grid to a linear transform")
-    lo, hi = g.evalActiveVoxelBoundingBox()
-    dims = tuple(int(b) - int(a) + 1 for a, b in zip(lo, hi))
-    spacing, origin, rotation = vdb.placement(g.transform.indexToWorld, lo, path, name)
-    grid_class = {"fog volume": "fog", "level set": "level set"}.get(vdb._class_name(g.gridClass), "")
+    o = vdb.open_grid(path, grid, dense=False)
+    g, name, kind, lo, dims = o.grid, o.name, o.kind, o.lo, o.dims
+    spacing, origin, rotation, grid_class = o.spacing, o.origin, o.rotation, o.grid_class
     bg_raw = g.background
     background = _converted_background(bg_raw, kind, grid_class)
     box_bytes = int(np.prod(dims, dtype=object)) * vdb._bytes_per_voxel(kind)
     if via == "box" or (via == "auto" and box_bytes <= DENSE_SHARE * budget.host_bytes()):
         vdb._check_budget(path, name, dims, vdb._bytes_per_voxel(kind))
-        arr = vdb._dense(g, kind, dims, lo)
-        if grid_class == "level set":
-            arr = vdb.level_set_density(arr, float(bg_raw))
-        del g
+        arr = vdb.dense_values(o)
+        o.grid = g = None
         coords_a, values = cut(np.ascontiguousarray(arr.transpose(2, 1, 0)), background)
         return _result(path, name, dims, coords_a, values, background, spacing, origin, rotation, grid_class)
     coords = sorted(_candidates(g, lo, bg_raw), key=lambda c: (c[2], c[1], c[0]))
@@ -140,7 +116,7 @@ def read(path, grid: str | None = None, via: str = "auto") -> GridBricks:
     mask = _differs_inside(values, coords_a, dims, background)
     _clamp_high_edges(values, coords_a, dims)
     values, coords_a = values[mask], coords_a[mask]
-    del g
+    o.grid = g = None
     return _result(path, name, dims, coords_a, values, background, spacing, origin, rotation, grid_class)
 
 

@@ -3,6 +3,7 @@
 // the pre-classified occupancy bits derived from the partial SVTs.
 #include "bindings.h"
 #include "ndarray_out.h"
+#include "pool.h"
 #include "svt.h"
 #include "volume_view.h"
 #include <algorithm>
@@ -51,9 +52,49 @@ void minmax_cells(const T *data, const int n[3], int cell, const int g[3], float
     }
 }
 
+// The same ranges from a brick pool, one gathered window per cell: min and max do not depend
+// on the order the voxels are read in, and the window's clamped duplicates are voxels it holds
+// anyway. A window that meets no stored brick is the background alone.
+template <class T>
+void minmax_cells(const PoolWindows<T> &pool, int cell, const int g[3], float *out) {
+    const int rows = g[1] * g[2];
+    const float bg_lo = down(double(pool.background)), bg_hi = up(double(pool.background));
+#pragma omp parallel
+    {
+        typename PoolWindows<T>::Scratch s;
+        const int w[3] = {cell + 2, cell + 2, cell + 2};
+        std::vector<T> win(size_t(w[0]) * w[1] * w[2]);
+#pragma omp for schedule(dynamic, 1)
+        for (int r = 0; r < rows; ++r)
+            for (int cx = 0; cx < g[0]; ++cx) {
+                const int lo[3] = {cx * cell - 1, (r % g[1]) * cell - 1, (r / g[1]) * cell - 1};
+                float *o = out + (size_t(r) * g[0] + cx) * 2;
+                if (!pool.gather(lo, w, s, win.data())) { o[0] = bg_lo; o[1] = bg_hi; continue; }
+                T a = win[0], b = win[0];
+                for (const T v : win) { a = std::min(a, v); b = std::max(b, v); }
+                o[0] = down(double(a));
+                o[1] = up(double(b));
+            }
+    }
+}
+
 }  // namespace
 
 void export_grid(nb::module_ &m) {
+    m.def("cell_minmax",
+          [](const BrickPool &pool, int cell) {
+              if (cell < 1) throw std::invalid_argument("cell size must be positive");
+              const int *n = pool.dims();
+              int g[3];
+              for (int a = 0; a < 3; ++a) g[a] = (n[a] + cell - 1) / cell;
+              std::vector<float> out(size_t(g[0]) * g[1] * g[2] * 2);
+              {
+                  nb::gil_scoped_release release;
+                  pool.with_windows([&](const auto &w) { minmax_cells(w, cell, g, out.data()); });
+              }
+              return to_numpy(std::move(out), {size_t(g[2]), size_t(g[1]), size_t(g[0]), 2});
+          },
+          nb::arg("volume"), nb::arg("cell") = 16, "The same grid from a BrickPool of the volume.");
     m.def("cell_minmax",
           [](VolumeArray vol, int cell) {
               if (cell < 1) throw std::invalid_argument("cell size must be positive");

@@ -4,6 +4,7 @@ NB_MODULE(_core, m) {
     m.doc() = "hyvol's native core: classification, partial SVTs, k-d trees and grids";
     hyvol::export_runtime(m);
     hyvol::export_classify(m);
+    hyvol::export_pool(m);
     hyvol::export_svt(m);
     hyvol::export_kdtree(m);
     hyvol::export_grid(m);

@@ -1,5 +1,6 @@
 #include "svt.h"
 #include "bindings.h"
+#include "pool.h"
 #include "ndarray_out.h"
 #include <algorithm>
 #include <array>
@@ -65,53 +66,91 @@ struct Scratch {
 // `range` holds the keys' min and max over the apron: known from an earlier pass over the same
 // volume (then a brick whose range is empty under this TF is not read at all), or -1 and
 // filled in here.
-template <class T, class K, class KeyF>
-int64_t classify_brick(const T *data, const int n[3], const int b[3], KeyF key, const Classifier &c,
-                       Scratch<K> &s, uint8_t *occ, Box &tight, int32_t range[2]) {
-    tight = Box::empty();
-    if (range[0] >= 0 && !c.range_nonempty(range[0], range[1])) return 0;
-    int xs[A];
-    const int x0 = b[0] * C - 1;
-    const bool interior = x0 >= 0 && x0 + A <= n[0];
-    for (int i = 0; i < A; ++i) xs[i] = std::clamp(x0 + i, 0, n[0] - 1);
-    auto rows = [&](auto &&f) {
+// Where classify_brick reads a brick's apron window (voxels 32 b - 1 .. 32 b + 32 per axis,
+// clamped): load() prepares it, false meaning it is all background (nothing to read); rows()
+// then calls f(row, xs, at) per window row (z, y), whose voxel x is row[xs ? xs[x] : x].
+template <class T>
+struct DenseSource {
+    using Value = T;
+    struct Window {};
+    const T *data;
+    int n_[3];
+    const int *n() const { return n_; }
+    T background() const { return T(); }
+    bool load(const int[3], Window &) const { return true; }
+    template <class F>
+    void rows(const int b[3], const Window &, F &&f) const {
+        const int *n = n_;
+        int xs[A];
+        const int x0 = b[0] * C - 1;
+        const bool interior = x0 >= 0 && x0 + A <= n[0];
+        for (int i = 0; i < A; ++i) xs[i] = std::clamp(x0 + i, 0, n[0] - 1);
         for (int z = 0; z < A; ++z) {
             const size_t gz = size_t(std::clamp(b[2] * C - 1 + z, 0, n[2] - 1));
             for (int y = 0; y < A; ++y) {
                 const size_t gy = size_t(std::clamp(b[1] * C - 1 + y, 0, n[1] - 1));
-                f(data + (gz * n[1] + gy) * n[0], (z * A + y) * A);
+                const T *row = data + (gz * n[1] + gy) * n[0];
+                if (interior) f(row + x0, nullptr, (z * A + y) * A);
+                else f(row, xs, (z * A + y) * A);
             }
         }
+    }
+};
+
+// A brick pool: the window is gathered once per brick from the 8^3 bricks it overlaps (missing
+// ones read the background), or not at all when it meets no stored brick.
+template <class T>
+struct PoolSource {
+    using Value = T;
+    struct Window {
+        typename PoolWindows<T>::Scratch scratch;
+        std::vector<T> v = std::vector<T>(A * A * A);
     };
+    PoolWindows<T> pool;
+    const int *n() const { return pool.table.n; }
+    T background() const { return pool.background; }
+    bool load(const int b[3], Window &w) const {
+        const int lo[3] = {b[0] * C - 1, b[1] * C - 1, b[2] * C - 1}, size[3] = {A, A, A};
+        return pool.gather(lo, size, w.scratch, w.v.data());
+    }
+    template <class F>
+    void rows(const int[3], const Window &w, F &&f) const {
+        for (int r = 0; r < A * A; ++r) f(w.v.data() + r * A, nullptr, r * A);
+    }
+};
+
+template <class Src, class K, class KeyF>
+int64_t classify_brick(const Src &src, typename Src::Window &win, const int b[3], KeyF key, const Classifier &c,
+                       Scratch<K> &s, uint8_t *occ, Box &tight, int32_t range[2]) {
+    using T = typename Src::Value;
+    tight = Box::empty();
+    if (range[0] >= 0 && !c.range_nonempty(range[0], range[1])) return 0;
+    const int *n = src.n();
+    // A window that meets no stored brick holds one key, the background's: nothing to read.
+    const bool stored = src.load(b, win);
+    const K kbg = stored ? K(0) : K(key(src.background()));
+    auto rows = [&](auto &&f) { src.rows(b, win, f); };
     if (range[0] < 0) {
         // First pass over this volume: the apron's key range, read straight from the volume
         // (most bricks of a sparse volume end here).
         K kmin = std::numeric_limits<K>::max(), kmax = 0;
-        rows([&](const T *row, int) {
-            K lo = kmin, hi = kmax;
-            if (interior) {
-                const T *src = row + x0;
-                for (int x = 0; x < A; ++x) { K k = key(src[x]); lo = std::min(lo, k); hi = std::max(hi, k); }
-            } else {
-                for (int x = 0; x < A; ++x) { K k = key(row[xs[x]]); lo = std::min(lo, k); hi = std::max(hi, k); }
-            }
-            kmin = lo;
-            kmax = hi;
-        });
+        if (!stored) kmin = kmax = kbg;
+        else
+            rows([&](const T *row, const int *xs, int) {
+                K lo = kmin, hi = kmax;
+                if (!xs) {
+                    for (int x = 0; x < A; ++x) { K k = key(row[x]); lo = std::min(lo, k); hi = std::max(hi, k); }
+                } else {
+                    for (int x = 0; x < A; ++x) { K k = key(row[xs[x]]); lo = std::min(lo, k); hi = std::max(hi, k); }
+                }
+                kmin = lo;
+                kmax = hi;
+            });
         range[0] = kmin;
         range[1] = kmax;
         if (!c.range_nonempty(kmin, kmax)) return 0;  // the whole apron's range is empty
     }
     const K kmin = K(range[0]), kmax = K(range[1]);
-    rows([&](const T *row, int at) {
-        K *dst = &s.mn[at];
-        if (interior) {
-            const T *src = row + x0;
-            for (int x = 0; x < A; ++x) dst[x] = key(src[x]);
-        } else {
-            for (int x = 0; x < A; ++x) dst[x] = key(row[xs[x]]);
-        }
-    });
     // Which of the TF's non-zero runs the brick's values can reach decides how much work a
     // dual cell needs: none when the brick's whole range is non-empty, only the max of its 8
     // voxels under a threshold, min and max compares for a few runs (all vectorise), the
@@ -130,6 +169,17 @@ int64_t classify_brick(const T *data, const int n[3], const int b[3], KeyF key, 
     if (!need_min && !need_max) {
         std::fill(s.d.begin(), s.d.end(), uint8_t(1));
     } else {
+        // The keys are read only here: a brick whose whole range is non-empty needs none.
+        if (!stored) std::fill(s.mn.begin(), s.mn.end(), kbg);
+        else
+            rows([&](const T *row, const int *xs, int at) {
+                K *dst = &s.mn[at];
+                if (!xs) {
+                    for (int x = 0; x < A; ++x) dst[x] = key(row[x]);
+                } else {
+                    for (int x = 0; x < A; ++x) dst[x] = key(row[xs[x]]);
+                }
+            });
         if (need_max) std::copy(s.mn.begin(), s.mn.end(), s.mx.begin());
         // In-place passes: each writes index i from i and i + stride, read before they change.
         auto pass = [](K *__restrict v, int nz, int ny, int nx, int stride, bool is_min) {
@@ -307,49 +357,51 @@ void build_svt(const uint32_t *m, uint16_t *s) {
 
 // Runs f(brick index, brick coords, count, occ, tight) over every brick in parallel, with the
 // key function that suits the voxel type.
-template <class F>
-void for_each_brick(const VolumeView &vol, VoxelType type, const Classifier &c, const int bd[3],
-                    int32_t *ranges, F &&f) {
+template <class Src, class F>
+void for_each_brick(const Src &src, const Classifier &c, const int bd[3], int32_t *ranges, F &&f) {
+    using T = typename Src::Value;
     const int nb_ = bd[0] * bd[1] * bd[2];
-    auto run = [&](auto *data, auto keyf, auto ktag) {
+    auto run = [&](auto keyf, auto ktag) {
         using K = decltype(ktag);
 #pragma omp parallel
         {
             Scratch<K> s;
+            typename Src::Window win;
             std::vector<uint8_t> occ(C * C * C);
 #pragma omp for schedule(dynamic, 4)
             for (int i = 0; i < nb_; ++i) {
                 int b[3] = {i % bd[0], (i / bd[0]) % bd[1], i / (bd[0] * bd[1])};
                 auto t0 = Clock::now();
                 Box tight;
-                int64_t count = classify_brick(data, vol.n, b, keyf, c, s, occ.data(), tight, ranges + 2 * i);
+                int64_t count = classify_brick(src, win, b, keyf, c, s, occ.data(), tight, ranges + 2 * i);
                 f(i, b, count, occ.data(), tight, ms_since(t0));
             }
         }
     };
-    switch (type) {
-        case VoxelType::u8:
-            run(static_cast<const uint8_t *>(vol.data), [](uint8_t v) { return v; }, uint8_t());
-            break;
-        case VoxelType::u16:
-            run(static_cast<const uint16_t *>(vol.data), [](uint16_t v) { return v; }, uint16_t());
-            break;
-        case VoxelType::i16:
-            run(static_cast<const int16_t *>(vol.data), [](int16_t v) { return uint16_t(int(v) + 32768); }, uint16_t());
-            break;
-        case VoxelType::f32:
-            run(static_cast<const float *>(vol.data), [&c](float v) { return uint16_t(c.float_key(v)); }, uint16_t());
-            break;
-        default:
-            run(static_cast<const double *>(vol.data), [&c](double v) { return uint16_t(c.float_key(v)); }, uint16_t());
-            break;
-    }
+    if constexpr (std::is_same_v<T, uint8_t>) run([](uint8_t v) { return v; }, uint8_t());
+    else if constexpr (std::is_same_v<T, uint16_t>) run([](uint16_t v) { return v; }, uint16_t());
+    else if constexpr (std::is_same_v<T, int16_t>) run([](int16_t v) { return uint16_t(int(v) + 32768); }, uint16_t());
+    else run([&c](T v) { return uint16_t(c.float_key(v)); }, uint16_t());
+}
+
+template <class F>
+void with_source(const VolumeView &vol, VoxelType type, F &&f) {
+    with_voxels(type, vol.data, [&](auto *p) {
+        using T = std::remove_const_t<std::remove_pointer_t<decltype(p)>>;
+        f(DenseSource<T>{p, {vol.n[0], vol.n[1], vol.n[2]}});
+    });
+}
+
+template <class F>
+void with_source(const BrickPool &pool, F &&f) {
+    pool.with_windows([&](auto w) { f(PoolSource<typename decltype(w)::Value>{w}); });
 }
 
 }  // namespace
 
-BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, std::vector<int32_t> key_ranges) {
-    for (int a = 0; a < 3; ++a) { n_[a] = vol.n[a]; bd_[a] = (vol.n[a] + C - 1) / C; }
+template <class Src>
+void BrickSet::build(const Src &src, const Classifier &c, std::vector<int32_t> key_ranges) {
+    for (int a = 0; a < 3; ++a) { n_[a] = src.n()[a]; bd_[a] = (n_[a] + C - 1) / C; }
     const int nb_ = bd_[0] * bd_[1] * bd_[2];
     if (key_ranges.size() == size_t(2 * nb_)) key_ranges_ = std::move(key_ranges);
     else key_ranges_.assign(2 * size_t(nb_), -1);
@@ -363,8 +415,8 @@ BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, s
     std::vector<double> t_class(threads, 0.0), t_svt(threads, 0.0);
     auto t0 = Clock::now();
     if (!c.all_empty()) {
-        for_each_brick(vol, type, c, bd_, key_ranges_.data(), [&](int i, const int b[3], int64_t count, const uint8_t *occ,
-                                              const Box &tight, double ms) {
+        for_each_brick(src, c, bd_, key_ranges_.data(), [&](int i, const int b[3], int64_t count, const uint8_t *occ,
+                                                            const Box &tight, double ms) {
             const int tid = omp_get_thread_num();
             t_class[tid] += ms;
             counts[i] = count;
@@ -394,26 +446,48 @@ BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, s
     for (auto k : counts) total_ += k;
 }
 
+BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, std::vector<int32_t> key_ranges) {
+    with_source(vol, type, [&](const auto &src) { build(src, c, std::move(key_ranges)); });
+}
+
+BrickSet::BrickSet(const BrickPool &pool, const Classifier &c, std::vector<int32_t> key_ranges) {
+    with_source(pool, [&](const auto &src) { build(src, c, std::move(key_ranges)); });
+}
+
 BrickSet::~BrickSet() { TablePool::get().give(svt_); }
 
-BuildTimes BrickSet::mask(const VolumeView &vol, VoxelType type, const Classifier &c, uint8_t *out) {
+template <class Src>
+BuildTimes BrickSet::mask_of(const Src &src, const Classifier &c, uint8_t *out) {
+    const int *n = src.n();
     int bd[3];
-    for (int a = 0; a < 3; ++a) bd[a] = (vol.n[a] + C - 1) / C;
+    for (int a = 0; a < 3; ++a) bd[a] = (n[a] + C - 1) / C;
     auto t0 = Clock::now();
-    const size_t nx = vol.n[0], ny = vol.n[1];
+    const size_t nx = n[0], ny = n[1];
     std::vector<int32_t> ranges(2 * size_t(bd[0]) * bd[1] * bd[2], -1);
-    for_each_brick(vol, type, c, bd, ranges.data(), [&](int, const int b[3], int64_t count, const uint8_t *occ, const Box &,
-                                         double) {
+    for_each_brick(src, c, bd, ranges.data(), [&](int, const int b[3], int64_t count, const uint8_t *occ, const Box &,
+                                                  double) {
         if (count == 0) return;
-        for (int z = 0; z < C && b[2] * C + z < vol.n[2]; ++z)
-            for (int y = 0; y < C && b[1] * C + y < vol.n[1]; ++y) {
-                const int w = std::min(C, vol.n[0] - b[0] * C);
+        for (int z = 0; z < C && b[2] * C + z < n[2]; ++z)
+            for (int y = 0; y < C && b[1] * C + y < n[1]; ++y) {
+                const int w = std::min(C, n[0] - b[0] * C);
                 std::copy(occ + (z * C + y) * C, occ + (z * C + y) * C + w,
                           out + (size_t(b[2] * C + z) * ny + (b[1] * C + y)) * nx + b[0] * C);
             }
     });
     BuildTimes t;
     t.wall_ms = t.classify_ms = ms_since(t0);
+    return t;
+}
+
+BuildTimes BrickSet::mask(const VolumeView &vol, VoxelType type, const Classifier &c, uint8_t *out) {
+    BuildTimes t;
+    with_source(vol, type, [&](const auto &src) { t = mask_of(src, c, out); });
+    return t;
+}
+
+BuildTimes BrickSet::mask(const BrickPool &pool, const Classifier &c, uint8_t *out) {
+    BuildTimes t;
+    with_source(pool, [&](const auto &src) { t = mask_of(src, c, out); });
     return t;
 }
 
@@ -602,6 +676,17 @@ void export_svt(nb::module_ &m) {
              },
              nb::arg("volume"), nb::arg("classifier"), nb::arg("key_ranges") = nb::none(),
              "key_ranges: the key_ranges of an earlier BrickSet of the same volume (skips empty bricks unread)")
+        .def("__init__",
+             [](BrickSet *self, const BrickPool &pool, const Classifier &c,
+                std::optional<nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>> ranges) {
+                 if (pool.type() != c.type()) throw std::invalid_argument("classifier was made for another voxel type");
+                 std::vector<int32_t> kr;
+                 if (ranges) kr.assign(ranges->data(), ranges->data() + ranges->size());
+                 nb::gil_scoped_release release;
+                 new (self) BrickSet(pool, c, std::move(kr));
+             },
+             nb::arg("volume"), nb::arg("classifier"), nb::arg("key_ranges") = nb::none(),
+             "The same BrickSet from a BrickPool of the volume (bit for bit equal to the dense build)")
         .def("key_ranges",
                      [](const BrickSet &b) {
                          std::vector<int32_t> r = b.key_ranges();
@@ -636,6 +721,18 @@ void export_svt(nb::module_ &m) {
               return to_numpy(std::move(out), {size_t(v.n[2]), size_t(v.n[1]), size_t(v.n[0])});
           },
           nb::arg("volume"), nb::arg("classifier"), "uint8 (nz, ny, nx): 1 for every non-empty voxel cell");
+    m.def("voxel_cell_mask",
+          [](const BrickPool &pool, const Classifier &c) {
+              if (pool.type() != c.type()) throw std::invalid_argument("classifier was made for another voxel type");
+              const int *n = pool.dims();
+              std::vector<uint8_t> out(size_t(n[0]) * n[1] * n[2], 0);
+              {
+                  nb::gil_scoped_release release;
+                  if (!c.all_empty()) BrickSet::mask(pool, c, out.data());
+              }
+              return to_numpy(std::move(out), {size_t(n[2]), size_t(n[1]), size_t(n[0])});
+          },
+          nb::arg("volume"), nb::arg("classifier"), "the same mask from a BrickPool of the volume");
 }
 
 }  // namespace hyvol

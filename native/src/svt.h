@@ -11,6 +11,8 @@
 
 namespace hyvol {
 
+class BrickPool;
+
 constexpr int kBrick = 32;
 
 enum BrickState : uint8_t { kEmpty = 0, kFull = 1, kMixed = 2 };
@@ -24,6 +26,8 @@ public:
     // key_ranges: per brick the min and max key over its apron from an earlier BrickSet of the
     // same volume (skips bricks that are empty under this TF without reading them), or empty.
     BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, std::vector<int32_t> key_ranges = {});
+    // The same set from the volume's brick pool: the apron windows are gathered from the pool.
+    BrickSet(const BrickPool &pool, const Classifier &c, std::vector<int32_t> key_ranges = {});
     ~BrickSet();
     BrickSet(const BrickSet &) = delete;
     BrickSet &operator=(const BrickSet &) = delete;
@@ -42,8 +46,14 @@ public:
 
     // Writes the voxel-cell occupancy of the whole volume (nz*ny*nx bytes), for tests and oracles.
     static BuildTimes mask(const VolumeView &vol, VoxelType type, const Classifier &c, uint8_t *out);
+    static BuildTimes mask(const BrickPool &pool, const Classifier &c, uint8_t *out);
 
 private:
+    // Src: where the voxels are read (svt.cpp: a dense array or a brick pool).
+    template <class Src>
+    void build(const Src &src, const Classifier &c, std::vector<int32_t> key_ranges);
+    template <class Src>
+    static BuildTimes mask_of(const Src &src, const Classifier &c, uint8_t *out);
     int brick_index(int bx, int by, int bz) const { return (bz * bd_[1] + by) * bd_[0] + bx; }
     int64_t count_in_brick(int b, const int lo[3], const int hi[3]) const;  // local coords
     Box tight_in_brick(int b, const Box &r) const;                            // r global, inside brick
