@@ -397,13 +397,17 @@ def test_a_vdb_whose_voxels_lie_far_apart_is_checked_against_the_budget(tmp_path
     acc.setValueOn((0, 0, 0), 1.0)
     acc.setValueOn((1289, 1289, 1289), 1.0)
     ov.write(str(tmp_path / "apart.vdb"), grids=[g])
-    rc, _, err = run_cli("info", tmp_path / "apart.vdb", "--max-memory", "1G")
+    rc, _, err = run_cli("info", tmp_path / "apart.vdb", "--max-memory", "1G", "--storage", "dense")
     assert rc == 2 and "1290x1290x1290 voxels" in one_line(err) and "budget" in err
+    rc, out, err = run_cli("info", tmp_path / "apart.vdb", "--max-memory", "1G")   # auto: read as its bricks
+    assert rc == 0 and "storage     sparse" in out, err
     far = ov.FloatGrid()
     far.name = "density"
     acc = far.getAccessor()
     acc.setValueOn((-2**31 + 1, 0, 0), 1.0)
     acc.setValueOn((2**31 - 2, 0, 0), 1.0)
     ov.write(str(tmp_path / "far.vdb"), grids=[far])
-    rc, _, err = run_cli("info", tmp_path / "far.vdb")
+    rc, _, err = run_cli("info", tmp_path / "far.vdb", "--storage", "dense")
     assert rc == 2 and "budget" in one_line(err)
+    rc, _, err = run_cli("info", tmp_path / "far.vdb")      # 2^32 voxels along x: past the 2^31 an axis may hold
+    assert rc == 2 and "2147483648" in one_line(err)

@@ -228,7 +228,7 @@ def test_fog_keeps_zero_as_its_background():
 def test_a_subsample_that_misses_everything_falls_back_to_the_extremes():
     vol = Volume(np.zeros((128, 128, 128), np.float32))
     vol.data[1, 1, 1] = 50.0               # off the stride-2 subsample's lattice
-    assert tfmod._sample(vol.data).size <= tfmod.SAMPLE_VOXELS
+    assert vol.sample(tfmod.SAMPLE_VOXELS).size <= tfmod.SAMPLE_VOXELS and not (vol.sample(tfmod.SAMPLE_VOXELS) == 50).any()
     assert tfmod.value_range_for(vol) == (0.0, 50.0)
 
 

@@ -65,7 +65,7 @@ def features(index) -> dict:
     """What the model reads from a built ``hybrid-pc`` (or any tree + grid) index."""
     s = index.stats
     occ = float(s["occupancy"] or 0.0)
-    return {"voxels": int(index.volume.data.size), "threads": int(s["threads"]), "occupancy": occ,
+    return {"voxels": int(math.prod(index.volume.dims)), "threads": int(s["threads"]), "occupancy": occ,
             "leaf_fraction": float(s["leaf_fraction"] if s["leaf_fraction"] is not None else 1.0),
             "cell_fraction": 1.0 - float(s["empty_cell_fraction"] if s["empty_cell_fraction"] is not None else 0.0)}
 

@@ -18,6 +18,7 @@ keeps no copy of the volume.
 """
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -73,7 +74,7 @@ def _as_tf(tf) -> TransferFunction:
 def classifier(volume, tf) -> "_core.Classifier":
     """The native O(1) value-range test for this volume's voxel type under ``tf``."""
     volume, tf = _as_volume(volume), _as_tf(tf)
-    lo, hi = volume.value_range if volume.data.dtype.kind == "f" else (0.0, 0.0)
+    lo, hi = volume.value_range if np.dtype(volume.dtype).kind == "f" else (0.0, 0.0)
     return _core.Classifier(np.ascontiguousarray(tf.alpha, dtype=np.float32), tf.range[0], tf.range[1],
                             volume.dtype, lo, hi, FLOAT_BINS)
 
@@ -84,7 +85,7 @@ def voxel_cell_mask(volume, tf) -> np.ndarray:
     Meant for small volumes (tests, the renderers' oracle): it allocates a full mask.
     """
     volume = _as_volume(volume)
-    return _core.voxel_cell_mask(volume.data, classifier(volume, tf)).view(bool)
+    return _core.voxel_cell_mask(volume.voxels, classifier(volume, tf)).view(bool)
 
 
 # ----- range tree (docs/ARCHITECTURE.md) ------------------------------------------------------
@@ -129,6 +130,21 @@ def _ms(t0: float) -> float:
     return (time.perf_counter() - t0) * 1e3
 
 
+#: Host bytes per 16³ cell and per 32³ SVT brick that an index holds whatever the volume's
+#: storage (min-max and occupancy cells; a brick's counts and keys), for the budget check.
+CELL_BYTES, BRICK_BYTES = 10, 64
+
+
+def _check_index_budget(volume) -> None:
+    """Refuse an index whose per-cell structures would not fit (a sparse volume's box may be
+    far larger than its voxels: two voxels 10^5 apart span 6250³ cells)."""
+    from .limits import check_box
+    cells = [-(-n // CELL) for n in volume.dims]
+    bricks = [-(-n // 32) for n in volume.dims]
+    check_box(f"the index of {volume.name or 'the volume'}", cells,
+              CELL_BYTES + BRICK_BYTES * math.prod(bricks) // max(1, math.prod(cells)), unit="cells of 16^3 voxels")
+
+
 class Index:
     """A built spatial index; see the module docstring and docs/ARCHITECTURE.md for the fields."""
 
@@ -139,6 +155,7 @@ class Index:
         self.volume = _as_volume(volume)
         self.kd = kd or KdOptions()
         self.tf = _as_tf(tf)
+        _check_index_budget(self.volume)
         self.leaves = np.zeros((0, 6), dtype=np.int32)
         self.nodes = np.zeros((0, 8), dtype=np.int32)
         self.cell_minmax = None
@@ -153,7 +170,7 @@ class Index:
         self._key_ranges = None
         if self.method in _MINMAX:
             t = time.perf_counter()
-            self.cell_minmax = _core.cell_minmax(self.volume.data, CELL)
+            self.cell_minmax = _core.cell_minmax(self.volume.voxels, CELL)
             self._times["grid_ms"] = _ms(t)
         self._apply_tf(self.tf, force=True)
         self._finish_stats()
@@ -184,10 +201,10 @@ class Index:
         # its voxels. A float TF whose range moved maps values to other keys: read them again.
         key_ranges = self._key_ranges if self._classifier is not None and cls.same_keys(self._classifier) else None
         self._classifier = cls
-        bricks = _core.BrickSet(self.volume.data, cls, key_ranges)
+        bricks = _core.BrickSet(self.volume.voxels, cls, key_ranges)
         self._key_ranges = bricks.key_ranges()
         times["classify_ms"], times["svt_ms"] = bricks.classify_ms, bricks.svt_ms
-        self._occupancy = bricks.total / self.volume.data.size
+        self._occupancy = bricks.total / math.prod(self.volume.dims)
         self._svt = {"svt_bytes": int(bricks.table_bytes), "bricks": int(bricks.bricks),
                      "mixed_bricks": int(bricks.mixed_bricks), "full_bricks": int(bricks.full_bricks)}
         if _TREE[self.method] == "shallow":
@@ -255,7 +272,7 @@ class Index:
         return int(sum(p.nbytes for p in parts if p is not None and p.size))
 
     def _finish_stats(self) -> None:
-        n_cells = self.volume.data.size
+        n_cells = math.prod(self.volume.dims)
         leaf_cells = int(np.prod((self.leaves[:, 3:] - self.leaves[:, :3]).astype(np.int64), axis=1).sum())
         empty = self.cells_empty()
         self.stats = {

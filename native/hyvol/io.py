@@ -22,12 +22,67 @@ RAW_NAME = re.compile(r"^(?P<name>.*?)_(?P<dims>\d+x\d+x\d+)_(?P<type>[a-z0-9]+)
 SUFFIXES = (".raw", ".npy", ".vdb", ".nvdb")
 
 
-def load(path, dims=None, dtype=None, spacing=None, grid=None) -> Volume:
+STORAGE = ("auto", "dense", "sparse")
+
+
+def load(path, dims=None, dtype=None, spacing=None, grid=None, storage: str = "auto") -> Volume:
     """A Volume from a file or a generated-volume name.
 
     ``dims`` ``(nx, ny, nz)`` and ``dtype`` apply to raw files (they override the name),
     ``grid`` to VDB files; ``spacing`` ``(sx, sy, sz)`` overrides any file's spacing.
+    ``storage`` ``"sparse"`` holds the voxels as their non-background 8³ bricks
+    (``Volume.pool``; a VDB is read brick by brick, never as its dense box), ``"dense"`` as
+    one array; ``"auto"`` is dense unless a VDB's dense box is past the memory budget.
     """
+    if storage not in STORAGE:
+        raise VolumeError(f"unknown storage {storage!r} (choose from {', '.join(STORAGE)})")
+    text = os.fspath(path)
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    if os.path.splitext(text)[1].lower() == ".vdb" and storage != "dense":
+        from . import vdb
+        _check_readable(text)
+        _only(text, "VDB files", dims=dims, dtype=dtype)
+        if storage == "sparse" or not vdb.box_fits(text, grid):
+            return _vdb_bricks(text, grid, spacing)
+    vol = _load(text, dims, dtype, spacing, grid)
+    return sparse(vol) if storage == "sparse" else vol
+
+
+def sparse(vol, background=None) -> Volume:
+    """``vol`` with its voxels as a brick pool (the same volume where it is one already).
+
+    ``background`` defaults to the most common value of the volume's corners and faces'
+    sample, the value empty space holds in scans and simulations alike."""
+    from . import _core
+    if vol.pool is not None:
+        return vol
+    if background is None:
+        background = _background(vol.data)
+    pool = _core.BrickPool.from_dense(vol.data, background)
+    return dataclasses.replace(vol, data=None, pool=pool)
+
+
+def _background(data) -> float:
+    edge = np.concatenate([data[0].ravel(), data[-1].ravel(), data[:, 0].ravel(), data[:, -1].ravel(),
+                           data[:, :, 0].ravel(), data[:, :, -1].ravel()])
+    values, counts = np.unique(edge, return_counts=True)
+    return values[int(np.argmax(counts))].item()
+
+
+def _vdb_bricks(path, grid, spacing) -> Volume:
+    """A VDB grid straight from its bricks into a sparse Volume."""
+    from . import _core, vdb_bricks
+    b = vdb_bricks.read(path, grid)
+    try:
+        pool = _core.BrickPool.from_bricks(b.dims, b.coords, b.values, b.background)
+    except ValueError as e:           # a box the pool's tables cannot address
+        raise VolumeError(f"VDB grid of {path} cannot be held as bricks: {str(e).splitlines()[0]}") from None
+    return Volume(None, pool=pool, spacing=spacing or b.spacing, origin=b.origin, source=b.source, name=b.name,
+                  grid_class=b.grid_class, rotation=b.rotation)
+
+
+def _load(path, dims, dtype, spacing, grid) -> Volume:
     text = os.fspath(path)
     if isinstance(text, bytes):
         text = os.fsdecode(text)

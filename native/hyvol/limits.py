@@ -97,13 +97,13 @@ def parse_bytes(text: str) -> int:
     return int(value)
 
 
-def check_box(what: str, dims, itemsize: int) -> None:
-    """Refuse a dense box of ``dims`` voxels of ``itemsize`` bytes past the host budget;
-    ``what`` names it ("VDB grid 'density' of smoke.vdb")."""
+def check_box(what: str, dims, itemsize: int, unit: str = "voxels") -> None:
+    """Refuse a dense box of ``dims`` voxels (or other ``unit``) of ``itemsize`` bytes past the
+    host budget; ``what`` names it ("VDB grid 'density' of smoke.vdb")."""
     need = int(np.prod([int(d) for d in dims], dtype=object)) * int(itemsize)
     have = budget.host_bytes()
     if need > have:
-        raise BudgetError(f"{what} spans {'x'.join(str(int(d)) for d in dims)} voxels: as a dense box it needs "
+        raise BudgetError(f"{what} spans {'x'.join(str(int(d)) for d in dims)} {unit}: as a dense box it needs "
                           f"{need / 2**30:.3g} GiB, more than the budget of {have / 2**30:.3g} GiB "
                           "(raise it with --max-memory or hyvol.limits.budget.max_host_bytes)")
 

@@ -239,11 +239,6 @@ def preset_names() -> list[str]:
     return list(PRESETS)
 
 
-def _sample(data: np.ndarray) -> np.ndarray:
-    k = max(1, math.ceil((data.size / SAMPLE_VOXELS) ** (1.0 / 3.0)))
-    return np.asarray(data[::k, ::k, ::k], dtype=np.float64).ravel()
-
-
 def _background(volume, s: np.ndarray) -> float:
     """The value that means "nothing here"."""
     if volume.grid_class == "fog":
@@ -269,7 +264,7 @@ def _choose(volume) -> tuple[str, tuple[float, float]]:
     """The default preset and value range of ``volume`` (the rule is ``default_for``'s)."""
     if volume.grid_class == "level set":
         return "surface", (0.0, 1.0)
-    s = _sample(volume.data)
+    s = np.asarray(volume.sample(SAMPLE_VOXELS), dtype=np.float64).ravel()
     bg = _background(volume, s)
     far = s[s != bg] - bg
     if far.size == 0:

@@ -87,6 +87,25 @@ def grids(path) -> list[tuple[str, str]]:
     return [(g.name, g.valueTypeName) for g in _read_metadata(ov, path)]
 
 
+def box_fits(path, grid: str | None = None) -> bool:
+    """Whether the grid's dense box, by the bounding box the file lists, is within the memory
+    budget (True where the file lists none: the read checks it then)."""
+    from . import vdb_file
+    from .errors import BudgetError
+    ov = openvdb_module()
+    listing = [(g.name, g.valueTypeName) for g in _read_metadata(ov, path)]
+    name = _pick(path, listing, grid)
+    info = next((g for g in vdb_file.check(path) if g.name == name), None)
+    lo_hi = (vdb_file.stat(info, "file_bbox_min"), vdb_file.stat(info, "file_bbox_max")) if info else (None, None)
+    if None in lo_hi:
+        return True
+    try:
+        _check_budget(path, name, tuple(b - a + 1 for a, b in zip(*lo_hi)), _bytes_per_voxel(dict(listing)[name]))
+    except BudgetError:
+        return False
+    return True
+
+
 def default_grid(path) -> str:
     """The grid ``load`` reads when none is named, or a VolumeError naming what the file holds."""
     return _pick(path, [(g.name, g.valueTypeName) for g in _read_metadata(openvdb_module(), path)], None)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import vdb
-from .errors import BudgetError
+from .errors import BudgetError, VolumeError
 
 BRICK = 8
 
@@ -86,6 +86,10 @@ def read(path, grid: str | None = None, via: str = "auto") -> GridBricks:
     from .limits import budget
     o = vdb.open_grid(path, grid, dense=False)
     g, name, kind, lo, dims = o.grid, o.name, o.kind, o.lo, o.dims
+    from .volume import MAX_AXIS, dims_str
+    if max(dims) >= MAX_AXIS:
+        raise VolumeError(f"VDB grid {name!r} of {path} spans {dims_str(dims)} voxels: an axis of {MAX_AXIS} voxels "
+                          "or more (the native core indexes each axis in 32 bits)")
     spacing, origin, rotation, grid_class = o.spacing, o.origin, o.rotation, o.grid_class
     bg_raw = g.background
     background = _converted_background(bg_raw, kind, grid_class)

@@ -13,6 +13,9 @@ def add_volume_args(p):
     p.add_argument("--spacing", help="voxel spacing sx,sy,sz (default 1,1,1 or the VDB's)")
     p.add_argument("--grid", help="VDB or NanoVDB grid name (default: the first float grid, else the first "
                                   "that converts: integers to float, vectors to their length)")
+    p.add_argument("--storage", choices=("auto", "dense", "sparse"), default="auto",
+                   help="hold the voxels as one array or as their non-background 8^3 bricks (auto: dense "
+                        "unless a VDB's dense box is past the memory budget)")
     p.add_argument("--max-memory", metavar="SIZE",
                    help="refuse a volume or frame that needs more host memory than this, e.g. 16G "
                         "(default: half the memory available; hyvol.limits)")
@@ -37,7 +40,8 @@ def load_settings(args) -> dict:
     """The reading options of ``hyvol.load`` that the arguments give."""
     dims = _triple(args.dims, "--dims", int) if getattr(args, "dims", None) else None
     spacing = _triple(args.spacing, "--spacing", float) if getattr(args, "spacing", None) else None
-    return dict(dims=dims, dtype=getattr(args, "dtype", None), spacing=spacing, grid=getattr(args, "grid", None))
+    return dict(dims=dims, dtype=getattr(args, "dtype", None), spacing=spacing, grid=getattr(args, "grid", None),
+                storage=getattr(args, "storage", None) or "auto")
 
 
 def load_volume(args):

@@ -19,7 +19,7 @@ def run(args) -> int:
     load_ms = (time.perf_counter() - t0) * 1e3
     tf = load_tf(args, vol)
     t1 = time.perf_counter()
-    frac = tf.nonempty_fraction(vol.data)
+    frac = tf.nonempty_fraction(vol.sample(1 << 24))
     classify_ms = (time.perf_counter() - t1) * 1e3
     lo, hi = vol.value_range
     nx, ny, nz = vol.dims
@@ -30,6 +30,7 @@ def run(args) -> int:
     print(f"spacing     {vol.spacing[0]:g} x {vol.spacing[1]:g} x {vol.spacing[2]:g}")
     print(f"origin      {vol.origin[0]:g}, {vol.origin[1]:g}, {vol.origin[2]:g}")
     print(f"range       [{lo:g}, {hi:g}]")
+    print(f"storage     {vol.storage}")
     print(f"bytes       {vol.nbytes} ({vol.nbytes / 2**20:.1f} MiB)")
     print(f"tf          {tf.name or args.tf} ({tf.n} entries over [{tf.range[0]:g}, {tf.range[1]:g}])")
     print(f"non-empty   {100 * frac:.4f} % of voxels (alpha > 0)")

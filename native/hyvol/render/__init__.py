@@ -221,6 +221,8 @@ class Renderer:
             "oracle": int(counts["nonempty"].sum(dtype=np.int64)) if counts else None,
             "leaves": int(ist.get("leaves", 0)), "nodes": int(ist.get("nodes", 0)),
             "height_tree": int(ist.get("height_tree", 0)), "index_bytes": int(ist.get("index_bytes", 0)),
+            # beyond DESIGN.md §7: how the voxels are held and the bytes they take on the host
+            "storage": self.volume.storage, "resident_bytes": int(self.volume.nbytes),
         }
 
 

@@ -53,6 +53,10 @@ class CudaBackend:
         self.uploads.append(name)
 
     def set_volume(self, volume, filters=("sw",)):
+        if volume.pool is not None:
+            # backend="auto" takes a DeviceError to the CPU, which samples the bricks
+            raise DeviceError("the CUDA engine reads dense volumes only: a sparse volume renders on the CPU "
+                              "(or load it with storage='dense')")
         data = volume.data
         if data.dtype == np.float64:
             data = data.astype(np.float32)   # the card marches float32 either way
