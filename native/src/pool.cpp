@@ -325,6 +325,32 @@ void export_pool(nb::module_ &m) {
         .def_prop_ro("coords",
                      [](const BrickPool &p) { return pool_view(p, p.table().coords.data(), {p.brick_count(), size_t(3)}); },
                      "read-only int32 (brick_count, 3): slot s's brick (bx, by, bz)")
+        // The lookup table, for samplers (the Warp renderer reads these views in place):
+        // slot(bx, by, bz) = sub[top[bz >> shift, by >> shift, bx >> shift] << 3 shift
+        //                        | ((bz & m) << shift | (by & m)) << shift | (bx & m)], m = 2^shift - 1,
+        // -1 in top or sub meaning background.
+        .def_prop_ro("top",
+                     [](const BrickPool &p) {
+                         const BrickTable &t = p.table();
+                         return pool_view(p, t.top.data(), {size_t(t.regions[2]), size_t(t.regions[1]), size_t(t.regions[0])});
+                     },
+                     "read-only int32 (rz, ry, rx): per region of 2^shift bricks a side, its block in sub, or -1")
+        .def_prop_ro("sub", [](const BrickPool &p) { return pool_view(p, p.table().sub.data(), {p.table().sub.size()}); },
+                     "read-only int32: blocks of 2^(3 shift) slots, [z][y][x] within the region, -1 = background")
+        .def_prop_ro("shift", [](const BrickPool &p) { return p.table().shift; },
+                     "log2 of the bricks per region edge")
+        .def_prop_ro("regions",
+                     [](const BrickPool &p) {
+                         const BrickTable &t = p.table();
+                         return std::array<int, 3>{t.regions[0], t.regions[1], t.regions[2]};
+                     },
+                     "(rx, ry, rz): the top grid's regions per axis")
+        .def_prop_ro("bricks",
+                     [](const BrickPool &p) {
+                         const BrickTable &t = p.table();
+                         return std::array<int, 3>{t.bricks[0], t.bricks[1], t.bricks[2]};
+                     },
+                     "(bx, by, bz): 8^3 bricks per axis, stored or not")
         .def("to_dense",
              [](const BrickPool &p) {
                  return p.visit([&](const auto &pay) {

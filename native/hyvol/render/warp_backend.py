@@ -29,7 +29,8 @@ _cache_dir = None
 SHIPPED = pathlib.Path(__file__).resolve().parent / "warp_aot"
 #: Rows per Warp launch at most (a launch cannot be stopped once it runs).
 BAND_ROWS = 8
-#: Warp keeps array strides in 32 bits: the bytes of one x-y slice of a volume, at most.
+#: Warp keeps array strides in 32 bits: the bytes of one x-y slice of a dense volume, at most
+#: (a brick pool is marched as (bricks * 8, 8, 8) rows of 64 voxels and has no such limit).
 MAX_SLICE_BYTES = 2**31 - 1
 #: Where this process's CPU kernels came from: "shipped", "compiled" (at first launch,
 #: cached in Warp's kernel cache) or None before the first CPU render.
@@ -152,6 +153,7 @@ class WarpBackend:
         self.threads = max(1, threads or os.cpu_count() or 1)
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self.vol = None
+        self._vol_key = None   # (storage, voxel type) of self.vol: which overload of march it launches
         self.table = None
         self._tf = None
         self._arrays = {}
@@ -170,6 +172,14 @@ class WarpBackend:
         self.uploads.append(name)
 
     def set_volume(self, volume, filters=("sw",)):
+        """The voxels the frames march: ``volume.pool`` (a ``_core.BrickPool``) where it is
+        set, read in place, else a copy of the dense ``volume.data``."""
+        pool = getattr(volume, "pool", None)
+        if pool is not None:
+            self.vol = self._bricks(pool)
+            self._vol_key = ("bricks", self.vol.payload.dtype)
+            self.uploads.append("volume")
+            return
         data = volume.data
         if data.dtype.name not in self.K.VOXEL_TYPES:
             data = data.astype(np.float32)   # float64 is marched in float32, like CUDA
@@ -179,7 +189,39 @@ class WarpBackend:
             raise DeviceError(f"the CPU backend holds x-y slices of at most {MAX_SLICE_BYTES} bytes (Warp's strides "
                               f"are 32-bit); this volume's are {slice_bytes}: render it on CUDA")
         self.vol = self.wp.array(np.ascontiguousarray(data), dtype=self.K.VOXEL_TYPES[data.dtype.name], device="cpu")
+        self._vol_key = ("dense", self.vol.dtype)
         self.uploads.append("volume")
+
+    def _bricks(self, pool):
+        """The pool's payload and tables as the kernel's ``Bricks*`` struct: Warp arrays over the
+        pool's own memory (no copy; they keep the pool alive), except float64 voxels, which are
+        marched in float32 like a dense float64 volume and so are converted once."""
+        K, wp = self.K, self.wp
+        payload, top, sub = pool.payload, pool.top, pool.sub
+        if payload.dtype.name not in K.VOXEL_TYPES:
+            payload = payload.astype(np.float32)
+        # Warp indexes with 32-bit ints: the (k*8, 8, 8) payload and the slot table must fit them
+        # (the dense 2 GiB slice limit does not apply: a payload row is 64 voxels).
+        for name, n in (("payload rows", payload.shape[0]), ("slot table entries", sub.shape[0])):
+            if n > 2**31 - 1:
+                from ..errors import DeviceError
+                raise DeviceError(f"the CPU backend indexes at most 2^31 - 1 {name}; this pool has {n}: "
+                                  "render it on CUDA")
+        name = payload.dtype.name
+        b = K.BRICK_TYPES[name]()
+        b.payload = self._view(payload, K.VOXEL_TYPES[name])
+        b.top = self._view(top, wp.int32)
+        b.sub = self._view(sub, wp.int32)
+        b.shift = int(pool.shift)
+        # What the dense kernel's float(voxel) gives for a background voxel (exact: the pool's
+        # background is a value of its voxel type; float64 rounds as astype(float32) does).
+        b.bg = float(np.float32(pool.background))
+        return b
+
+    def _view(self, host, dtype):
+        """A Warp array over host's memory (read-only numpy memory too: the kernels only read
+        it); Warp keeps host, and through it the pool, alive as long as the array."""
+        return self.wp.array(np.ascontiguousarray(host), dtype=dtype, device="cpu", copy=False)
 
     def set_spacing(self, spacing):
         pass   # every frame reads the spacing from the volume it is given
@@ -268,7 +310,7 @@ class WarpBackend:
         nb = min(h, max(self.threads * 8 if self._pool else 1, -(-h // BAND_ROWS)))
         edges = np.linspace(0, h, nb + 1).astype(int)
         jobs = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
-        key = self.vol.dtype
+        key = self._vol_key
         if key not in self._compiled:
             # The first launch may compile this volume type's overload: never from two threads,
             # and one row only, since the main thread cannot take Ctrl-C while it runs.

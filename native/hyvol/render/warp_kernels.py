@@ -5,6 +5,13 @@ a method only decides which lattice intervals ``[ta, tb)`` it marches. ``march_i
 takes the lattice indices ``k >= cursor`` with ``t_k`` inside the widened interval, so
 no sample is dropped or taken twice (docs/ARCHITECTURE.md, rendering robustness rule).
 The CUDA engine (native/cuda/march.cuh) mirrors these functions operation by operation.
+
+The voxels come either as the dense array (``vol: wp.array3d``) or as a brick pool
+(``vol``: one of the ``Bricks*`` structs, ``_core.BrickPool``'s payload and tables). ``march``
+has one overload per voxel type and storage, so the dense instances compile exactly as
+before and the pool's table lookups cost nothing where there is no pool; ``sample`` picks
+the reader by the type of ``vol``, with the same corners, weights and lerps either way, so
+a pool renders bit for bit the dense volume's picture.
 """
 from __future__ import annotations
 
@@ -164,6 +171,158 @@ def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3):
     return c0 + wz * (c1 - c0)
 
 
+# A brick pool (native/src/pool.h): 8³ bricks without apron, slot s holding payload rows
+# [8 s, 8 s + 8) as [z][y][x]; a two-level int32 table maps brick (bx, by, bz) to its slot:
+# top[bz >> shift, by >> shift, bx >> shift] is a region's block of 2^(3 shift) slots (x
+# fastest) or -1, and a slot of -1 is a brick of background voxels that is not stored.
+# One struct per voxel type (a struct's fields have concrete types).
+@wp.struct
+class BricksU8:
+    payload: wp.array3d(dtype=wp.uint8)
+    top: wp.array3d(dtype=wp.int32)
+    sub: wp.array(dtype=wp.int32)
+    shift: int
+    bg: float         # the background, as the dense volume's float(voxel) reads it
+
+
+@wp.struct
+class BricksU16:
+    payload: wp.array3d(dtype=wp.uint16)
+    top: wp.array3d(dtype=wp.int32)
+    sub: wp.array(dtype=wp.int32)
+    shift: int
+    bg: float
+
+
+@wp.struct
+class BricksI16:
+    payload: wp.array3d(dtype=wp.int16)
+    top: wp.array3d(dtype=wp.int32)
+    sub: wp.array(dtype=wp.int32)
+    shift: int
+    bg: float
+
+
+@wp.struct
+class BricksF32:
+    payload: wp.array3d(dtype=wp.float32)
+    top: wp.array3d(dtype=wp.int32)
+    sub: wp.array(dtype=wp.int32)
+    shift: int
+    bg: float
+
+
+@wp.func
+def brick_slot(top: wp.array3d(dtype=wp.int32), sub: wp.array(dtype=wp.int32), shift: int,
+               bx: int, by: int, bz: int):
+    """Pool slot of brick (bx, by, bz), -1 where it holds only background."""
+    blk = top[bz >> shift, by >> shift, bx >> shift]
+    s = int(-1)
+    if blk >= 0:
+        m = (1 << shift) - 1
+        s = sub[(blk << (3 * shift)) | (((((bz & m) << shift) | (by & m)) << shift) | (bx & m))]
+    return s
+
+
+@wp.func
+def brick_voxel(vol: Any, s: int, x: int, y: int, z: int):
+    v = vol.bg
+    if s >= 0:
+        v = float(vol.payload[s * 8 + (z & 7), y & 7, x & 7])
+    return v
+
+
+@wp.func
+def sample_bricks(vol: Any, f: Frame, p: wp.vec3):
+    """``sample`` reading the 8 corners through the pool: the same corner indices, weights and
+    lerp order, operation by operation, so the value is bitwise the dense one."""
+    qx = p[0] * f.inv_spacing[0] - 0.5
+    qy = p[1] * f.inv_spacing[1] - 0.5
+    qz = p[2] * f.inv_spacing[2] - 0.5
+    fx0 = wp.floor(qx)
+    fy0 = wp.floor(qy)
+    fz0 = wp.floor(qz)
+    wx = qx - fx0
+    wy = qy - fy0
+    wz = qz - fz0
+    x0 = wp.clamp(int(fx0), 0, f.dims[0] - 1)
+    y0 = wp.clamp(int(fy0), 0, f.dims[1] - 1)
+    z0 = wp.clamp(int(fz0), 0, f.dims[2] - 1)
+    x1 = wp.clamp(int(fx0) + 1, 0, f.dims[0] - 1)
+    y1 = wp.clamp(int(fy0) + 1, 0, f.dims[1] - 1)
+    z1 = wp.clamp(int(fz0) + 1, 0, f.dims[2] - 1)
+    # At most two bricks per axis; most samples have all 8 corners in one (one table lookup).
+    bx0 = x0 >> 3
+    by0 = y0 >> 3
+    bz0 = z0 >> 3
+    bx1 = x1 >> 3
+    by1 = y1 >> 3
+    bz1 = z1 >> 3
+    s000 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by0, bz0)
+    s100 = s000
+    if bx1 != bx0:
+        s100 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by0, bz0)
+    s010 = s000
+    s110 = s100
+    if by1 != by0:
+        s010 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by1, bz0)
+        s110 = s010
+        if bx1 != bx0:
+            s110 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by1, bz0)
+    s001 = s000
+    s101 = s100
+    s011 = s010
+    s111 = s110
+    if bz1 != bz0:
+        s001 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by0, bz1)
+        s101 = s001
+        if bx1 != bx0:
+            s101 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by0, bz1)
+        s011 = s001
+        s111 = s101
+        if by1 != by0:
+            s011 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by1, bz1)
+            s111 = s011
+            if bx1 != bx0:
+                s111 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by1, bz1)
+    c000 = brick_voxel(vol, s000, x0, y0, z0)
+    c100 = brick_voxel(vol, s100, x1, y0, z0)
+    c010 = brick_voxel(vol, s010, x0, y1, z0)
+    c110 = brick_voxel(vol, s110, x1, y1, z0)
+    c001 = brick_voxel(vol, s001, x0, y0, z1)
+    c101 = brick_voxel(vol, s101, x1, y0, z1)
+    c011 = brick_voxel(vol, s011, x0, y1, z1)
+    c111 = brick_voxel(vol, s111, x1, y1, z1)
+    c00 = c000 + wx * (c100 - c000)
+    c10 = c010 + wx * (c110 - c010)
+    c01 = c001 + wx * (c101 - c001)
+    c11 = c011 + wx * (c111 - c011)
+    c0 = c00 + wy * (c10 - c00)
+    c1 = c01 + wy * (c11 - c01)
+    return c0 + wz * (c1 - c0)
+
+
+# ``sample`` for a pool: one overload per struct, chosen by the type of ``vol``.
+@wp.func
+def sample(vol: BricksU8, f: Frame, p: wp.vec3):
+    return sample_bricks(vol, f, p)
+
+
+@wp.func
+def sample(vol: BricksU16, f: Frame, p: wp.vec3):
+    return sample_bricks(vol, f, p)
+
+
+@wp.func
+def sample(vol: BricksI16, f: Frame, p: wp.vec3):
+    return sample_bricks(vol, f, p)
+
+
+@wp.func
+def sample(vol: BricksF32, f: Frame, p: wp.vec3):
+    return sample_bricks(vol, f, p)
+
+
 @wp.struct
 class Tf:
     n: int
@@ -183,7 +342,7 @@ def classify(tf: Tf, table: wp.array(dtype=wp.vec4), v: float):
 
 @wp.func
 def march_interval(acc: Acc, r: Ray, ta: float, tb: float, f: Frame,
-                   vol: wp.array3d(dtype=Any), tf: Tf, table: wp.array(dtype=wp.vec4)):
+                   vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
     """Composite the lattice samples with ta - eps <= t_k < tb + eps (and t_k < t_exit)."""
     out = acc
     if out.done == 1:
@@ -258,7 +417,7 @@ def cell_full(method: int, tf: Tf, g: Grid, cx: int, cy: int, cz: int):
 
 @wp.func
 def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g: Grid,
-                vol: wp.array3d(dtype=Any), tf: Tf, table: wp.array(dtype=wp.vec4)):
+                vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
     """Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones.
 
     A step multiplies by the ray's reciprocal direction instead of dividing, as the CUDA
@@ -318,7 +477,7 @@ def node_box(nodes: wp.array2d(dtype=wp.int32), i: int, f: Frame):
 
 @wp.kernel
 def march(f: Frame, method: int, row0: int,
-          vol: wp.array3d(dtype=Any), tf: Tf, table: wp.array(dtype=wp.vec4),
+          vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4),
           leaves: wp.array2d(dtype=float), nodes: wp.array2d(dtype=wp.int32), g: Grid,
           image: wp.array3d(dtype=float), samples: wp.array2d(dtype=wp.int32),
           steps: wp.array2d(dtype=wp.int32), nonempty: wp.array2d(dtype=wp.int32)):
@@ -379,8 +538,12 @@ def march(f: Frame, method: int, row0: int,
         nonempty[y, ix] = acc.nonempty
 
 
-# The voxel types the kernel marches, each an explicit overload of ``march``, so the whole
-# module compiles ahead of time (render/warp_aot.py) instead of at a volume's first frame.
+# The voxel types the kernel marches, dense and as a brick pool, each an explicit overload of
+# ``march``, so the whole module compiles ahead of time (native/warp_aot_build.py) instead of
+# at a volume's first frame.
 VOXEL_TYPES = {"uint8": wp.uint8, "uint16": wp.uint16, "int16": wp.int16, "float32": wp.float32}
+BRICK_TYPES = {"uint8": BricksU8, "uint16": BricksU16, "int16": BricksI16, "float32": BricksF32}
 for _t in VOXEL_TYPES.values():
     wp.overload(march, {"vol": wp.array3d(dtype=_t)})
+for _b in BRICK_TYPES.values():
+    wp.overload(march, {"vol": _b})
