@@ -82,7 +82,7 @@ def test_two_voxels_far_apart_are_two_bricks(tmp_path, ov):
     with limits.overridden(max_host_bytes=64 << 20):
         bricks = vdb_bricks.read(tmp_path / "apart.vdb")
         with pytest.raises(BudgetError):
-            hyvol.load(tmp_path / "apart.vdb")     # the dense box would be 10^15 voxels
+            hyvol.load(tmp_path / "apart.vdb", storage="dense")     # the dense box would be 10^15 voxels
     assert bricks.dims == (100001,) * 3 and len(bricks.coords) == 2 and bricks.nbytes < 5000
     assert sorted(map(tuple, bricks.coords)) == [(0, 0, 0), (12500, 12500, 12500)]
     assert bricks.values[0][0, 0, 0] == 1.0 and bricks.values[1][0, 0, 0] == 2.0

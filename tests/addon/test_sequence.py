@@ -44,7 +44,8 @@ def test_a_missing_file_of_a_sequence_shows_nothing_and_the_render_goes_on(seq):
 def test_the_preferences_memory_budget_refuses_a_vdb_before_reading_it(seq):
     err, added = seq["budget_refusal"]
     assert added == 0 and "\n" not in err and "1 MiB" not in err and "budget of 0.000977 GiB" in err
-    assert "needs 0.0103 GiB" in err and seq["budget_after"] is None
+    # past the budget as a dense box (0.0103 GiB), smoke is read as its bricks, and those too are past it
+    assert "3074 bricks of 8^3 voxels: they need 0.00586 GiB" in err and seq["budget_after"] is None
 
 
 def test_the_importer_plays_several_selected_files_as_a_sequence(seq):
