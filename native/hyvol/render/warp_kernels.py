@@ -132,6 +132,36 @@ def box_hit(r: Ray, lo: wp.vec3, hi: wp.vec3):
 
 
 @wp.func
+def lattice(f: Frame, p: wp.vec3):
+    """The trilinear footprint of point ``p``: its low and high corner indices, clamped to the
+    edge, and the weights. Both samplers take it, so they read the same corners."""
+    qx = p[0] * f.inv_spacing[0] - 0.5
+    qy = p[1] * f.inv_spacing[1] - 0.5
+    qz = p[2] * f.inv_spacing[2] - 0.5
+    fx0 = wp.floor(qx)
+    fy0 = wp.floor(qy)
+    fz0 = wp.floor(qz)
+    lo = wp.vec3i(wp.clamp(int(fx0), 0, f.dims[0] - 1), wp.clamp(int(fy0), 0, f.dims[1] - 1),
+                  wp.clamp(int(fz0), 0, f.dims[2] - 1))
+    hi = wp.vec3i(wp.clamp(int(fx0) + 1, 0, f.dims[0] - 1), wp.clamp(int(fy0) + 1, 0, f.dims[1] - 1),
+                  wp.clamp(int(fz0) + 1, 0, f.dims[2] - 1))
+    return lo, hi, wp.vec3(qx - fx0, qy - fy0, qz - fz0)
+
+
+@wp.func
+def trilinear(c000: float, c100: float, c010: float, c110: float, c001: float, c101: float, c011: float,
+              c111: float, w: wp.vec3):
+    """The corners blended x, then y, then z: one order for every sampler (bitwise equal)."""
+    c00 = c000 + w[0] * (c100 - c000)
+    c10 = c010 + w[0] * (c110 - c010)
+    c01 = c001 + w[0] * (c101 - c001)
+    c11 = c011 + w[0] * (c111 - c011)
+    c0 = c00 + w[1] * (c10 - c00)
+    c1 = c01 + w[1] * (c11 - c01)
+    return c0 + w[2] * (c1 - c0)
+
+
+@wp.func
 def voxel(vol: wp.array3d(dtype=Any), x: int, y: int, z: int):
     return float(vol[z, y, x])
 
@@ -139,21 +169,9 @@ def voxel(vol: wp.array3d(dtype=Any), x: int, y: int, z: int):
 @wp.func
 def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3):
     """Trilinear reconstruction, clamp to edge, in float32 arithmetic (the `sw` filter)."""
-    qx = p[0] * f.inv_spacing[0] - 0.5
-    qy = p[1] * f.inv_spacing[1] - 0.5
-    qz = p[2] * f.inv_spacing[2] - 0.5
-    fx0 = wp.floor(qx)
-    fy0 = wp.floor(qy)
-    fz0 = wp.floor(qz)
-    wx = qx - fx0
-    wy = qy - fy0
-    wz = qz - fz0
-    x0 = wp.clamp(int(fx0), 0, f.dims[0] - 1)
-    y0 = wp.clamp(int(fy0), 0, f.dims[1] - 1)
-    z0 = wp.clamp(int(fz0), 0, f.dims[2] - 1)
-    x1 = wp.clamp(int(fx0) + 1, 0, f.dims[0] - 1)
-    y1 = wp.clamp(int(fy0) + 1, 0, f.dims[1] - 1)
-    z1 = wp.clamp(int(fz0) + 1, 0, f.dims[2] - 1)
+    lo, hi, w = lattice(f, p)
+    x0, y0, z0 = lo[0], lo[1], lo[2]
+    x1, y1, z1 = hi[0], hi[1], hi[2]
     c000 = voxel(vol, x0, y0, z0)
     c100 = voxel(vol, x1, y0, z0)
     c010 = voxel(vol, x0, y1, z0)
@@ -162,13 +180,7 @@ def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3):
     c101 = voxel(vol, x1, y0, z1)
     c011 = voxel(vol, x0, y1, z1)
     c111 = voxel(vol, x1, y1, z1)
-    c00 = c000 + wx * (c100 - c000)
-    c10 = c010 + wx * (c110 - c010)
-    c01 = c001 + wx * (c101 - c001)
-    c11 = c011 + wx * (c111 - c011)
-    c0 = c00 + wy * (c10 - c00)
-    c1 = c01 + wy * (c11 - c01)
-    return c0 + wz * (c1 - c0)
+    return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, w)
 
 
 # A brick pool (native/src/pool.h): 8³ bricks without apron, slot s holding payload rows
@@ -236,21 +248,9 @@ def brick_voxel(vol: Any, s: int, x: int, y: int, z: int):
 def sample_bricks(vol: Any, f: Frame, p: wp.vec3):
     """``sample`` reading the 8 corners through the pool: the same corner indices, weights and
     lerp order, operation by operation, so the value is bitwise the dense one."""
-    qx = p[0] * f.inv_spacing[0] - 0.5
-    qy = p[1] * f.inv_spacing[1] - 0.5
-    qz = p[2] * f.inv_spacing[2] - 0.5
-    fx0 = wp.floor(qx)
-    fy0 = wp.floor(qy)
-    fz0 = wp.floor(qz)
-    wx = qx - fx0
-    wy = qy - fy0
-    wz = qz - fz0
-    x0 = wp.clamp(int(fx0), 0, f.dims[0] - 1)
-    y0 = wp.clamp(int(fy0), 0, f.dims[1] - 1)
-    z0 = wp.clamp(int(fz0), 0, f.dims[2] - 1)
-    x1 = wp.clamp(int(fx0) + 1, 0, f.dims[0] - 1)
-    y1 = wp.clamp(int(fy0) + 1, 0, f.dims[1] - 1)
-    z1 = wp.clamp(int(fz0) + 1, 0, f.dims[2] - 1)
+    lo, hi, w = lattice(f, p)
+    x0, y0, z0 = lo[0], lo[1], lo[2]
+    x1, y1, z1 = hi[0], hi[1], hi[2]
     # At most two bricks per axis; most samples have all 8 corners in one (one table lookup).
     bx0 = x0 >> 3
     by0 = y0 >> 3
@@ -293,13 +293,7 @@ def sample_bricks(vol: Any, f: Frame, p: wp.vec3):
     c101 = brick_voxel(vol, s101, x1, y0, z1)
     c011 = brick_voxel(vol, s011, x0, y1, z1)
     c111 = brick_voxel(vol, s111, x1, y1, z1)
-    c00 = c000 + wx * (c100 - c000)
-    c10 = c010 + wx * (c110 - c010)
-    c01 = c001 + wx * (c101 - c001)
-    c11 = c011 + wx * (c111 - c011)
-    c0 = c00 + wy * (c10 - c00)
-    c1 = c01 + wy * (c11 - c01)
-    return c0 + wz * (c1 - c0)
+    return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, w)
 
 
 # ``sample`` for a pool: one overload per struct, chosen by the type of ``vol``.
