@@ -13,6 +13,7 @@ import pytest
 import hyvol
 from hyvol import _core
 from hyvol.camera import Camera
+from test_render_exact import _cam  # the cameras the dense exactness tests use
 
 METHODS = ("naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
 CAMERAS = ("persp", "ortho", "inside", "grazing")
@@ -138,23 +139,6 @@ def _tfs(vol, bg):
     at_bg[i:i + 2, 3] = np.maximum(at_bg[i:i + 2, 3], 0.05)
     return {"default": default, "spike": hyvol.TransferFunction(spike, (lo, hi), name="spike"),
             "opaque-bg": hyvol.TransferFunction(at_bg, (blo, bhi), name="opaque-bg")}
-
-
-def _cam(vol, kind, res):
-    ext = np.asarray(vol.extent, dtype=np.float64)
-    c = ext / 2
-    if kind == "persp":
-        return Camera.orbit(vol, width=res, height=res)
-    if kind == "ortho":
-        return Camera.orthographic(c + np.array([-2.0, -1.5, 1.0]) * ext, c, (0, 0, 1), res, res,
-                                   ortho_height=float(ext.max()) * 1.2)
-    if kind == "inside":
-        return Camera.look_at(c + 0.1 * ext, c + np.array([0.5, 0.3, -0.2]) * ext, (0, 0, 1), res, res, fovy_deg=70)
-    if kind == "grazing":
-        # The middle row of rays runs in the plane of the top face (d.z = 0, o.z = extent).
-        top = ext[2]
-        return Camera.look_at((c[0], -ext[1], top), (c[0], c[1], top), (0, 0, 1), res, res + 1, fovy_deg=40)
-    raise ValueError(kind)
 
 
 def _pool_renderer(dense, pool_volume):
