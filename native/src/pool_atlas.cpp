@@ -1,0 +1,122 @@
+#include "pool_atlas.h"
+#include "bindings.h"
+#include "ndarray_out.h"
+#include <nanobind/stl/string.h>
+#include <cmath>
+#include <string>
+
+namespace nb = nanobind;
+
+namespace hyvol {
+
+namespace {
+
+constexpr int S = kAtlasSlot;
+constexpr int kMaxSlotsXY = kAtlasMaxTexels / S;            // 1820: fits the 11-bit fields
+constexpr int kMaxSlotsZ = std::min(kMaxSlotsXY, 1023);     // the 10-bit field
+
+// Brick ids of the bricks that get a slot: the stored ones and their background -x/-y/-z
+// neighbours, ascending.
+std::vector<int64_t> slotted_bricks(const BrickTable &t, size_t &halo) {
+    const size_t k = t.coords.size() / 3;
+    std::vector<int64_t> stored(k), ids;
+    ids.reserve(k * 2);
+    for (size_t i = 0; i < k; ++i) {
+        const int32_t *c = &t.coords[3 * i];
+        stored[i] = t.brick_id(c[0], c[1], c[2]);
+        for (int d = 1; d < 8; ++d) {
+            const int bx = c[0] - (d & 1), by = c[1] - (d >> 1 & 1), bz = c[2] - (d >> 2);
+            if (bx >= 0 && by >= 0 && bz >= 0 && t.slot(bx, by, bz) < 0) ids.push_back(t.brick_id(bx, by, bz));
+        }
+    }
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    halo = ids.size();
+    std::vector<int64_t> all(stored.size() + ids.size());
+    std::merge(stored.begin(), stored.end(), ids.begin(), ids.end(), all.begin());  // disjoint, both sorted
+    return all;
+}
+
+}  // namespace
+
+PoolAtlas build_atlas(const BrickPool &pool) {
+    PoolAtlas a;
+    const BrickTable &t = pool.table();
+    std::vector<int64_t> ids = slotted_bricks(t, a.halo);
+    a.stored = ids.size() - a.halo;
+    const size_t n = ids.size() + 1;  // slot 0: background
+    a.slots[0] = std::clamp(int(std::ceil(std::cbrt(double(n)))), 1, kMaxSlotsXY);
+    a.slots[1] = std::clamp(int(std::ceil(std::sqrt(double((n + a.slots[0] - 1) / a.slots[0])))), 1, kMaxSlotsXY);
+    const size_t layer = size_t(a.slots[0]) * a.slots[1];
+    const size_t z = (n + layer - 1) / layer;
+    if (z > size_t(kMaxSlotsZ))
+        throw std::invalid_argument(std::to_string(n - 1) + " bricks do not fit one 3-D texture (at most " +
+                                    std::to_string(layer * kMaxSlotsZ - 1) + ")");
+    a.slots[2] = int(z);
+
+    a.table.size_for(t.n);
+    a.table.fill(ids);  // sub: atlas slot - 1 per slotted brick, -1 elsewhere
+    auto place = [&](size_t s) {  // atlas slot s (0 = background) -> its packed position
+        const int sx = int(s % a.slots[0]), sy = int(s / a.slots[0] % a.slots[1]), sz = int(s / layer);
+        return int32_t(PoolAtlas::pack(sx, sy, sz));
+    };
+    for (int32_t &e : a.table.sub) e = e < 0 ? place(0) : place(size_t(e) + 1);
+
+    const int X = a.dim(0), Y = a.dim(1), Z = a.dim(2);
+    a.voxels = pool.with_windows([&](const auto &win) -> BrickPool::Payload {
+        using T = typename std::decay_t<decltype(win)>::Value;
+        BrickPayload<T> out;
+        out.background = win.background;
+        out.voxels.assign(size_t(X) * Y * Z, win.background);
+#pragma omp parallel
+        {
+            typename std::decay_t<decltype(win)>::Scratch scratch;
+            T brick[S * S * S];
+            const int w[3] = {S, S, S};
+#pragma omp for schedule(dynamic, 64)
+            for (long i = 0; i < long(ids.size()); ++i) {
+                const int32_t *c = &a.table.coords[3 * i];
+                const int lo[3] = {c[0] * kPoolBrick, c[1] * kPoolBrick, c[2] * kPoolBrick};
+                if (!win.gather(lo, w, scratch, brick)) continue;  // cannot happen for a slotted brick
+                const size_t s = size_t(i) + 1;
+                const size_t ox = s % a.slots[0] * S, oy = s / a.slots[0] % a.slots[1] * S, oz = s / layer * S;
+                for (int zz = 0; zz < S; ++zz)
+                    for (int yy = 0; yy < S; ++yy)
+                        std::copy(brick + (zz * S + yy) * S, brick + (zz * S + yy + 1) * S,
+                                  out.voxels.data() + ((oz + zz) * Y + oy + yy) * X + ox);
+            }
+        }
+        return out;
+    });
+    return a;
+}
+
+void export_pool_atlas(nb::module_ &m) {
+    m.def("pool_atlas",
+          [](const BrickPool &pool) {
+              PoolAtlas a;
+              {
+                  nb::gil_scoped_release release;
+                  a = build_atlas(pool);
+              }
+              const BrickTable &t = a.table;
+              nb::dict d;
+              d["top"] = to_numpy(std::vector<int32_t>(t.top), {size_t(t.regions[2]), size_t(t.regions[1]), size_t(t.regions[0])});
+              d["sub"] = to_numpy(std::vector<int32_t>(t.sub), {t.sub.size()});
+              d["shift"] = t.shift;
+              d["slots"] = nb::make_tuple(a.slots[0], a.slots[1], a.slots[2]);
+              d["stored"] = a.stored;
+              d["halo"] = a.halo;
+              std::visit([&](auto &p) {
+                  d["voxels"] = to_numpy(std::move(p.voxels), {size_t(a.dim(2)), size_t(a.dim(1)), size_t(a.dim(0))});
+              }, a.voxels);
+              return d;
+          },
+          nb::arg("pool"),
+          "The pool as a 3-D texture atlas of 9^3 slots (8^3 voxels + a +x/+y/+z apron), for the hardware "
+          "filter: dict of voxels (9 sz, 9 sy, 9 sx), top and sub (the pool's two-level table holding packed "
+          "slot positions sx | sy << 11 | sz << 22; a top of -1 means slot 0, all background), shift, "
+          "slots (sx, sy, sz), stored and halo (slots of stored bricks, and of background bricks next to them).");
+}
+
+}  // namespace hyvol

@@ -1,0 +1,99 @@
+"""The pool's texture atlas (_core.pool_atlas), which the CUDA engine's hardware filter reads:
+for every lower corner a trilinear sample can have, the 2^3 texels at the corner's place in its
+brick's slot must be the dense volume's 8 voxels (edge-clamped), or the hardware filter would
+blend other values. Checked exhaustively on small volumes with bricks touching in every direction."""
+import numpy as np
+import pytest
+
+from hyvol import _core
+
+from test_pool import BACKGROUND, sparse_data
+
+
+def atlas_corners(atlas, lower):
+    """The 8 texels the hardware filter blends for samples with lower corners ``lower`` (k, 3) as (x, y, z),
+    read through the atlas's table as the kernel reads it: (k, 2, 2, 2) as [dz][dy][dx]."""
+    top, shift = atlas["top"], atlas["shift"]
+    sub = np.append(atlas["sub"], 0)   # entry -1: read only where top is -1, whose result is discarded
+    b = lower >> 3
+    blk = top[b[:, 2] >> shift, b[:, 1] >> shift, b[:, 0] >> shift].astype(np.int64)
+    m = (1 << shift) - 1
+    local = (((b[:, 2] & m) << shift | (b[:, 1] & m)) << shift) | (b[:, 0] & m)
+    packed = np.where(blk >= 0, sub[np.where(blk >= 0, blk << (3 * shift) | local, -1)], 0).astype(np.int64)
+    slot = np.stack([packed & 2047, packed >> 11 & 2047, packed >> 22], axis=1)
+    base = slot * 9 + (lower & 7)
+    d = np.arange(2)
+    v = atlas["voxels"]
+    return v[(base[:, 2, None, None, None] + d[:, None, None]), (base[:, 1, None, None, None] + d[None, :, None]),
+             (base[:, 0, None, None, None] + d[None, None, :])]
+
+
+def dense_corners(data, lower):
+    nz, ny, nx = data.shape
+    d = np.arange(2)
+    z = np.minimum(lower[:, 2, None, None, None] + d[:, None, None], nz - 1)
+    y = np.minimum(lower[:, 1, None, None, None] + d[None, :, None], ny - 1)
+    x = np.minimum(lower[:, 0, None, None, None] + d[None, None, :], nx - 1)
+    return data[z, y, x]
+
+
+def every_lower_corner(shape):
+    nz, ny, nx = shape
+    z, y, x = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    return np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+
+
+def check(data, bg):
+    atlas = _core.pool_atlas(_core.BrickPool.from_dense(data, bg))
+    lower = every_lower_corner(data.shape)
+    got, want = atlas_corners(atlas, lower), dense_corners(data, lower)
+    bad = np.flatnonzero((got != want).reshape(len(lower), -1).any(axis=1))
+    assert bad.size == 0, f"{bad.size} corners wrong, first at (x, y, z) = {tuple(lower[bad[0]])}"
+    return atlas
+
+
+@pytest.mark.parametrize("dtype", ["uint8", "uint16", "int16", "float32", "float64"])
+@pytest.mark.parametrize("shape", [(17, 9, 7), (24, 16, 40), (33, 8, 1), (1, 1, 1)])
+def test_every_corner_of_a_random_sparse_volume_reads_the_dense_voxels(dtype, shape):
+    bg = BACKGROUND[dtype]
+    atlas = check(sparse_data(shape, dtype, bg, seed=hash((dtype, shape)) % 2**32, fill=0.01), bg)
+    assert atlas["voxels"].dtype == np.dtype(dtype)
+
+
+@pytest.mark.parametrize("offset", [(dx, dy, dz) for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+def test_a_voxel_beside_each_face_edge_and_corner_of_a_brick_is_read_from_every_neighbour(offset):
+    # One voxel at a brick's corner (7, 7, 7) of the middle brick of 3^3 and one just across
+    # each face, edge or corner: samples straddling every kind of brick boundary, halo bricks
+    # on the -x/-y/-z sides included.
+    data = np.zeros((24, 24, 24), np.float32)
+    data[15, 15, 15] = 1.0
+    dx, dy, dz = offset
+    data[15 + (dz > 0) - (dz < 0) * 8, 15 + (dy > 0) - (dy < 0) * 8, 15 + (dx > 0) - (dx < 0) * 8] = 2.0
+    data[8, 8, 8] = 3.0   # the middle brick's own first voxel
+    atlas = check(data, 0.0)
+    assert atlas["halo"] > 0
+
+
+def test_bricks_only_at_the_far_faces_and_a_partial_last_brick_clamp_as_the_dense_volume_does():
+    data = np.full((19, 10, 21), 5, np.uint8)
+    data[-1, -1, -1] = 200
+    data[0, 9, 0] = 7
+    data[18, 0, 20] = 9
+    check(data, 5)
+
+
+def test_an_all_background_volume_is_one_background_slot():
+    atlas = check(np.full((30, 20, 10), -3, np.int16), -3)
+    assert (atlas["stored"], atlas["halo"], atlas["slots"]) == (0, 0, (1, 1, 1))
+    assert atlas["voxels"].shape == (9, 9, 9) and (atlas["voxels"] == -3).all()
+
+
+def test_the_atlas_holds_each_stored_brick_once_and_only_the_halo_beside_them():
+    data = np.zeros((64, 64, 64), np.uint8)
+    data[40:48, 40:48, 40:48] = 1       # one brick, (5, 5, 5): 7 halo neighbours on its low sides
+    data[0:8, 0:8, 0:8] = 2             # brick (0, 0, 0): none (nothing below it)
+    atlas = check(data, 0)
+    assert (atlas["stored"], atlas["halo"]) == (2, 7)
+    n = 1 + 2 + 7
+    sx, sy, sz = atlas["slots"]
+    assert sx * sy * sz >= n and atlas["voxels"].shape == (9 * sz, 9 * sy, 9 * sx)
