@@ -3,6 +3,7 @@
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
+#include <nanobind/stl/array.h>
 
 #include "engine.h"
 
@@ -58,6 +59,55 @@ NB_MODULE(_cuda, m) {
             e.set_volume(data.data(), type, int(data.shape(2)), int(data.shape(1)), int(data.shape(0)), sp,
                          texture, linear);
         }, "data"_a, "spacing"_a, "texture"_a, "linear"_a)
+        .def("set_pool", [](hyvol::Engine &e, std::array<int, 3> dims, nb::handle spacing, float background, int shift,
+                            std::array<int, 3> regions, nb::object sw, nb::object hw) {
+            // sw: (top, sub, payload) or None; hw: (top, sub, atlas (z, y, x)) or None. Both parts
+            // share the voxel type; a part's arrays stay alive for the duration of the call.
+            hyvol::Engine::PoolUpload p{};
+            for (int a = 0; a < 3; ++a) {
+                p.dims[a] = dims[a];
+                p.regions[a] = regions[a];
+                p.spacing[a] = nb::cast<double>(spacing[a]);
+            }
+            p.background = background;
+            p.shift = shift;
+            p.type = -1;
+            const size_t top_n = size_t(regions[0]) * regions[1] * regions[2];
+            using Table = nb::ndarray<const int32_t, nb::c_contig, nb::device::cpu>;
+            Table tables[4];
+            HostArray voxels[2];
+            auto part = [&](nb::object o, int k, const char *what) {
+                if (o.is_none()) return false;
+                tables[2 * k] = nb::cast<Table>(o[0]);
+                tables[2 * k + 1] = nb::cast<Table>(o[1]);
+                voxels[k] = nb::cast<HostArray>(o[2]);
+                if (tables[2 * k].size() != top_n) throw nb::value_error((std::string(what) + ": top has the wrong size").c_str());
+                int t = voxel_type(voxels[k]);
+                if (p.type >= 0 && t != p.type) throw nb::value_error("the pool's payload and atlas differ in voxel type");
+                p.type = t;
+                return true;
+            };
+            if (part(sw, 0, "sw")) {
+                p.sw_top = tables[0].data();
+                p.sw_sub = tables[1].data();
+                p.sw_sub_n = tables[1].size();
+                p.payload = voxels[0].data();
+                p.payload_voxels = voxels[0].size();
+            }
+            if (part(hw, 1, "hw")) {
+                if (voxels[1].ndim() != 3) throw nb::value_error("the atlas must be 3-D (z, y, x)");
+                p.hw_top = tables[2].data();
+                p.hw_sub = tables[3].data();
+                p.hw_sub_n = tables[3].size();
+                p.atlas = voxels[1].data();
+                p.atlas_dims[0] = int(voxels[1].shape(2));
+                p.atlas_dims[1] = int(voxels[1].shape(1));
+                p.atlas_dims[2] = int(voxels[1].shape(0));
+            }
+            if (p.type < 0) throw nb::value_error("set_pool needs the sw part, the hw part or both");
+            nb::gil_scoped_release release;
+            e.set_pool(p);
+        }, "dims"_a, "spacing"_a, "background"_a, "shift"_a, "regions"_a, "sw"_a.none(), "hw"_a.none())
         .def("set_tf", [](hyvol::Engine &e, nb::ndarray<const float, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> rgba,
                           float vmin, float vmax) {
             e.set_tf(rgba.data(), int(rgba.shape(0)), vmin, vmax);

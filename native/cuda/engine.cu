@@ -25,14 +25,14 @@ void *device_alloc(size_t bytes, const char *what) {
     return p;
 }
 
-KernelFn kernel_for(int method, bool hw, bool count, int type) {
+KernelFn kernel_for(int method, bool hw, bool count, int type, bool pool) {
     switch (method) {
-    case NAIVE: return kernel_naive(hw, count, type);
-    case GRID: return kernel_grid(hw, count, type);
-    case KD_SHALLOW: return kernel_kd_shallow(hw, count, type);
-    case KD_DEEP: return kernel_kd_deep(hw, count, type);
-    case HYBRID_MM: return kernel_hybrid_mm(hw, count, type);
-    case HYBRID_PC: return kernel_hybrid_pc(hw, count, type);
+    case NAIVE: return kernel_naive(hw, count, type, pool);
+    case GRID: return kernel_grid(hw, count, type, pool);
+    case KD_SHALLOW: return kernel_kd_shallow(hw, count, type, pool);
+    case KD_DEEP: return kernel_kd_deep(hw, count, type, pool);
+    case HYBRID_MM: return kernel_hybrid_mm(hw, count, type, pool);
+    case HYBRID_PC: return kernel_hybrid_pc(hw, count, type, pool);
     default: throw DeviceFailure("unknown method id " + std::to_string(method));
     }
 }
@@ -105,6 +105,12 @@ void Engine::release_volume() {
     vol_tex_ = 0;
     vol_array_ = voxels_ = nullptr;
     voxel_bytes_ = array_bytes_ = 0;
+    for (auto &t : pool_tables_) {
+        cudaFree(t);
+        t = nullptr;
+    }
+    pool_table_bytes_ = 0;
+    pool_ = false;
 }
 
 void Engine::release_tf() {
@@ -115,9 +121,7 @@ void Engine::release_tf() {
     tf_array_ = tf_table_ = nullptr;
 }
 
-void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, const double spacing[3],
-                        bool texture, bool linear) {
-    release_volume();
+void Engine::set_geometry(int type, int nx, int ny, int nz, const double spacing[3]) {
     vol_.nx = nx;
     vol_.ny = ny;
     vol_.nz = nz;
@@ -127,6 +131,51 @@ void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, cons
     for (int a = 0; a < 3; ++a) spacing_[a] = float(spacing[a]);
     // Normalised reads return v / 255, v / 65535, v / 32767 (int16: -32768 reads as -1).
     vol_.hw_scale = type == U8 ? 255.0f : type == U16 ? 65535.0f : type == I16 ? 32767.0f : 1.0f;
+}
+
+// A 3-D texture of (nx, ny, nz) voxels with the hardware trilinear filter and clamp addressing.
+void Engine::upload_texture(const void *data, int type, int nx, int ny, int nz) {
+    cudaChannelFormatDesc ch = type == U8    ? cudaCreateChannelDesc<unsigned char>()
+                               : type == U16 ? cudaCreateChannelDesc<unsigned short>()
+                               : type == I16 ? cudaCreateChannelDesc<short>()
+                                             : cudaCreateChannelDesc<float>();
+    cudaArray_t arr = nullptr;
+    check(cudaMalloc3DArray(&arr, &ch, make_cudaExtent(nx, ny, nz)), "cudaMalloc3DArray(volume)");
+    vol_array_ = arr;
+    size_t bytes = size_t(nx) * ny * nz * voxel_size(type);
+    array_bytes_ = bytes;
+    cudaMemcpy3DParms cp{};
+    cp.srcPtr = make_cudaPitchedPtr(const_cast<void *>(data), nx * voxel_size(type), nx, ny);
+    cp.dstArray = arr;
+    cp.extent = make_cudaExtent(nx, ny, nz);
+    cp.kind = cudaMemcpyHostToDevice;
+    check(cudaMemcpy3D(&cp), "cudaMemcpy3D(volume)");
+    bytes_uploaded_ += bytes;
+    cudaResourceDesc rd{};
+    rd.resType = cudaResourceTypeArray;
+    rd.res.array.array = arr;
+    cudaTextureDesc td{};
+    for (int i = 0; i < 3; ++i) td.addressMode[i] = cudaAddressModeClamp;
+    td.filterMode = cudaFilterModeLinear;
+    td.readMode = type == F32 ? cudaReadModeElementType : cudaReadModeNormalizedFloat;
+    td.normalizedCoords = 0;
+    cudaTextureObject_t tex = 0;
+    check(cudaCreateTextureObject(&tex, &rd, &td, nullptr), "cudaCreateTextureObject(volume)");
+    vol_tex_ = tex;
+}
+
+void Engine::upload_table(int which, const int *data, size_t n) {
+    const size_t bytes = n * sizeof(int);
+    pool_tables_[which] = device_alloc(bytes, "cudaMalloc(pool table)");
+    pool_table_bytes_ += bytes;
+    if (bytes) check(cudaMemcpy(pool_tables_[which], data, bytes, cudaMemcpyHostToDevice), "cudaMemcpy(pool table)");
+    bytes_uploaded_ += bytes;
+}
+
+void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, const double spacing[3],
+                        bool texture, bool linear) {
+    release_volume();
+    set_geometry(type, nx, ny, nz, spacing);
     size_t bytes = size_t(nx) * ny * nz * voxel_size(type);
     try {
         if (linear) {
@@ -135,35 +184,34 @@ void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, cons
             voxel_bytes_ = bytes;
             bytes_uploaded_ += bytes;
         }
-        if (texture) {
-            cudaChannelFormatDesc ch =
-                type == U8    ? cudaCreateChannelDesc<unsigned char>()
-                : type == U16 ? cudaCreateChannelDesc<unsigned short>()
-                : type == I16 ? cudaCreateChannelDesc<short>()
-                              : cudaCreateChannelDesc<float>();
-            cudaArray_t arr = nullptr;
-            check(cudaMalloc3DArray(&arr, &ch, make_cudaExtent(nx, ny, nz)), "cudaMalloc3DArray(volume)");
-            vol_array_ = arr;
-            array_bytes_ = bytes;
-            cudaMemcpy3DParms cp{};
-            cp.srcPtr = make_cudaPitchedPtr(const_cast<void *>(data), nx * voxel_size(type), nx, ny);
-            cp.dstArray = arr;
-            cp.extent = make_cudaExtent(nx, ny, nz);
-            cp.kind = cudaMemcpyHostToDevice;
-            check(cudaMemcpy3D(&cp), "cudaMemcpy3D(volume)");
+        if (texture) upload_texture(data, type, nx, ny, nz);
+    } catch (...) {
+        release_volume();
+        throw;
+    }
+}
+
+void Engine::set_pool(const PoolUpload &p) {
+    release_volume();
+    set_geometry(p.type, p.dims[0], p.dims[1], p.dims[2], p.spacing);
+    pool_desc_ = {p.shift, p.regions[0], p.regions[1], p.background};
+    const size_t top_n = size_t(p.regions[0]) * p.regions[1] * p.regions[2];
+    try {
+        if (p.payload) {
+            const size_t bytes = p.payload_voxels * voxel_size(p.type);
+            voxels_ = device_alloc(bytes, "cudaMalloc(pool)");
+            if (bytes) check(cudaMemcpy(voxels_, p.payload, bytes, cudaMemcpyHostToDevice), "cudaMemcpy(pool)");
+            voxel_bytes_ = bytes;
             bytes_uploaded_ += bytes;
-            cudaResourceDesc rd{};
-            rd.resType = cudaResourceTypeArray;
-            rd.res.array.array = arr;
-            cudaTextureDesc td{};
-            for (int i = 0; i < 3; ++i) td.addressMode[i] = cudaAddressModeClamp;
-            td.filterMode = cudaFilterModeLinear;
-            td.readMode = type == F32 ? cudaReadModeElementType : cudaReadModeNormalizedFloat;
-            td.normalizedCoords = 0;
-            cudaTextureObject_t tex = 0;
-            check(cudaCreateTextureObject(&tex, &rd, &td, nullptr), "cudaCreateTextureObject(volume)");
-            vol_tex_ = tex;
+            upload_table(SW_TOP, p.sw_top, top_n);
+            upload_table(SW_SUB, p.sw_sub, p.sw_sub_n);
         }
+        if (p.atlas) {
+            upload_texture(p.atlas, p.type, p.atlas_dims[0], p.atlas_dims[1], p.atlas_dims[2]);
+            upload_table(HW_TOP, p.hw_top, top_n);
+            upload_table(HW_SUB, p.hw_sub, p.hw_sub_n);
+        }
+        pool_ = true;
     } catch (...) {
         release_volume();
         throw;
@@ -225,7 +273,7 @@ void Engine::set_grid(int gx, int gy, int gz, int tree_p) {
 }
 
 size_t Engine::device_bytes() const {
-    size_t s = voxel_bytes_ + array_bytes_ + out_bytes_;
+    size_t s = voxel_bytes_ + array_bytes_ + pool_table_bytes_ + out_bytes_;
     for (size_t b : buffer_bytes_) s += b;
     return s;
 }
@@ -255,6 +303,9 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.grid = grid_;
     A.voxels = voxels_;
     A.vol_tex = vol_tex_;
+    A.pool = pool_desc_;
+    A.pool_top = static_cast<const int *>(pool_tables_[hw ? HW_TOP : SW_TOP]);
+    A.pool_sub = static_cast<const int *>(pool_tables_[hw ? HW_SUB : SW_SUB]);
     A.tf_table = static_cast<const float4 *>(tf_table_);
     A.tf_tex = tf_tex_;
     A.leaves = static_cast<const float *>(buffers_[LEAVES]);
@@ -269,7 +320,7 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.steps = count ? A.samples + px : nullptr;
     A.nonempty = count ? A.steps + px : nullptr;
 
-    KernelFn k = kernel_for(method, hw, count, vol_.type);
+    KernelFn k = kernel_for(method, hw, count, vol_.type, pool_);
     size_t smem = (method == GRID || method == HYBRID_MM) ? (2 * size_t(grid_.tree_p) - 1) * sizeof(float) : 0;
     if (smem > 48 * 1024)
         check(cudaFuncSetAttribute(k, cudaFuncAttributeMaxDynamicSharedMemorySize, int(smem)),
@@ -279,7 +330,8 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     auto start = static_cast<cudaEvent_t>(start_), stop = static_cast<cudaEvent_t>(stop_);
     check(cudaEventRecord(start), "cudaEventRecord");
     k<<<grid, block, smem>>>(A);
-    std::string what = std::string("march_kernel<") + kMethodNames[method] + (hw ? ", hw" : ", sw") + ">";
+    std::string what = std::string("march_kernel<") + kMethodNames[method] + (hw ? ", hw" : ", sw") +
+                       (pool_ ? ", pool" : "") + ">";
     check(cudaGetLastError(), what.c_str());
     check(cudaEventRecord(stop), "cudaEventRecord");
     check(cudaEventSynchronize(stop), what.c_str());

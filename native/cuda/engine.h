@@ -40,6 +40,27 @@ public:
     // extent, 1 / spacing and the cell size round to the floats the Warp backend gets.
     void set_volume(const void *data, int type, int nx, int ny, int nz, const double spacing[3],
                     bool texture, bool linear);
+    // A brick pool (native/src/pool.h) of a volume of dims (nx, ny, nz): for the sw filter its
+    // payload (slots * 512 voxels) and table `sw_top`/`sw_sub`, for the hw filter its atlas
+    // (native/src/pool_atlas.h, atlas_dims texels) and table; either part may be null. Both
+    // tables have `regions` top entries (x, y, z) and the given sub entries.
+    struct PoolUpload {
+        int type;
+        int dims[3];
+        double spacing[3];
+        float background;
+        int shift;
+        int regions[3];
+        const int *sw_top, *sw_sub;
+        size_t sw_sub_n;
+        const void *payload;
+        size_t payload_voxels;
+        const int *hw_top, *hw_sub;
+        size_t hw_sub_n;
+        const void *atlas;
+        int atlas_dims[3];
+    };
+    void set_pool(const PoolUpload &p);
     void set_tf(const float *rgba, int n, float vmin, float vmax);
     void set_buffer(int which, const void *data, size_t bytes);
     void set_grid(int gx, int gy, int gz, int tree_p);
@@ -55,12 +76,20 @@ public:
 
 private:
     void release_volume();
+    void set_geometry(int type, int nx, int ny, int nz, const double spacing[3]);
+    void upload_texture(const void *data, int type, int nx, int ny, int nz);
+    void upload_table(int which, const int *data, size_t n);
     void release_tf();
     VolumeDesc vol_{};
     TfDesc tf_{};
     GridDesc grid_{};
     float spacing_[3] = {1.0f, 1.0f, 1.0f};
     int n_leaves_ = 0;
+    bool pool_ = false;              // voxels_ and the texture hold a pool's payload and atlas
+    PoolDesc pool_desc_{};
+    enum { SW_TOP = 0, SW_SUB = 1, HW_TOP = 2, HW_SUB = 3 };
+    void *pool_tables_[4] = {};
+    size_t pool_table_bytes_ = 0;
     void *voxels_ = nullptr;         // linear copy
     void *vol_array_ = nullptr;      // cudaArray_t
     unsigned long long vol_tex_ = 0; // cudaTextureObject_t

@@ -16,8 +16,10 @@ struct LaunchArgs {
     VolumeDesc vol;
     TfDesc tf;
     GridDesc grid;
-    const void *voxels;             // linear memory (sw filter), x fastest
-    cudaTextureObject_t vol_tex;    // 3-D texture, hardware trilinear (hw filter)
+    const void *voxels;             // linear memory (sw filter), x fastest; a pool's payload
+    cudaTextureObject_t vol_tex;    // 3-D texture, hardware trilinear (hw filter); a pool's atlas
+    PoolDesc pool;                  // a pool's lookup (pool kernels only)
+    const int *pool_top, *pool_sub; // the table for this launch's filter
     const float4 *tf_table;         // N entries (sw filter)
     cudaTextureObject_t tf_tex;     // 1-D texture, hardware linear (hw filter)
     const float *leaves;            // L x 6 volume-space boxes, front to back for this frame
@@ -109,10 +111,55 @@ __device__ inline float2 box_hit(const Ray &r, const float *lo, const float *hi)
     return make_float2(t0, t1);
 }
 
+// Voxels kept as a brick pool: the kernels are instantiated for Bricks<T> in place of T.
+template <typename T>
+struct Bricks {};
+template <typename T>
+struct IsPool {
+    static constexpr bool value = false;
+};
+template <typename T>
+struct IsPool<Bricks<T>> {
+    static constexpr bool value = true;
+};
+
 template <typename T>
 __device__ inline float voxel(const T *v, const VolumeDesc &vol, int x, int y, int z) {
     size_t i = (size_t(z) * size_t(vol.ny) + size_t(y)) * size_t(vol.nx) + size_t(x);
     return float(__ldg(v + i));
+}
+
+// The 2^3 voxels a trilinear sample at p blends (clamp to edge) and its weights.
+struct Footprint {
+    int x0, x1, y0, y1, z0, z1;
+    float wx, wy, wz;
+};
+
+__device__ inline Footprint footprint(const VolumeDesc &vol, float3 p) {
+    float qx = p.x * vol.inv_spacing.x - 0.5f, qy = p.y * vol.inv_spacing.y - 0.5f,
+          qz = p.z * vol.inv_spacing.z - 0.5f;
+    float fx0 = floorf(qx), fy0 = floorf(qy), fz0 = floorf(qz);
+    Footprint f;
+    f.wx = qx - fx0;
+    f.wy = qy - fy0;
+    f.wz = qz - fz0;
+    int ix = int(fx0), iy = int(fy0), iz = int(fz0);
+    f.x0 = min(max(ix, 0), vol.nx - 1);
+    f.x1 = min(max(ix + 1, 0), vol.nx - 1);
+    f.y0 = min(max(iy, 0), vol.ny - 1);
+    f.y1 = min(max(iy + 1, 0), vol.ny - 1);
+    f.z0 = min(max(iz, 0), vol.nz - 1);
+    f.z1 = min(max(iz + 1, 0), vol.nz - 1);
+    return f;
+}
+
+// Trilinear blend in float32 arithmetic, x then y then z (the Warp kernel's order).
+__device__ inline float trilinear(const Footprint &f, float c000, float c100, float c010, float c110, float c001,
+                                  float c101, float c011, float c111) {
+    float c00 = c000 + f.wx * (c100 - c000), c10 = c010 + f.wx * (c110 - c010);
+    float c01 = c001 + f.wx * (c101 - c001), c11 = c011 + f.wx * (c111 - c011);
+    float c0 = c00 + f.wy * (c10 - c00), c1 = c01 + f.wy * (c11 - c01);
+    return c0 + f.wz * (c1 - c0);
 }
 
 // Trilinear reconstruction, clamp to edge, in float32 arithmetic (the `sw` filter).
@@ -120,22 +167,60 @@ template <typename T>
 __device__ inline float sample_sw(const LaunchArgs &A, float3 p) {
     const VolumeDesc &vol = A.vol;
     const T *v = static_cast<const T *>(A.voxels);
-    float qx = p.x * vol.inv_spacing.x - 0.5f, qy = p.y * vol.inv_spacing.y - 0.5f,
-          qz = p.z * vol.inv_spacing.z - 0.5f;
-    float fx0 = floorf(qx), fy0 = floorf(qy), fz0 = floorf(qz);
-    float wx = qx - fx0, wy = qy - fy0, wz = qz - fz0;
-    int ix = int(fx0), iy = int(fy0), iz = int(fz0);
-    int x0 = min(max(ix, 0), vol.nx - 1), x1 = min(max(ix + 1, 0), vol.nx - 1);
-    int y0 = min(max(iy, 0), vol.ny - 1), y1 = min(max(iy + 1, 0), vol.ny - 1);
-    int z0 = min(max(iz, 0), vol.nz - 1), z1 = min(max(iz + 1, 0), vol.nz - 1);
-    float c000 = voxel(v, vol, x0, y0, z0), c100 = voxel(v, vol, x1, y0, z0);
-    float c010 = voxel(v, vol, x0, y1, z0), c110 = voxel(v, vol, x1, y1, z0);
-    float c001 = voxel(v, vol, x0, y0, z1), c101 = voxel(v, vol, x1, y0, z1);
-    float c011 = voxel(v, vol, x0, y1, z1), c111 = voxel(v, vol, x1, y1, z1);
-    float c00 = c000 + wx * (c100 - c000), c10 = c010 + wx * (c110 - c010);
-    float c01 = c001 + wx * (c101 - c001), c11 = c011 + wx * (c111 - c011);
-    float c0 = c00 + wy * (c10 - c00), c1 = c01 + wy * (c11 - c01);
-    return c0 + wz * (c1 - c0);
+    Footprint f = footprint(vol, p);
+    return trilinear(f, voxel(v, vol, f.x0, f.y0, f.z0), voxel(v, vol, f.x1, f.y0, f.z0),
+                     voxel(v, vol, f.x0, f.y1, f.z0), voxel(v, vol, f.x1, f.y1, f.z0),
+                     voxel(v, vol, f.x0, f.y0, f.z1), voxel(v, vol, f.x1, f.y0, f.z1),
+                     voxel(v, vol, f.x0, f.y1, f.z1), voxel(v, vol, f.x1, f.y1, f.z1));
+}
+
+// The pool table's entry for brick (bx, by, bz); -1 where its region holds nothing.
+__device__ inline int pool_entry(const LaunchArgs &A, int bx, int by, int bz) {
+    const PoolDesc &P = A.pool;
+    const int sh = P.shift;
+    int blk = __ldg(A.pool_top + (size_t(bz >> sh) * size_t(P.ry) + size_t(by >> sh)) * size_t(P.rx) + size_t(bx >> sh));
+    if (blk < 0) return -1;
+    const int m = (1 << sh) - 1;
+    return __ldg(A.pool_sub + ((size_t(blk) << (3 * sh)) | size_t((((bz & m) << sh) | (by & m)) << sh | (bx & m))));
+}
+
+template <typename T>
+__device__ inline float pool_voxel(const LaunchArgs &A, int slot, int x, int y, int z) {
+    if (slot < 0) return A.pool.bg;
+    const T *v = static_cast<const T *>(A.voxels);
+    return float(__ldg(v + ((size_t(slot) << 9) | size_t(((z & 7) << 6) | ((y & 7) << 3) | (x & 7)))));
+}
+
+// sample_sw reading the 8 voxels through the pool: the same footprint and blend, so the value
+// is bitwise the dense one. Most samples lie inside one brick: one table lookup.
+template <typename T>
+__device__ inline float sample_sw(const LaunchArgs &A, float3 p, Bricks<T>) {
+    Footprint f = footprint(A.vol, p);
+    const int bx0 = f.x0 >> 3, by0 = f.y0 >> 3, bz0 = f.z0 >> 3;
+    const bool sx = (f.x1 >> 3) != bx0, sy = (f.y1 >> 3) != by0, sz = (f.z1 >> 3) != bz0;
+    const int s000 = pool_entry(A, bx0, by0, bz0);
+    int s100 = s000, s010 = s000, s110 = s000, s001 = s000, s101 = s000, s011 = s000, s111 = s000;
+    if (sx | sy | sz) {
+        const int bx1 = f.x1 >> 3, by1 = f.y1 >> 3, bz1 = f.z1 >> 3;
+        if (sx) s100 = pool_entry(A, bx1, by0, bz0);
+        if (sy) s010 = pool_entry(A, bx0, by1, bz0);
+        s110 = sx && sy ? pool_entry(A, bx1, by1, bz0) : (sx ? s100 : s010);
+        if (sz) {
+            s001 = pool_entry(A, bx0, by0, bz1);
+            s101 = sx ? pool_entry(A, bx1, by0, bz1) : s001;
+            s011 = sy ? pool_entry(A, bx0, by1, bz1) : s001;
+            s111 = sx && sy ? pool_entry(A, bx1, by1, bz1) : (sx ? s101 : s011);
+        } else {
+            s001 = s000;
+            s101 = s100;
+            s011 = s010;
+            s111 = s110;
+        }
+    }
+    return trilinear(f, pool_voxel<T>(A, s000, f.x0, f.y0, f.z0), pool_voxel<T>(A, s100, f.x1, f.y0, f.z0),
+                     pool_voxel<T>(A, s010, f.x0, f.y1, f.z0), pool_voxel<T>(A, s110, f.x1, f.y1, f.z0),
+                     pool_voxel<T>(A, s001, f.x0, f.y0, f.z1), pool_voxel<T>(A, s101, f.x1, f.y0, f.z1),
+                     pool_voxel<T>(A, s011, f.x0, f.y1, f.z1), pool_voxel<T>(A, s111, f.x1, f.y1, f.z1));
 }
 
 // Hardware trilinear: texel centres at i + 0.5, clamp addressing; the filter weights are
@@ -145,6 +230,30 @@ __device__ inline float sample_hw(const LaunchArgs &A, float3 p) {
     float v = tex3D<float>(A.vol_tex, p.x * vol.inv_spacing.x, p.y * vol.inv_spacing.y,
                            p.z * vol.inv_spacing.z);
     return v * vol.hw_scale;
+}
+
+// The texture unit keeps kHwFracBits fractional bits of a coordinate for its weights
+// (bench/probes/hw_atlas_coords.cu measures which). Moving a coordinate into an atlas slot
+// adds a whole number of texels, which rounds its low bits away at large atlas positions; so
+// the fraction is cut to those bits first, as the unit would cut it, and the sum is exact.
+constexpr float kHwFrac = 256.0f;  // 2^kHwFracBits, kHwFracBits = 8
+
+// sample_hw through the pool's atlas: the slot of the brick holding the lower texel, then the
+// same texel pair and weight on each axis as the dense texture's. Coordinates are clamped to
+// [0.5, n - 0.5] (clamp addressing reads the edge texel there, as the clamped slot does).
+__device__ inline float sample_hw(const LaunchArgs &A, float3 p, Bricks<float>) {
+    const VolumeDesc &vol = A.vol;
+    float qx = fminf(fmaxf(p.x * vol.inv_spacing.x - 0.5f, 0.0f), float(vol.nx - 1));
+    float qy = fminf(fmaxf(p.y * vol.inv_spacing.y - 0.5f, 0.0f), float(vol.ny - 1));
+    float qz = fminf(fmaxf(p.z * vol.inv_spacing.z - 0.5f, 0.0f), float(vol.nz - 1));
+    float fx = floorf(qx), fy = floorf(qy), fz = floorf(qz);
+    int ix = int(fx), iy = int(fy), iz = int(fz);
+    int e = pool_entry(A, ix >> 3, iy >> 3, iz >> 3);
+    unsigned u = e < 0 ? 0u : unsigned(e);
+    float ax = float(int(u & 2047u) * kAtlasSlot + (ix & 7)) + 0.5f + floorf((qx - fx) * kHwFrac) / kHwFrac;
+    float ay = float(int(u >> 11 & 2047u) * kAtlasSlot + (iy & 7)) + 0.5f + floorf((qy - fy) * kHwFrac) / kHwFrac;
+    float az = float(int(u >> 22) * kAtlasSlot + (iz & 7)) + 0.5f + floorf((qz - fz) * kHwFrac) / kHwFrac;
+    return tex3D<float>(A.vol_tex, ax, ay, az) * vol.hw_scale;
 }
 
 __device__ inline float4 classify_sw(const LaunchArgs &A, float v) {
@@ -164,7 +273,10 @@ __device__ inline float4 classify_hw(const LaunchArgs &A, float v) {
 
 template <bool HW, typename T>
 __device__ inline float4 sample_classify(const LaunchArgs &A, float3 p) {
-    if constexpr (HW) {
+    if constexpr (IsPool<T>::value) {
+        if constexpr (HW) return classify_hw(A, sample_hw(A, p, T{}));
+        else return classify_sw(A, sample_sw(A, p, T{}));
+    } else if constexpr (HW) {
         return classify_hw(A, sample_hw(A, p));
     } else {
         return classify_sw(A, sample_sw<T>(A, p));

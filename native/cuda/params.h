@@ -13,6 +13,8 @@ enum VoxelType : int { U8 = 0, U16 = 1, I16 = 2, F32 = 3 };
 
 constexpr int kStack = 64;  // deepest k-d tree a ray traverses (the paper's deepest has height 58)
 constexpr int kCell = 16;   // voxels per grid cell side
+constexpr int kPoolBrick = 8;    // the pool's bricks (native/src/pool.h)
+constexpr int kAtlasSlot = 9;    // atlas slots: a brick + its +x/+y/+z apron (native/src/pool_atlas.h)
 
 struct Vec3 {
     float x, y, z;
@@ -35,6 +37,15 @@ struct VolumeDesc {
     int nx, ny, nz;
     int type;               // VoxelType
     float hw_scale;         // hardware filter: normalised texel value -> voxel value
+};
+
+// A brick pool's lookup (native/src/pool.h): top[(bz >> shift, by >> shift, bx >> shift)] is a
+// region's block in sub or -1; the kernels get the sw table (slots of the payload) or the
+// atlas's (packed slot positions, native/src/pool_atlas.h) for the filter they run.
+struct PoolDesc {
+    int shift;              // log2 of bricks per region edge
+    int rx, ry;             // top grid regions along x and y
+    float bg;               // the background as float(voxel) reads it
 };
 
 struct TfDesc {

@@ -283,12 +283,3 @@ def test_a_sequence_on_the_card_renders_each_frame_as_its_own_file(tmp_path, met
         one, _, _ = hyvol.render(hyvol.load(path), tf, cam, method=method, backend="cuda")
         assert np.array_equal(rgba, one)
     assert not np.array_equal(got[0], got[1])
-
-
-def test_a_sparse_volume_is_refused_by_the_cuda_engine_in_one_line(vols):
-    from hyvol import io
-    sp = io.sparse(vols["nbody"])
-    tf = hyvol.tf.default_for(sp)
-    with pytest.raises(DeviceError, match="reads dense volumes only") as e:
-        hyvol.Renderer(sp, tf, "hybrid-pc", backend="cuda")
-    assert "\n" not in str(e.value)

@@ -221,8 +221,10 @@ class Renderer:
             "oracle": int(counts["nonempty"].sum(dtype=np.int64)) if counts else None,
             "leaves": int(ist.get("leaves", 0)), "nodes": int(ist.get("nodes", 0)),
             "height_tree": int(ist.get("height_tree", 0)), "index_bytes": int(ist.get("index_bytes", 0)),
-            # beyond DESIGN.md §7: how the voxels are held and the bytes they take on the host
-            "storage": self.volume.storage, "resident_bytes": int(self.volume.nbytes),
+            # beyond DESIGN.md §7: how the voxels are held and the bytes the backend holds of
+            # them (the CPU reads the host's in place; the card holds its own copies)
+            "storage": self.volume.storage,
+            "resident_bytes": int(getattr(self.backend, "resident_bytes", self.volume.nbytes)),
         }
 
 

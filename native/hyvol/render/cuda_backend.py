@@ -54,27 +54,57 @@ class CudaBackend:
 
     def set_volume(self, volume, filters=("sw",)):
         if volume.pool is not None:
-            # backend="auto" takes a DeviceError to the CPU, which samples the bricks
-            raise DeviceError("the CUDA engine reads dense volumes only: a sparse volume renders on the CPU "
-                              "(or load it with storage='dense')")
-        data = volume.data
-        if data.dtype == np.float64:
-            data = data.astype(np.float32)   # the card marches float32 either way
-        data = np.ascontiguousarray(data)
-        need = data.nbytes * (("hw" in filters) + ("sw" in filters))
-        self._check_device("volume", need, self._volume_bytes)
+            self._set_pool(volume, filters)
+        else:
+            data = volume.data
+            if data.dtype == np.float64:
+                data = data.astype(np.float32)   # the card marches float32 either way
+            data = np.ascontiguousarray(data)
+            need = data.nbytes * (("hw" in filters) + ("sw" in filters))
+            self._check_device("volume", need, self._volume_bytes)
+            self._volume_bytes = 0   # the engine frees the old volume first, even if the upload fails
+            self._call(self.engine.set_volume, data, tuple(float(s) for s in volume.spacing),
+                       "hw" in filters, "sw" in filters)
+            self._volume_bytes = need
         self._volume = volume
         self._filters = set(filters)
-        self._volume_bytes = 0   # the engine frees the old volume first, even if the upload fails
-        self._call(self.engine.set_volume, data, tuple(float(s) for s in volume.spacing),
-                   "hw" in self._filters, "sw" in self._filters)
-        self._volume_bytes = need
         nx, ny, nz = volume.dims
         self._gdims = tuple(-(-n // _CELL) for n in (nx, ny, nz))
         # A second upload (another filter mode) keeps the range tree already on the card.
         self._tree_p = getattr(self, "_tree_p", 1)
         self._call(self.engine.set_grid, *self._gdims, self._tree_p)
         self.uploads.append("volume")
+
+    def _set_pool(self, volume, filters):
+        """A brick pool goes up as its payload and table (``sw``) and as its texture atlas
+        (``hw``, native/src/pool_atlas.h), built here from the pool for the upload only."""
+        from .. import _core
+        pool = volume.pool
+        f32 = pool.dtype == "float64"   # the card marches float32 either way
+        sw = hw = None
+        need = 0
+        if "sw" in filters:
+            payload = np.ascontiguousarray(pool.payload, np.float32) if f32 else pool.payload
+            sw = (pool.top, pool.sub, payload)
+            need += payload.nbytes + pool.top.nbytes + pool.sub.nbytes
+        if "hw" in filters:
+            atlas = _core.pool_atlas(pool)
+            voxels = atlas["voxels"].astype(np.float32) if f32 else atlas["voxels"]
+            hw = (atlas["top"], atlas["sub"], voxels)
+            need += voxels.nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
+            self.atlas_stats = {"slots": atlas["slots"], "stored": atlas["stored"], "halo": atlas["halo"],
+                                "bytes": voxels.nbytes + atlas["top"].nbytes + atlas["sub"].nbytes}
+        self._check_device("volume", need, self._volume_bytes)
+        self._volume_bytes = 0
+        # The background as the dense kernel's float(voxel) reads it (exact: it is a voxel value).
+        self._call(self.engine.set_pool, tuple(int(n) for n in pool.dims), tuple(float(s) for s in volume.spacing),
+                   float(np.float32(pool.background)), int(pool.shift), tuple(int(r) for r in pool.regions), sw, hw)
+        self._volume_bytes = need
+
+    @property
+    def resident_bytes(self):
+        """The voxel bytes on the card: the dense copies, or the pool's payload and atlas with their tables."""
+        return self._volume_bytes
 
     def set_spacing(self, spacing):
         # The engine takes the spacing with the voxels: they go up once more.
