@@ -214,3 +214,24 @@ def test_by_name_rejects_unknown_kind_and_size():
     for n in (0, -5, 4, 5000):
         with pytest.raises(VolumeError, match="size"):
             generate.by_name("nbody", n)
+
+
+# ----- brick-wise generation --------------------------------------------------------------
+@pytest.mark.parametrize("make", [lambda s: generate.clusters_grow(61, 0.2, storage=s),
+                                  lambda s: generate.clusters_many(40, 12, storage=s),
+                                  lambda s: generate.nbody(72, storage=s)],
+                         ids=["clusters-grow-61", "clusters-many-40", "nbody-72"])
+def test_a_scene_made_brick_by_brick_holds_the_dense_scenes_voxels(make):
+    dense, sparse = make("dense"), make("sparse")
+    assert sparse.storage == "sparse" and sparse.data is None and sparse.name == dense.name
+    assert np.array_equal(sparse.pool.to_dense(), dense.data)
+    # only the bricks holding a non-zero voxel are kept
+    n = -(-np.asarray(dense.data.shape) // 8)
+    pad = np.pad(dense.data, [(0, -s % 8) for s in dense.data.shape])
+    held = pad.reshape(n[0], 8, n[1], 8, n[2], 8).any(axis=(1, 3, 5))
+    assert sparse.pool.brick_count == int(held.sum()) < held.size
+
+
+def test_a_scene_storage_other_than_dense_or_sparse_is_refused_in_one_line():
+    with pytest.raises(VolumeError, match="storage must be"):
+        generate.clusters_grow(32, 0.1, storage="packed")

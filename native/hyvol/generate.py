@@ -59,11 +59,28 @@ def render_scene(balls: np.ndarray, tubes: np.ndarray, n: int, out: np.ndarray |
     return out
 
 
-def _named(kind: str, n: int, seed: int | None, data: np.ndarray, tag: str = "") -> Volume:
+def scene_volume(balls: np.ndarray, tubes: np.ndarray, n: int, storage: str = "dense"):
+    """``render_scene``'s voxels as a dense array, or with ``storage="sparse"`` as a
+    ``_core.BrickPool`` of the non-zero 8³ bricks, made slab by slab: the box is never held,
+    so a 4096³ scene at 0.5 % fits a few GiB."""
+    if storage == "dense":
+        return render_scene(balls, tubes, n)
+    if storage != "sparse":
+        raise VolumeError(f"storage must be 'dense' or 'sparse', got {storage!r}")
+    from . import _core
+    balls = np.ascontiguousarray(np.asarray(balls, dtype=np.float32).reshape(-1, _BALL_COLS))
+    tubes = np.ascontiguousarray(np.asarray(tubes, dtype=np.float32).reshape(-1, _TUBE_COLS))
+    coords, values = _core.generate_scene_bricks(balls, tubes, n, float(EDGE))
+    return _core.BrickPool.from_bricks((n, n, n), coords, values, 0)
+
+
+def _named(kind: str, n: int, seed: int | None, data, tag: str = "") -> Volume:
     name = f"{kind}-{n}" + (f"-{tag}" if tag else "") + (f"-s{seed}" if seed else "")
     src = f"gen:{kind}:{n}" + (f":{seed}" if seed is not None else "")
     # Generated data is known to be finite and spans the full uint8 range of the TF presets.
-    return Volume(data, name=name, source=src)
+    if isinstance(data, np.ndarray):
+        return Volume(data, name=name, source=src)
+    return Volume(None, pool=data, name=name, source=src)
 
 
 # ----- N-body-like scene ---------------------------------------------------------------
@@ -182,7 +199,7 @@ def _solve_scale(ball_vol, tube_vol, target):
     return 0.5 * (lo + hi)
 
 
-def nbody(n: int, seed: int = 0) -> Volume:
+def nbody(n: int, seed: int = 0, storage: str = "dense") -> Volume:
     """A sparse, clustered density like a cosmological N-body snapshot, ``(n, n, n)`` uint8.
 
     Halos of many sizes (a power-law mass function, dN/dM ~ M^-1.9), each with a dense
@@ -192,7 +209,7 @@ def nbody(n: int, seed: int = 0) -> Volume:
     """
     n = _check_n(n)
     balls, tubes = nbody_scene(seed)
-    return _named("nbody", n, seed, render_scene(balls, tubes, n))
+    return _named("nbody", n, seed, scene_volume(balls, tubes, n, storage))
 
 
 # ----- the paper's synthetic sweeps ------------------------------------------------------
@@ -206,7 +223,7 @@ def _cluster_balls(centres, radius):
     return _balls(centres, np.full(k, radius), np.full(k, _CLUSTER_PEAK), 1.0, 0.0)
 
 
-def clusters_grow(n: int, size: float = 0.1, seed: int = 0) -> Volume:
+def clusters_grow(n: int, size: float = 0.1, seed: int = 0, storage: str = "dense") -> Volume:
     """Synthetic benchmark 1: three clusters (balls) at random positions that grow with ``size``.
 
     ``size`` is each ball's radius as a fraction of the volume's edge, 0 < size <= 0.22.
@@ -221,10 +238,10 @@ def clusters_grow(n: int, size: float = 0.1, seed: int = 0) -> Volume:
     rng = np.random.default_rng([0x67726F77, int(seed)])
     # Positions are drawn for the largest size so they do not jump along the sweep.
     centres = _spread(rng, 3, 0.22, 0.78, 0.44)
-    return _named("clusters-grow", n, seed, render_scene(_cluster_balls(centres, size), (), n), f"{size:g}")
+    return _named("clusters-grow", n, seed, scene_volume(_cluster_balls(centres, size), (), n, storage), f"{size:g}")
 
 
-def clusters_many(n: int, count: int = 32, seed: int = 0) -> Volume:
+def clusters_many(n: int, count: int = 32, seed: int = 0, storage: str = "dense") -> Volume:
     """Synthetic benchmark 2: ``count`` clusters of a fixed size at random positions.
 
     Each cluster is a ball of radius 0.029 of the edge, 4/3 pi 0.029^3 = 0.0102 % of the
@@ -238,7 +255,7 @@ def clusters_many(n: int, count: int = 32, seed: int = 0) -> Volume:
     rng = np.random.default_rng([0x6D616E79, int(seed)])
     r = _MANY_RADIUS
     centres = _spread(rng, int(count), r, 1.0 - r, 2.0 * r + 1e-3)
-    return _named("clusters-many", n, seed, render_scene(_cluster_balls(centres, r), (), n), str(count))
+    return _named("clusters-many", n, seed, scene_volume(_cluster_balls(centres, r), (), n, storage), str(count))
 
 
 # ----- analytic shapes -------------------------------------------------------------------

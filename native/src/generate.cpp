@@ -3,6 +3,7 @@
 // so every resolution shows the same scene. The catalogue of primitives is made in numpy;
 // this file only turns it into voxels, fast enough for 2048^3 on a multi-core host.
 #include "bindings.h"
+#include "ndarray_out.h"
 
 #include <nanobind/ndarray.h>
 
@@ -135,15 +136,9 @@ Bins make_bins(const std::vector<Prim> &prims, const int64_t dims[3]) {
     return bins;
 }
 
-// Fills `out`, the z-slab [z0, z0 + out.shape(0)) of a volume of nz_total slices.
-void generate_scene(Voxels out, Floats balls, Floats tubes, int64_t z0, int64_t nz_total, float edge) {
-    const int64_t nzs = out.shape(0), ny = out.shape(1), nx = out.shape(2);
-    if (nz_total <= 0) nz_total = nzs;
-    if (z0 < 0 || z0 + nzs > nz_total) throw std::invalid_argument("slab lies outside the volume");
-    const std::vector<Prim> prims = read_prims(balls, tubes);
-    const int64_t dims[3] = {nx, ny, nz_total};
-    const Bins bins = make_bins(prims, dims);
-    uint8_t *data = out.data();
+// Fills data, the z-slab [z0, z0 + nzs) of a volume of (nx, ny, nz_total) voxels.
+void fill_slab(uint8_t *data, int64_t nzs, int64_t ny, int64_t nx, int64_t z0, int64_t nz_total,
+               const std::vector<Prim> &prims, const Bins &bins, float edge) {
     const float inv[3] = {1.0f / nx, 1.0f / ny, 1.0f / nz_total};
 
     #pragma omp parallel
@@ -200,9 +195,74 @@ void generate_scene(Voxels out, Floats balls, Floats tubes, int64_t z0, int64_t 
     }
 }
 
+// Fills `out`, the z-slab [z0, z0 + out.shape(0)) of a volume of nz_total slices.
+void generate_scene(Voxels out, Floats balls, Floats tubes, int64_t z0, int64_t nz_total, float edge) {
+    const int64_t nzs = out.shape(0), ny = out.shape(1), nx = out.shape(2);
+    if (nz_total <= 0) nz_total = nzs;
+    if (z0 < 0 || z0 + nzs > nz_total) throw std::invalid_argument("slab lies outside the volume");
+    const std::vector<Prim> prims = read_prims(balls, tubes);
+    const int64_t dims[3] = {nx, ny, nz_total};
+    fill_slab(out.data(), nzs, ny, nx, z0, nz_total, prims, make_bins(prims, dims), edge);
+}
+
+// The scene at n^3 as its non-zero 8^3 bricks, one slab of 8 slices at a time, so the box is
+// never held: (coords (k, 3) as (bx, by, bz), values (k, 8, 8, 8)), the outside of partial
+// bricks holding edge voxels as BrickPool.from_bricks takes them.
+nb::tuple generate_scene_bricks(Floats balls, Floats tubes, int64_t n, float edge) {
+    if (n < 1) throw std::invalid_argument("n must be >= 1");
+    const std::vector<Prim> prims = read_prims(balls, tubes);
+    std::vector<int32_t> coords;
+    std::vector<uint8_t> values;
+    {
+        nb::gil_scoped_release release;
+        const int64_t dims[3] = {n, n, n};
+        const Bins bins = make_bins(prims, dims);
+        const int64_t nb_ = (n + 7) / 8;
+        std::vector<uint8_t> slab(size_t(8) * n * n);
+        for (int64_t bz = 0; bz < nb_; ++bz) {
+            const int64_t z0 = bz * 8, nzs = std::min<int64_t>(8, n - z0);
+            fill_slab(slab.data(), nzs, n, n, z0, n, prims, bins, edge);
+            // Per brick row (by): which bricks hold a non-zero voxel, then their voxels.
+            std::vector<std::vector<int32_t>> row_coords(nb_);
+            std::vector<std::vector<uint8_t>> row_values(nb_);
+            #pragma omp parallel for schedule(dynamic, 1)
+            for (int64_t by = 0; by < nb_; ++by) {
+                const int64_t y0 = by * 8, nys = std::min<int64_t>(8, n - y0);
+                for (int64_t bx = 0; bx < nb_; ++bx) {
+                    const int64_t x0 = bx * 8, nxs = std::min<int64_t>(8, n - x0);
+                    bool any = false;
+                    for (int64_t z = 0; z < nzs && !any; ++z)
+                        for (int64_t y = 0; y < nys && !any; ++y) {
+                            const uint8_t *line = slab.data() + (z * n + y0 + y) * n + x0;
+                            for (int64_t x = 0; x < nxs; ++x) any |= line[x] != 0;
+                        }
+                    if (!any) continue;
+                    row_coords[by].insert(row_coords[by].end(), {int32_t(bx), int32_t(by), int32_t(bz)});
+                    std::vector<uint8_t> &v = row_values[by];
+                    for (int z = 0; z < 8; ++z)
+                        for (int y = 0; y < 8; ++y) {
+                            const uint8_t *line = slab.data() + (std::min<int64_t>(z, nzs - 1) * n + y0 + std::min<int64_t>(y, nys - 1)) * n + x0;
+                            for (int x = 0; x < 8; ++x) v.push_back(line[std::min<int64_t>(x, nxs - 1)]);
+                        }
+                }
+            }
+            for (int64_t by = 0; by < nb_; ++by) {
+                coords.insert(coords.end(), row_coords[by].begin(), row_coords[by].end());
+                values.insert(values.end(), row_values[by].begin(), row_values[by].end());
+            }
+        }
+    }
+    const size_t k = coords.size() / 3;
+    return nb::make_tuple(to_numpy(std::move(coords), {k, size_t(3)}), to_numpy(std::move(values), {k, size_t(8), size_t(8), size_t(8)}));
+}
+
 }  // namespace
 
 void export_generate(nb::module_ &m) {
+    m.def("generate_scene_bricks", &generate_scene_bricks, nb::arg("balls"), nb::arg("tubes"), nb::arg("n"),
+          nb::arg("edge") = 26.0f,
+          "The scene of generate_scene at n^3 as its non-zero 8^3 bricks, without the dense box:\n"
+          "(coords int32 (k, 3) as (bx, by, bz), values uint8 (k, 8, 8, 8) [z][y][x]).");
     m.def("generate_scene", &generate_scene, nb::arg("out"), nb::arg("balls"), nb::arg("tubes"),
           nb::arg("z0") = 0, nb::arg("nz_total") = 0, nb::arg("edge") = 26.0f,
           nb::call_guard<nb::gil_scoped_release>(),
