@@ -6,6 +6,8 @@ Per volume: ``dense_bytes``; ``resident_bytes`` of the brick pool (payload and t
 storage of the values has); the index build from each storage; and, where the backend
 renders bricks, the frame time from each (``hybrid-pc``, default TF, orbit camera). The
 generated clouds (``generate.clusters_grow``: three balls) sweep occupancy at one box size.
+``--large 4096`` adds clouds made brick by brick (the dense box is never built) at
+``--large-occupancy``, with the whole pipeline's time and the process's peak memory.
 """
 from __future__ import annotations
 
@@ -29,12 +31,15 @@ def add_arguments(p):
     p.add_argument("--tag", default=None, help="host kind in the file names (default: from the machine)")
     p.add_argument("--results", default=None, help="results folder (default: bench/results)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    p.add_argument("--no-shared", action="store_true", help="leave out the shared volumes")
+    p.add_argument("--large", default="", help="box sides of clouds generated as bricks only, e.g. 4096 (default none)")
+    p.add_argument("--large-occupancy", default="0.005", help="occupancies of the --large clouds")
 
 
 def _volumes(args):
     import hyvol
     from .. import generate
-    data = _data_dir(args.data)
+    data = None if args.no_shared else _data_dir(args.data)
     if data is not None:
         for name in ("bonsai_256x256x256_uint8.raw", "aneurism_256x256x256_uint8.raw", "smoke.vdb"):
             path = data / name
@@ -43,7 +48,7 @@ def _volumes(args):
                     yield name.split("_")[0].split(".")[0], hyvol.load(path)
                 except hyvol.HyvolError as e:
                     print(f"skipping {name}: {e}", flush=True)
-    for occ in (float(x) for x in args.occupancy.split(",")):
+    for occ in (float(x) for x in args.occupancy.split(",") if x.strip()):
         # three balls of radius r (a fraction of the edge) fill 4 pi r^3 of the box
         yield f"cloud-{args.size}-{occ:g}", generate.clusters_grow(args.size, (occ / (4 * np.pi)) ** (1 / 3))
 
@@ -63,11 +68,59 @@ def _frame_ms(vol, tf, camera, backend, repeat):
     return statistics.median(times), r.backend.name
 
 
+def _large_rows(args, fields):
+    """Clouds too large for a dense box: generated, indexed and rendered from their bricks."""
+    import resource
+
+    import hyvol
+    from .. import generate
+    for size in (int(x) for x in args.large.split(",") if x.strip()):
+        for occ in (float(x) for x in args.large_occupancy.split(",")):
+            t = time.perf_counter()
+            vol = generate.clusters_grow(size, (occ / (4 * np.pi)) ** (1 / 3), storage="sparse")
+            gen_ms = (time.perf_counter() - t) * 1e3
+            pool = vol.pool
+            payload = np.asarray(pool.payload)
+            bg = payload.dtype.type(pool.background)
+            # no partial bricks at a side that is a multiple of 8: every stored voxel is a voxel
+            active = int(sum(np.count_nonzero(payload[i:i + 4096] != bg) for i in range(0, len(payload), 4096)))
+            tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
+            t = time.perf_counter()
+            index = hyvol.build(vol, tf, "hybrid-pc")
+            build_ms = (time.perf_counter() - t) * 1e3
+            camera = hyvol.Camera.orbit(vol, width=args.image, height=args.image)
+            try:
+                r = hyvol.Renderer(index, tf, "hybrid-pc", backend=args.backend)
+                img, st, _ = r.render(camera)
+                times = [r.render(camera)[1]["frame_ms"] for _ in range(args.repeat)]
+                frame_ms, backend, held = statistics.median(times), st["backend"], st["resident_bytes"]
+                lit = float(img[..., 3].max())
+            except hyvol.HyvolError as e:
+                frame_ms, backend, held, lit = None, f"not rendered: {e}", None, None
+            item = np.dtype(vol.dtype).itemsize
+            row = {**fields, "volume": f"cloud-{size}-{occ:g}", "dims": "x".join(map(str, vol.dims)),
+                   "dtype": vol.dtype, "occupancy": round(active / float(size) ** 3, 6),
+                   "dense_bytes": size ** 3 * item, "resident_bytes": vol.nbytes, "active_bytes": active * item,
+                   "resident_over_active": round(vol.nbytes / max(1, active * item), 3),
+                   "resident_over_dense": round(vol.nbytes / (size ** 3 * item), 4), "bricks": int(pool.brick_count),
+                   "pool_ms": round(gen_ms, 1), "build_dense_ms": None, "build_sparse_ms": round(build_ms, 1),
+                   "backend": backend, "image": f"{args.image}x{args.image}", "frame_dense_ms": None,
+                   "frame_sparse_ms": None if frame_ms is None else round(frame_ms, 2),
+                   "backend_bytes": held, "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+                   "alpha_max": lit}
+            print(f"{row['volume']}: generated as {row['bricks']} bricks in {gen_ms / 1e3:.1f} s, "
+                  f"{vol.nbytes / 2**30:.3f} GiB ({row['resident_over_active']}x its active voxels, "
+                  f"{100 * row['resident_over_dense']:.2f} % of the box); index {build_ms / 1e3:.1f} s; "
+                  f"frame {row['frame_sparse_ms']} ms on {backend}; peak RSS {row['peak_rss_bytes'] / 2**30:.2f} GiB",
+                  flush=True)
+            yield row
+
+
 def run(args) -> int:
     import hyvol
     from .. import io
     fields = machine_fields()
-    rows = []
+    rows = list(_large_rows(args, fields)) if args.large else []
     for name, vol in _volumes(args):
         t = time.perf_counter()
         sp = io.sparse(vol)
@@ -123,7 +176,7 @@ def plot(rows, fields, path):
         a.plot(occ, [r["dense_bytes"] / 2**20 for r in group], marker, color="0.45", label="dense" if group is clouds else None)
         a.plot(occ, [r["active_bytes"] / 2**20 for r in group], marker, color="C0", mfc="none",
                label="active voxels" if group is clouds else None)
-        timed = [r for r in group if r["frame_sparse_ms"] is not None]
+        timed = [r for r in group if r["frame_sparse_ms"] is not None and r["frame_dense_ms"]]
         if timed:
             b.plot([100 * r["occupancy"] for r in timed], [r["frame_sparse_ms"] / r["frame_dense_ms"] for r in timed],
                    marker, color="C3")
