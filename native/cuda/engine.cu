@@ -2,6 +2,7 @@
 // launch path every frame goes through.
 #include <cuda_runtime.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <string>
 
@@ -194,7 +195,10 @@ void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, cons
 void Engine::set_pool(const PoolUpload &p) {
     release_volume();
     set_geometry(p.type, p.dims[0], p.dims[1], p.dims[2], p.spacing);
-    pool_desc_ = {p.shift, p.regions[0], p.regions[1], p.background};
+    // Diagnostic: HYVOL_HW_FRAC_ROUND=1 rounds the atlas fraction instead of cutting it
+    // (bench/probes/hw_atlas_coords.cu measures which one the texture unit does).
+    const char *round = std::getenv("HYVOL_HW_FRAC_ROUND");
+    pool_desc_ = {p.shift, p.regions[0], p.regions[1], p.background, round && round[0] == '1'};
     const size_t top_n = size_t(p.regions[0]) * p.regions[1] * p.regions[2];
     try {
         if (p.payload) {

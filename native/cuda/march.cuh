@@ -238,6 +238,10 @@ __device__ inline float sample_hw(const LaunchArgs &A, float3 p) {
 // the fraction is cut to those bits first, as the unit would cut it, and the sum is exact.
 constexpr float kHwFrac = 256.0f;  // 2^kHwFracBits, kHwFracBits = 8
 
+__device__ inline float hw_fraction(float f, int round) {
+    return (round ? rintf(f * kHwFrac) : floorf(f * kHwFrac)) / kHwFrac;
+}
+
 // sample_hw through the pool's atlas: the slot of the brick holding the lower texel, then the
 // same texel pair and weight on each axis as the dense texture's. Coordinates are clamped to
 // [0.5, n - 0.5] (clamp addressing reads the edge texel there, as the clamped slot does).
@@ -250,9 +254,9 @@ __device__ inline float sample_hw(const LaunchArgs &A, float3 p, Bricks<float>) 
     int ix = int(fx), iy = int(fy), iz = int(fz);
     int e = pool_entry(A, ix >> 3, iy >> 3, iz >> 3);
     unsigned u = e < 0 ? 0u : unsigned(e);
-    float ax = float(int(u & 2047u) * kAtlasSlot + (ix & 7)) + 0.5f + floorf((qx - fx) * kHwFrac) / kHwFrac;
-    float ay = float(int(u >> 11 & 2047u) * kAtlasSlot + (iy & 7)) + 0.5f + floorf((qy - fy) * kHwFrac) / kHwFrac;
-    float az = float(int(u >> 22) * kAtlasSlot + (iz & 7)) + 0.5f + floorf((qz - fz) * kHwFrac) / kHwFrac;
+    float ax = float(int(u & 2047u) * kAtlasSlot + (ix & 7)) + 0.5f + hw_fraction(qx - fx, A.pool.frac_round);
+    float ay = float(int(u >> 11 & 2047u) * kAtlasSlot + (iy & 7)) + 0.5f + hw_fraction(qy - fy, A.pool.frac_round);
+    float az = float(int(u >> 22) * kAtlasSlot + (iz & 7)) + 0.5f + hw_fraction(qz - fz, A.pool.frac_round);
     return tex3D<float>(A.vol_tex, ax, ay, az) * vol.hw_scale;
 }
 
