@@ -263,3 +263,35 @@ def test_a_pool_of_no_bricks_reads_the_background_everywhere():
         b, _, cb = sparse.render(cam, counters=True)
         assert a[..., 3].max() > 0 and np.array_equal(a, b)
         assert all(np.array_equal(ca[k], cb[k]) for k in ca)
+
+
+# ----- boxes far larger than their voxels ----------------------------------------------------
+def _two_voxels(dims):
+    """Two voxels of 200 at the box's opposite corners, as a pool (the box is never dense)."""
+    far = [(n - 1) // 8 for n in dims]
+    vals = np.zeros((2, 8, 8, 8), np.uint8)
+    vals[0, 0, 0, 0] = 200
+    hi = [(n - 1) % 8 for n in dims]
+    vals[1, hi[2], hi[1], hi[0]] = 200
+    pool = _core.BrickPool.from_bricks(tuple(dims), np.array([[0, 0, 0], far], np.int32), vals, 0)
+    return hyvol.Volume(None, pool=pool, name="two-voxels")
+
+
+def test_two_voxels_1e5_apart_render_from_a_few_megabytes():
+    vol = _two_voxels((100_001, 1, 1))
+    tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
+    for end in (0.5, 100_000.5):   # look along the box at each voxel in turn
+        eye = (end - 4.0 if end < 1 else end + 4.0, 0.5, 0.5)
+        cam = Camera.look_at(eye, (end, 0.5, 0.5), (0, 0, 1), 16, 16, fovy_deg=20)
+        img, st, _ = hyvol.render(vol, tf, cam, backend="cpu")
+        assert img[..., 3].max() > 0.1
+        assert st["storage"] == "sparse" and st["resident_bytes"] + st["index_bytes"] < 100e6
+
+
+def test_two_voxels_1e5_apart_on_every_axis_are_refused_in_one_line():
+    vol = _two_voxels((100_001, 100_001, 100_001))
+    assert vol.nbytes < 100e6
+    tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
+    with pytest.raises(hyvol.HyvolError, match="6251x6251x6251 cells") as e:
+        hyvol.render(vol, tf, Camera.orbit(vol, width=8, height=8), backend="cpu")
+    assert "\n" not in str(e.value)
