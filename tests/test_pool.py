@@ -43,6 +43,32 @@ def expected_coords(data, bg):
     return coords[keep]
 
 
+def expected_masks(coords, values, dims, bg):
+    """Per stored brick, the mask of its 4^3 sub-bricks that lie in the box and hold a voxel != bg."""
+    masks = []
+    for c, v in zip(coords, values):
+        m = 0
+        for b in range(8):
+            o = ((b & 1) * 4, (b >> 1 & 1) * 4, (b >> 2) * 4)
+            inside = all(8 * c[a] + o[a] < dims[a] for a in range(3))
+            if inside and (v[o[2]:o[2] + 4, o[1]:o[1] + 4, o[0]:o[0] + 4] != v.dtype.type(bg)).any():
+                m |= 1 << b
+        masks.append(m)
+    return np.array(masks, np.uint8)
+
+
+def slot_brick(p, s):
+    """Slot s's 8^3 voxels read back through mask and base (sub-bricks not kept: the background)."""
+    out = np.full((8, 8, 8), p.payload.dtype.type(p.background), p.payload.dtype)
+    m, k = int(p.mask[s]), int(p.base[s])
+    for b in range(8):
+        if m >> b & 1:
+            o = ((b & 1) * 4, (b >> 1 & 1) * 4, (b >> 2) * 4)
+            out[o[2]:o[2] + 4, o[1]:o[1] + 4, o[0]:o[0] + 4] = p.payload[4 * k:4 * k + 4]
+            k += 1
+    return out
+
+
 def expected_table_bytes(dims, coords):
     bricks = [-(-n // 8) for n in dims]
     shift = 2
@@ -50,7 +76,8 @@ def expected_table_bytes(dims, coords):
         shift += 1
     regions = [-(-b // (1 << shift)) for b in bricks]
     occupied = len({tuple(c) for c in (np.asarray(coords) >> shift).tolist()})
-    return 4 * (int(np.prod(regions)) + occupied * (1 << 3 * shift) + 3 * len(coords))
+    # top + sub entries and coords (int32), then each slot's sub-brick mask (uint8) and base (int32)
+    return 4 * (int(np.prod(regions)) + occupied * (1 << 3 * shift) + 3 * len(coords)) + 5 * len(coords)
 
 
 # ----- the pool -------------------------------------------------------------------------------
@@ -68,17 +95,30 @@ def test_round_trip_and_stored_set(dtype, shape):
     want = expected_coords(data, bg)
     assert p.brick_count == len(want)
     assert np.array_equal(p.coords, want)  # slots in brick order, bz slowest
-    assert p.payload.shape == (8 * len(want), 8, 8) and p.payload.dtype == data.dtype
+    coords, values = brick_grid(data)
+    row = {tuple(c): i for i, c in enumerate(coords.tolist())}
+    stored = values[[row[tuple(c)] for c in p.coords.tolist()]] if len(want) else values[:0]
+    masks = expected_masks(p.coords, stored, p.dims, bg)
+    assert np.array_equal(p.mask, masks)
+    kept = int(sum(bin(m).count("1") for m in masks.tolist()))
+    assert p.sub_brick_count == kept and np.array_equal(p.base, np.cumsum([0] + [bin(m).count("1") for m in masks.tolist()])[:-1])
+    assert p.payload.shape == (4 * kept, 4, 4) and p.payload.dtype == data.dtype
     itemsize = np.dtype(dtype).itemsize
-    assert p.payload_bytes == p.brick_count * 512 * itemsize
+    assert p.payload_bytes == kept * 64 * itemsize
     assert p.table_bytes == expected_table_bytes(p.dims, want)
     assert p.resident_bytes == p.payload_bytes + p.table_bytes
     assert p.value_range() == (float(data.min()), float(data.max()))
-    # Each stored brick is the volume's brick with its outside part clamped to the edge.
-    coords, values = brick_grid(data)
-    row = {tuple(c): i for i, c in enumerate(coords.tolist())}
-    for s, c in enumerate(p.coords.tolist()):
-        assert np.array_equal(p.payload[8 * s:8 * s + 8], values[row[tuple(c)]])
+    # Each stored brick reads back as the volume's brick, its outside part clamped to the edge,
+    # wherever a sub-brick lies in the box; sub-brick that are not kept are all background.
+    for s, v in enumerate(stored):
+        got = slot_brick(p, s)
+        for b in range(8):
+            o = ((b & 1) * 4, (b >> 1 & 1) * 4, (b >> 2) * 4)
+            sl = np.s_[o[2]:o[2] + 4, o[1]:o[1] + 4, o[0]:o[0] + 4]
+            if int(masks[s]) >> b & 1:
+                assert np.array_equal(got[sl], v[sl])
+            elif all(8 * p.coords[s][a] + o[a] < p.dims[a] for a in range(3)):
+                assert (v[sl] == v.dtype.type(bg)).all()
 
 
 @pytest.mark.parametrize("dtype", DTYPES)
@@ -100,6 +140,7 @@ def test_from_bricks_agrees_with_from_dense(dtype, shape):
     assert np.array_equal(p.to_dense(), data)
     assert np.array_equal(p.coords, dense.coords)
     assert np.array_equal(p.payload, dense.payload)
+    assert np.array_equal(p.mask, dense.mask) and np.array_equal(p.base, dense.base)
     assert p.resident_bytes == dense.resident_bytes
 
 
@@ -112,7 +153,7 @@ def test_views_do_not_copy():
     del p
     assert np.array_equal(a, b)  # the views keep the pool alive
     empty = _core.BrickPool.from_dense(np.zeros((5, 5, 5), np.float32), 0.0)
-    assert empty.brick_count == 0 and empty.payload.shape == (0, 8, 8) and empty.coords.shape == (0, 3)
+    assert empty.brick_count == 0 and empty.payload.shape == (0, 4, 4) and empty.coords.shape == (0, 3)
     assert empty.value_range() == (0.0, 0.0)
     assert empty.resident_bytes == 4  # one top entry
     assert np.array_equal(empty.to_dense(), np.zeros((5, 5, 5), np.float32))
@@ -177,8 +218,9 @@ def test_huge_box_has_small_tables():
     coords = np.array([[0, 0, 0], [511, 511, 511]], np.int32)
     p = _core.BrickPool.from_bricks((n, n, n), coords, v, 0)
     assert p.brick_count == 2
-    assert p.table_bytes == 4 * (128 ** 3 + 2 * 64 + 6) == expected_table_bytes((n, n, n), coords)
-    assert p.resident_bytes == 2 * 512 + p.table_bytes < 9 << 20
+    assert p.table_bytes == 4 * (128 ** 3 + 2 * 64 + 6) + 2 * 5 == expected_table_bytes((n, n, n), coords)
+    assert p.sub_brick_count == 2   # one 4^3 sub-brick of each brick holds its voxel
+    assert p.resident_bytes == 2 * 64 + p.table_bytes < 9 << 20
     assert p.value_range() == (0.0, 200.0)
     z = np.array([0, n - 1, n + 5, 0, 2048, -3])
     y = np.array([0, n - 1, n + 5, n - 1, 2048, -3])
@@ -204,7 +246,7 @@ def test_long_axis_takes_wider_regions():
     data[5, 3, 4100:4110] = 3
     p = _core.BrickPool.from_dense(data, 0)
     assert p.brick_count == 4
-    assert p.table_bytes == expected_table_bytes(p.dims, p.coords) == 4 * (65 + 3 * 16 ** 3 + 12)
+    assert p.table_bytes == expected_table_bytes(p.dims, p.coords) == 4 * (65 + 3 * 16 ** 3 + 12) + 4 * 5
     assert np.array_equal(p.to_dense(), data)
     z, y, x = np.meshgrid([0, 5, 16], [0, 3, 8], [0, 4099, 4100, 4109, 4110, 8199, 9000], indexing="ij")
     assert np.array_equal(p.values_at(z, y, x), data[z, y, np.minimum(x, 8199)])

@@ -187,7 +187,8 @@ def test_the_pool_is_marched_in_place_without_a_dense_copy(scenes):
     be = WarpBackend(threads=1)
     be.set_volume(pvol)
     b, pool = be.vol, pvol.pool
-    assert b.payload.ptr == pool.payload.ctypes.data and b.payload.shape == (pool.brick_count * 8, 8, 8)
+    assert b.payload.ptr == pool.payload.ctypes.data and b.payload.shape == (pool.sub_brick_count * 4, 4, 4)
+    assert b.mask.ptr == pool.mask.ctypes.data and b.base.ptr == pool.base.ctypes.data
     assert b.top.ptr == pool.top.ctypes.data and b.top.shape == tuple(pool.regions[::-1])
     assert b.sub.ptr == pool.sub.ctypes.data and b.shift == pool.shift
     assert b.bg == -300.0
@@ -249,7 +250,7 @@ def test_a_pool_of_no_bricks_reads_the_background_everywhere():
     data[0, 0, 0] = 9        # the range needs two values; one brick stays stored ...
     vol = hyvol.Volume(data)
     empty = _core.BrickPool.from_dense(np.full((9, 10, 11), 7, np.uint8), 7)
-    assert empty.brick_count == 0 and empty.payload.shape == (0, 8, 8) and empty.sub.shape == (0,)
+    assert empty.brick_count == 0 and empty.payload.shape == (0, 4, 4) and empty.sub.shape == (0,)
     # ... and the all-background pool renders the all-background dense volume
     full = hyvol.Volume(np.full((9, 10, 11), 7, np.uint8))
     tf = _tfs(vol, 7)["opaque-bg"]

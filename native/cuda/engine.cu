@@ -165,8 +165,7 @@ void Engine::upload_texture(const void *data, int type, int nx, int ny, int nz) 
     vol_tex_ = tex;
 }
 
-void Engine::upload_table(int which, const int *data, size_t n) {
-    const size_t bytes = n * sizeof(int);
+void Engine::upload_table(int which, const void *data, size_t bytes) {
     pool_tables_[which] = device_alloc(bytes, "cudaMalloc(pool table)");
     pool_table_bytes_ += bytes;
     if (bytes) check(cudaMemcpy(pool_tables_[which], data, bytes, cudaMemcpyHostToDevice), "cudaMemcpy(pool table)");
@@ -207,13 +206,15 @@ void Engine::set_pool(const PoolUpload &p) {
             if (bytes) check(cudaMemcpy(voxels_, p.payload, bytes, cudaMemcpyHostToDevice), "cudaMemcpy(pool)");
             voxel_bytes_ = bytes;
             bytes_uploaded_ += bytes;
-            upload_table(SW_TOP, p.sw_top, top_n);
-            upload_table(SW_SUB, p.sw_sub, p.sw_sub_n);
+            upload_table(SW_TOP, p.sw_top, top_n * sizeof(int));
+            upload_table(SW_SUB, p.sw_sub, p.sw_sub_n * sizeof(int));
+            upload_table(SW_MASK, p.mask, p.slots);
+            upload_table(SW_BASE, p.base, p.slots * sizeof(int));
         }
         if (p.atlas) {
             upload_texture(p.atlas, p.type, p.atlas_dims[0], p.atlas_dims[1], p.atlas_dims[2]);
-            upload_table(HW_TOP, p.hw_top, top_n);
-            upload_table(HW_SUB, p.hw_sub, p.hw_sub_n);
+            upload_table(HW_TOP, p.hw_top, top_n * sizeof(int));
+            upload_table(HW_SUB, p.hw_sub, p.hw_sub_n * sizeof(int));
         }
         pool_ = true;
     } catch (...) {
@@ -310,6 +311,8 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.pool = pool_desc_;
     A.pool_top = static_cast<const int *>(pool_tables_[hw ? HW_TOP : SW_TOP]);
     A.pool_sub = static_cast<const int *>(pool_tables_[hw ? HW_SUB : SW_SUB]);
+    A.pool_mask = static_cast<const unsigned char *>(pool_tables_[SW_MASK]);
+    A.pool_base = static_cast<const int *>(pool_tables_[SW_BASE]);
     A.tf_table = static_cast<const float4 *>(tf_table_);
     A.tf_tex = tf_tex_;
     A.leaves = static_cast<const float *>(buffers_[LEAVES]);

@@ -55,6 +55,9 @@ public:
         size_t sw_sub_n;
         const void *payload;
         size_t payload_voxels;
+        const unsigned char *mask;   // per slot: its kept 4^3 sub-bricks, and base the first one's index
+        const int *base;
+        size_t slots;
         const int *hw_top, *hw_sub;
         size_t hw_sub_n;
         const void *atlas;
@@ -78,7 +81,7 @@ private:
     void release_volume();
     void set_geometry(int type, int nx, int ny, int nz, const double spacing[3]);
     void upload_texture(const void *data, int type, int nx, int ny, int nz);
-    void upload_table(int which, const int *data, size_t n);
+    void upload_table(int which, const void *data, size_t bytes);
     void release_tf();
     VolumeDesc vol_{};
     TfDesc tf_{};
@@ -87,8 +90,8 @@ private:
     int n_leaves_ = 0;
     bool pool_ = false;              // voxels_ and the texture hold a pool's payload and atlas
     PoolDesc pool_desc_{};
-    enum { SW_TOP = 0, SW_SUB = 1, HW_TOP = 2, HW_SUB = 3 };
-    void *pool_tables_[4] = {};
+    enum { SW_TOP = 0, SW_SUB = 1, HW_TOP = 2, HW_SUB = 3, SW_MASK = 4, SW_BASE = 5 };
+    void *pool_tables_[6] = {};
     size_t pool_table_bytes_ = 0;
     void *voxels_ = nullptr;         // linear copy
     void *vol_array_ = nullptr;      // cudaArray_t

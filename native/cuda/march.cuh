@@ -20,6 +20,8 @@ struct LaunchArgs {
     cudaTextureObject_t vol_tex;    // 3-D texture, hardware trilinear (hw filter); a pool's atlas
     PoolDesc pool;                  // a pool's lookup (pool kernels only)
     const int *pool_top, *pool_sub; // the table for this launch's filter
+    const unsigned char *pool_mask; // sw: per slot, the kept 4^3 sub-bricks
+    const int *pool_base;           // sw: per slot, its first kept sub-brick
     const float4 *tf_table;         // N entries (sw filter)
     cudaTextureObject_t tf_tex;     // 1-D texture, hardware linear (hw filter)
     const float *leaves;            // L x 6 volume-space boxes, front to back for this frame
@@ -184,11 +186,17 @@ __device__ inline int pool_entry(const LaunchArgs &A, int bx, int by, int bz) {
     return __ldg(A.pool_sub + ((size_t(blk) << (3 * sh)) | size_t((((bz & m) << sh) | (by & m)) << sh | (bx & m))));
 }
 
+// Voxel (x, y, z) of slot `slot`: its 4^3 sub-brick, if kept, is the slot's base plus the
+// kept sub-bricks before it in the mask (native/src/pool.h).
 template <typename T>
 __device__ inline float pool_voxel(const LaunchArgs &A, int slot, int x, int y, int z) {
     if (slot < 0) return A.pool.bg;
+    const unsigned m = __ldg(A.pool_mask + slot);
+    const int b = (((z & 7) >> 2) << 2) | (((y & 7) >> 2) << 1) | ((x & 7) >> 2);
+    if (!(m >> b & 1u)) return A.pool.bg;
+    const size_t k = size_t(__ldg(A.pool_base + slot)) + size_t(__popc(m & ((1u << b) - 1u)));
     const T *v = static_cast<const T *>(A.voxels);
-    return float(__ldg(v + ((size_t(slot) << 9) | size_t(((z & 7) << 6) | ((y & 7) << 3) | (x & 7)))));
+    return float(__ldg(v + ((k << 6) | size_t(((z & 3) << 4) | ((y & 3) << 2) | (x & 3)))));
 }
 
 // sample_sw reading the 8 voxels through the pool: the same footprint and blend, so the value

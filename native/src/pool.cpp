@@ -88,6 +88,53 @@ T background_as(double bg) {
     return T(bg);
 }
 
+// Keeps, of full 8^3 bricks (slot order, edge-clamped), the sub-bricks that lie in the box and
+// hold a voxel other than the background; fills mask and base.
+template <class T>
+void keep_sub_bricks(BrickPayload<T> &p, const BrickTable &t) {
+    const size_t k = t.coords.size() / 3;
+    p.mask.assign(k, 0);
+    p.base.assign(k, 0);
+    for (size_t s = 0; s < k; ++s) {
+        const int32_t *c = &t.coords[3 * s];
+        const T *brick = p.voxels.data() + s * kPoolBrickVoxels;
+        unsigned m = 0;
+        for (int sb = 0; sb < 8; ++sb) {
+            const int o[3] = {(sb & 1) * kPoolSub, (sb >> 1 & 1) * kPoolSub, (sb >> 2) * kPoolSub};
+            bool inside = true, any = false;
+            for (int a = 0; a < 3; ++a) inside &= c[a] * B + o[a] < t.n[a];
+            for (int z = 0; z < kPoolSub && inside && !any; ++z)
+                for (int y = 0; y < kPoolSub && !any; ++y)
+                    for (int x = 0; x < kPoolSub; ++x)
+                        any |= brick[((o[2] + z) * B + o[1] + y) * B + o[0] + x] != p.background;
+            if (inside && any) m |= 1u << sb;
+        }
+        p.mask[s] = uint8_t(m);
+    }
+    size_t n = 0;
+    for (size_t s = 0; s < k; ++s) {
+        if (n > size_t(std::numeric_limits<int32_t>::max())) throw std::invalid_argument("a brick pool holds at most 2^31 sub-bricks");
+        p.base[s] = int32_t(n);
+        n += size_t(popcount8(p.mask[s]));
+    }
+    std::vector<T> kept(n * kPoolSubVoxels);
+#pragma omp parallel for schedule(static)
+    for (long s = 0; s < long(k); ++s) {
+        const T *brick = p.voxels.data() + size_t(s) * kPoolBrickVoxels;
+        size_t at = size_t(p.base[s]);
+        for (int sb = 0; sb < 8; ++sb) {
+            if (!(p.mask[s] >> sb & 1u)) continue;
+            const int o[3] = {(sb & 1) * kPoolSub, (sb >> 1 & 1) * kPoolSub, (sb >> 2) * kPoolSub};
+            T *dst = kept.data() + at++ * kPoolSubVoxels;
+            for (int z = 0; z < kPoolSub; ++z)
+                for (int y = 0; y < kPoolSub; ++y)
+                    for (int x = 0; x < kPoolSub; ++x)
+                        dst[sub_offset(x, y, z)] = brick[((o[2] + z) * B + o[1] + y) * B + o[0] + x];
+        }
+    }
+    p.voxels = std::move(kept);
+}
+
 template <class T>
 BrickPayload<T> dense_payload(const T *data, BrickTable &t, T bg) {
     const int *n = t.n, *nb = t.bricks;
@@ -133,6 +180,7 @@ BrickPayload<T> dense_payload(const T *data, BrickTable &t, T bg) {
             }
         }
     }
+    keep_sub_bricks(p, t);
     return p;
 }
 
@@ -186,6 +234,7 @@ BrickPayload<T> bricks_payload(const int32_t *coords, size_t k, const T *values,
             p.voxels.insert(p.voxels.end(), all.begin() + i * kPoolBrickVoxels, all.begin() + (i + 1) * kPoolBrickVoxels);
         }
     t.fill(ids);
+    keep_sub_bricks(p, t);
     return p;
 }
 
@@ -231,6 +280,14 @@ double BrickPool::background() const {
 
 size_t BrickPool::payload_bytes() const {
     return std::visit([](const auto &p) { return p.voxels.size() * sizeof(p.voxels[0]); }, payload_);
+}
+
+size_t BrickPool::table_bytes() const {
+    return table_.bytes() + std::visit([](const auto &p) { return p.mask.size() + p.base.size() * sizeof(int32_t); }, payload_);
+}
+
+size_t BrickPool::sub_brick_count() const {
+    return std::visit([](const auto &p) { return p.voxels.size() / kPoolSubVoxels; }, payload_);
 }
 
 const void *BrickPool::payload_data() const {
@@ -311,17 +368,31 @@ void export_pool(nb::module_ &m) {
         .def_prop_ro("dtype", [](const BrickPool &p) { return std::string(dtype_name(p.type())); })
         .def_prop_ro("background", &BrickPool::background)
         .def_prop_ro("brick_count", &BrickPool::brick_count)
-        .def_prop_ro("payload_bytes", &BrickPool::payload_bytes, "brick_count * 512 * itemsize")
-        .def_prop_ro("table_bytes", &BrickPool::table_bytes, "4 * (top entries + sub entries + 3 * brick_count)")
+        .def_prop_ro("sub_brick_count", &BrickPool::sub_brick_count, "4^3 sub-bricks kept")
+        .def_prop_ro("payload_bytes", &BrickPool::payload_bytes, "sub_brick_count * 64 * itemsize")
+        .def_prop_ro("table_bytes", &BrickPool::table_bytes,
+                     "4 * (top entries + sub entries + 3 * brick_count) + 5 * brick_count (masks and bases)")
         .def_prop_ro("resident_bytes", [](const BrickPool &p) { return p.payload_bytes() + p.table_bytes(); },
                      "payload_bytes + table_bytes")
         .def_prop_ro("payload",
                      [](const BrickPool &p) {
                          return p.visit([&](const auto &pay) {
-                             return pool_view(p, pay.voxels.data(), {p.brick_count() * B, size_t(B), size_t(B)});
+                             return pool_view(p, pay.voxels.data(), {p.sub_brick_count() * kPoolSub, size_t(kPoolSub), size_t(kPoolSub)});
                          });
                      },
-                     "read-only view (brick_count * 8, 8, 8): slot s is rows [8 s, 8 s + 8), [z][y][x]")
+                     "read-only view (sub_brick_count * 4, 4, 4): kept sub-brick k is rows [4 k, 4 k + 4), [z][y][x]")
+        .def_prop_ro("mask",
+                     [](const BrickPool &p) {
+                         return p.visit([&](const auto &pay) { return pool_view(p, pay.mask.data(), {pay.mask.size()}); });
+                     },
+                     "read-only uint8 per slot: bit sz * 4 + sy * 2 + sx set where that 4^3 sub-brick is kept")
+        .def_prop_ro("base",
+                     [](const BrickPool &p) {
+                         return p.visit([&](const auto &pay) { return pool_view(p, pay.base.data(), {pay.base.size()}); });
+                     },
+                     "read-only int32 per slot: its first kept sub-brick; voxel (x, y, z) of slot s, in kept sub-brick "
+                     "b = sub bit of (x & 7, y & 7, z & 7), is payload row 4 (base[s] + popcount(mask[s] & (2^b - 1))) "
+                     "+ (z & 3), [y & 3, x & 3]; a sub-brick not kept reads the background")
         .def_prop_ro("coords",
                      [](const BrickPool &p) { return pool_view(p, p.table().coords.data(), {p.brick_count(), size_t(3)}); },
                      "read-only int32 (brick_count, 3): slot s's brick (bx, by, bz)")
@@ -364,12 +435,12 @@ void export_pool(nb::module_ &m) {
 #pragma omp parallel for schedule(static)
                          for (long s = 0; s < long(p.brick_count()); ++s) {
                              const int *c = &t.coords[3 * s];
-                             const T *src = pay.voxels.data() + size_t(s) * kPoolBrickVoxels;
                              const int w = std::min(B, n[0] - c[0] * B);
                              for (int z = 0; z < std::min(B, n[2] - c[2] * B); ++z)
-                                 for (int y = 0; y < std::min(B, n[1] - c[1] * B); ++y)
-                                     std::copy(src + (z * B + y) * B, src + (z * B + y) * B + w,
-                                               out.data() + (size_t(c[2] * B + z) * n[1] + c[1] * B + y) * n[0] + c[0] * B);
+                                 for (int y = 0; y < std::min(B, n[1] - c[1] * B); ++y) {
+                                     T *dst = out.data() + (size_t(c[2] * B + z) * n[1] + c[1] * B + y) * n[0] + c[0] * B;
+                                     for (int x = 0; x < w; ++x) dst[x] = pay.at(int32_t(s), x, y, z);
+                                 }
                          }
                      }
                      return owned_array(std::move(out), {size_t(n[2]), size_t(n[1]), size_t(n[0])});
@@ -403,9 +474,7 @@ void export_pool(nb::module_ &m) {
 #pragma omp parallel for schedule(static) if (out.size() > 65536)
                          for (long i = 0; i < long(out.size()); ++i) {
                              const int gx = clamp(px[i], 0), gy = clamp(py[i], 1), gz = clamp(pz[i], 2);
-                             const int32_t s = t.slot(gx >> 3, gy >> 3, gz >> 3);
-                             out[i] = s < 0 ? pay.background
-                                            : pay.voxels[size_t(s) * kPoolBrickVoxels + ((gz & 7) * B + (gy & 7)) * B + (gx & 7)];
+                             out[i] = pay.at(t.slot(gx >> 3, gy >> 3, gz >> 3), gx, gy, gz);
                          }
                      }
                      return owned_array(std::move(out), shape);
@@ -418,7 +487,18 @@ void export_pool(nb::module_ &m) {
                  return p.visit([&](const auto &pay) {
                      using T = std::decay_t<decltype(pay.voxels[0])>;
                      T lo = pay.background, hi = pay.background;
-                     const bool all = int64_t(p.brick_count()) == p.total_bricks();
+                     // Whether every voxel of the box is in a kept sub-brick (else the background is one).
+                     bool all = int64_t(p.brick_count()) == p.total_bricks();
+                     const BrickTable &t = p.table();
+                     for (size_t s = 0; s < p.brick_count() && all; ++s) {
+                         unsigned inside = 0;
+                         for (int sb = 0; sb < 8; ++sb) {
+                             bool in = true;
+                             for (int a = 0; a < 3; ++a) in &= t.coords[3 * s + a] * B + (sb >> a & 1) * kPoolSub < t.n[a];
+                             inside |= unsigned(in) << sb;
+                         }
+                         all = (pay.mask[s] & inside) == inside;
+                     }
                      if (!pay.voxels.empty()) {
                          nb::gil_scoped_release release;
                          const T *v = pay.voxels.data();

@@ -1,8 +1,11 @@
 // A host pool of a volume's non-background 8^3 bricks (no apron), aligned to the volume box.
 // A brick whose voxels all equal the volume's background is not stored: reads there give the
-// background, exactly what the dense volume holds. A partial last brick along an axis is stored
-// full, its outside part holding the edge voxels (clamp), so any min/max over a stored brick
-// stays that of the voxels it covers.
+// background, exactly what the dense volume holds. Within a stored brick only its non-background
+// 4^3 sub-bricks are kept (thin structures such as vessels fill few of them): a per-slot bit mask
+// says which, and the slot's first kept sub-brick's index plus the popcount of the lower mask bits
+// finds one. A partial sub-brick at the box's far faces holds the edge voxels past the box
+// (clamp), so any min/max over a stored sub-brick stays that of the voxels it covers; a sub-brick
+// wholly outside the box is never kept (reads are clamped into the box).
 //
 // Lookup is two int32 levels: a top grid over regions of 4 << k bricks per axis (k chosen so
 // the top stays <= 128^3 entries), each non-empty region pointing at a block of (4 << k)^3
@@ -19,6 +22,14 @@ namespace hyvol {
 
 constexpr int kPoolBrick = 8;
 constexpr int kPoolBrickVoxels = kPoolBrick * kPoolBrick * kPoolBrick;
+constexpr int kPoolSub = 4;  // kept sub-bricks: 4^3 voxels, 8 per brick
+constexpr int kPoolSubVoxels = kPoolSub * kPoolSub * kPoolSub;
+
+inline int popcount8(unsigned m) { return __builtin_popcount(m & 0xffu); }
+// Sub-brick of in-brick voxel (lx, ly, lz), each 0..7: bit (sz * 4 + sy * 2 + sx) of the mask.
+inline int sub_brick(int lx, int ly, int lz) { return ((lz >> 2) << 2) | ((ly >> 2) << 1) | (lx >> 2); }
+// Offset of voxel (x, y, z) (any, only the low 3 bits count) in its sub-brick's 64 voxels.
+inline int sub_offset(int x, int y, int z) { return (((z & 3) << 2 | (y & 3)) << 2) | (x & 3); }
 
 struct BrickTable {
     int n[3] = {0, 0, 0};        // voxels per axis (x, y, z)
@@ -48,11 +59,25 @@ struct BrickTable {
     size_t bytes() const { return sizeof(int32_t) * (top.size() + sub.size() + coords.size()); }
 };
 
-// One pool's voxels: slot s holds 512 values at [s * 512, (s + 1) * 512), [z][y][x].
+// One pool's voxels: the kept 4^3 sub-bricks, 64 values each [z][y][x]; slot s's kept
+// sub-bricks are base[s], base[s] + 1, ... in the order of the set bits of mask[s].
 template <class T>
 struct BrickPayload {
     T background{};
     std::vector<T> voxels;
+    std::vector<uint8_t> mask;   // per slot
+    std::vector<int32_t> base;   // per slot
+
+    // Voxel (x, y, z) of slot s (only the low 3 bits of x, y, z count).
+    T at(int32_t s, int x, int y, int z) const { return read(voxels.data(), mask.data(), base.data(), background, s, x, y, z); }
+    static T read(const T *voxels, const uint8_t *mask, const int32_t *base, T bg, int32_t s, int x, int y, int z) {
+        if (s < 0) return bg;
+        const unsigned m = mask[s];
+        const int sb = sub_brick(x & 7, y & 7, z & 7);
+        if (!(m >> sb & 1u)) return bg;
+        const size_t k = size_t(base[s]) + size_t(popcount8(m & ((1u << sb) - 1u)));
+        return voxels[k * kPoolSubVoxels + sub_offset(x, y, z)];
+    }
 };
 
 // Reads a pool as the index builders read a dense volume: windows of voxels, clamped at the box.
@@ -61,6 +86,8 @@ struct PoolWindows {
     using Value = T;
     const BrickTable &table;
     const T *voxels;
+    const uint8_t *mask;
+    const int32_t *base;
     T background;
 
     // Scratch for gather(): per-axis brick and in-brick offsets, the slots of the bricks met.
@@ -100,12 +127,10 @@ struct PoolWindows {
         for (int z = 0; z < w[2]; ++z)
             for (int y = 0; y < w[1]; ++y) {
                 const int32_t *srow = s.slots.data() + (size_t(s.b[2][z]) * nb[1] + s.b[1][y]) * nb[0];
-                const int lzy = (s.l[2][z] * kPoolBrick + s.l[1][y]) * kPoolBrick;
+                const int lz = s.l[2][z], ly = s.l[1][y];
                 T *dst = out + (size_t(z) * w[1] + y) * w[0];
-                for (int x = 0; x < w[0]; ++x) {
-                    const int32_t sl = srow[bx[x]];
-                    dst[x] = sl < 0 ? background : voxels[size_t(sl) * kPoolBrickVoxels + lzy + lx[x]];
-                }
+                for (int x = 0; x < w[0]; ++x)
+                    dst[x] = BrickPayload<T>::read(voxels, mask, base, background, srow[bx[x]], lx[x], ly, lz);
             }
         return true;
     }
@@ -129,8 +154,9 @@ public:
     size_t brick_count() const { return table_.coords.size() / 3; }
     int64_t total_bricks() const { return int64_t(table_.bricks[0]) * table_.bricks[1] * table_.bricks[2]; }
     double background() const;
-    size_t payload_bytes() const;
-    size_t table_bytes() const { return table_.bytes(); }
+    size_t payload_bytes() const;   // the kept sub-bricks' voxels
+    size_t table_bytes() const;     // the lookup table, the per-slot masks and bases
+    size_t sub_brick_count() const;
     const void *payload_data() const;
 
     // Calls f(PoolWindows<T>) with the pool's voxels typed.
@@ -138,7 +164,7 @@ public:
     auto with_windows(F &&f) const {
         return std::visit([&](const auto &p) {
             using T = std::decay_t<decltype(p.voxels[0])>;
-            return f(PoolWindows<T>{table_, p.voxels.data(), p.background});
+            return f(PoolWindows<T>{table_, p.voxels.data(), p.mask.data(), p.base.data(), p.background});
         }, payload_);
     }
     template <class F>

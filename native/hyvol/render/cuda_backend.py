@@ -85,8 +85,8 @@ class CudaBackend:
         need = 0
         if "sw" in filters:
             payload = np.ascontiguousarray(pool.payload, np.float32) if f32 else pool.payload
-            sw = (pool.top, pool.sub, payload)
-            need += payload.nbytes + pool.top.nbytes + pool.sub.nbytes
+            sw = (pool.top, pool.sub, payload, pool.mask, pool.base)
+            need += sum(a.nbytes for a in sw)
         if "hw" in filters:
             atlas = _core.pool_atlas(pool)
             voxels = atlas["voxels"].astype(np.float32) if f32 else atlas["voxels"]

@@ -200,8 +200,8 @@ class WarpBackend:
         payload, top, sub = pool.payload, pool.top, pool.sub
         if payload.dtype.name not in K.VOXEL_TYPES:
             payload = payload.astype(np.float32)
-        # Warp indexes with 32-bit ints: the (k*8, 8, 8) payload and the slot table must fit them
-        # (the dense 2 GiB slice limit does not apply: a payload row is 64 voxels).
+        # Warp indexes with 32-bit ints: the (k*4, 4, 4) payload and the slot table must fit them
+        # (the dense 2 GiB slice limit does not apply: a payload row is 16 voxels).
         for name, n in (("payload rows", payload.shape[0]), ("slot table entries", sub.shape[0])):
             if n > 2**31 - 1:
                 from ..errors import DeviceError
@@ -212,6 +212,8 @@ class WarpBackend:
         b.payload = self._view(payload, K.VOXEL_TYPES[name])
         b.top = self._view(top, wp.int32)
         b.sub = self._view(sub, wp.int32)
+        b.mask = self._view(pool.mask, wp.uint8)
+        b.base = self._view(pool.base, wp.int32)
         b.shift = int(pool.shift)
         # What the dense kernel's float(voxel) gives for a background voxel (exact: the pool's
         # background is a value of its voxel type; float64 rounds as astype(float32) does).

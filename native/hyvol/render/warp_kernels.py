@@ -183,16 +183,20 @@ def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3):
     return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, w)
 
 
-# A brick pool (native/src/pool.h): 8³ bricks without apron, slot s holding payload rows
-# [8 s, 8 s + 8) as [z][y][x]; a two-level int32 table maps brick (bx, by, bz) to its slot:
-# top[bz >> shift, by >> shift, bx >> shift] is a region's block of 2^(3 shift) slots (x
-# fastest) or -1, and a slot of -1 is a brick of background voxels that is not stored.
-# One struct per voxel type (a struct's fields have concrete types).
+# A brick pool (native/src/pool.h): 8³ bricks without apron, of which the non-background 4³
+# sub-bricks are kept, payload rows [4 k, 4 k + 4) holding kept sub-brick k as [z][y][x]; a
+# two-level int32 table maps brick (bx, by, bz) to its slot: top[bz >> shift, by >> shift,
+# bx >> shift] is a region's block of 2^(3 shift) slots (x fastest) or -1, and a slot of -1 is a
+# brick of background voxels that is not stored. Slot s's kept sub-bricks are base[s] onwards, in
+# the order of mask[s]'s set bits (bit sz * 4 + sy * 2 + sx). One struct per voxel type (a
+# struct's fields have concrete types).
 @wp.struct
 class BricksU8:
     payload: wp.array3d(dtype=wp.uint8)
     top: wp.array3d(dtype=wp.int32)
     sub: wp.array(dtype=wp.int32)
+    mask: wp.array(dtype=wp.uint8)
+    base: wp.array(dtype=wp.int32)
     shift: int
     bg: float         # the background, as the dense volume's float(voxel) reads it
 
@@ -202,6 +206,8 @@ class BricksU16:
     payload: wp.array3d(dtype=wp.uint16)
     top: wp.array3d(dtype=wp.int32)
     sub: wp.array(dtype=wp.int32)
+    mask: wp.array(dtype=wp.uint8)
+    base: wp.array(dtype=wp.int32)
     shift: int
     bg: float
 
@@ -211,6 +217,8 @@ class BricksI16:
     payload: wp.array3d(dtype=wp.int16)
     top: wp.array3d(dtype=wp.int32)
     sub: wp.array(dtype=wp.int32)
+    mask: wp.array(dtype=wp.uint8)
+    base: wp.array(dtype=wp.int32)
     shift: int
     bg: float
 
@@ -220,6 +228,8 @@ class BricksF32:
     payload: wp.array3d(dtype=wp.float32)
     top: wp.array3d(dtype=wp.int32)
     sub: wp.array(dtype=wp.int32)
+    mask: wp.array(dtype=wp.uint8)
+    base: wp.array(dtype=wp.int32)
     shift: int
     bg: float
 
@@ -237,10 +247,21 @@ def brick_slot(top: wp.array3d(dtype=wp.int32), sub: wp.array(dtype=wp.int32), s
 
 
 @wp.func
+def popcount8(m: int):
+    m = m - ((m >> 1) & 0x55)
+    m = (m & 0x33) + ((m >> 2) & 0x33)
+    return (m + (m >> 4)) & 0x0F
+
+
+@wp.func
 def brick_voxel(vol: Any, s: int, x: int, y: int, z: int):
     v = vol.bg
     if s >= 0:
-        v = float(vol.payload[s * 8 + (z & 7), y & 7, x & 7])
+        m = int(vol.mask[s])
+        b = (((z & 7) >> 2) << 2) | (((y & 7) >> 2) << 1) | ((x & 7) >> 2)
+        if (m >> b) & 1 != 0:
+            k = vol.base[s] + popcount8(m & ((1 << b) - 1))
+            v = float(vol.payload[k * 4 + (z & 3), y & 3, x & 3])
     return v
 
 
