@@ -254,14 +254,23 @@ def popcount8(m: int):
 
 
 @wp.func
-def brick_voxel(vol: Any, s: int, x: int, y: int, z: int):
-    v = vol.bg
+def slot_bits(vol: Any, s: int):
+    """A slot's sub-brick mask and first sub-brick (0, 0 for a background brick)."""
+    m = int(0)
+    k = int(0)
     if s >= 0:
         m = int(vol.mask[s])
-        b = (((z & 7) >> 2) << 2) | (((y & 7) >> 2) << 1) | ((x & 7) >> 2)
-        if (m >> b) & 1 != 0:
-            k = vol.base[s] + popcount8(m & ((1 << b) - 1))
-            v = float(vol.payload[k * 4 + (z & 3), y & 3, x & 3])
+        k = vol.base[s]
+    return m, k
+
+
+@wp.func
+def sub_voxel(vol: Any, m: int, k: int, x: int, y: int, z: int):
+    """Voxel (x, y, z) of the slot with mask m and first sub-brick k."""
+    v = vol.bg
+    b = (((z & 7) >> 2) << 2) | (((y & 7) >> 2) << 1) | ((x & 7) >> 2)
+    if (m >> b) & 1 != 0:
+        v = float(vol.payload[(k + popcount8(m & ((1 << b) - 1))) * 4 + (z & 3), y & 3, x & 3])
     return v
 
 
@@ -272,48 +281,96 @@ def sample_bricks(vol: Any, f: Frame, p: wp.vec3):
     lo, hi, w = lattice(f, p)
     x0, y0, z0 = lo[0], lo[1], lo[2]
     x1, y1, z1 = hi[0], hi[1], hi[2]
-    # At most two bricks per axis; most samples have all 8 corners in one (one table lookup).
-    bx0 = x0 >> 3
-    by0 = y0 >> 3
-    bz0 = z0 >> 3
-    bx1 = x1 >> 3
-    by1 = y1 >> 3
-    bz1 = z1 >> 3
-    s000 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by0, bz0)
-    s100 = s000
-    if bx1 != bx0:
-        s100 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by0, bz0)
-    s010 = s000
-    s110 = s100
-    if by1 != by0:
-        s010 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by1, bz0)
-        s110 = s010
+    c000 = vol.bg
+    c100 = vol.bg
+    c010 = vol.bg
+    c110 = vol.bg
+    c001 = vol.bg
+    c101 = vol.bg
+    c011 = vol.bg
+    c111 = vol.bg
+    if (x0 >> 2) == (x1 >> 2) and (y0 >> 2) == (y1 >> 2) and (z0 >> 2) == (z1 >> 2):
+        # All 8 corners in one 4³ sub-brick (about 4 samples in 10): one lookup, one mask test.
+        s = brick_slot(vol.top, vol.sub, vol.shift, x0 >> 3, y0 >> 3, z0 >> 3)
+        if s >= 0:
+            m = int(vol.mask[s])
+            b = (((z0 & 7) >> 2) << 2) | (((y0 & 7) >> 2) << 1) | ((x0 & 7) >> 2)
+            if (m >> b) & 1 != 0:
+                r = (vol.base[s] + popcount8(m & ((1 << b) - 1))) * 4
+                c000 = float(vol.payload[r + (z0 & 3), y0 & 3, x0 & 3])
+                c100 = float(vol.payload[r + (z0 & 3), y0 & 3, x1 & 3])
+                c010 = float(vol.payload[r + (z0 & 3), y1 & 3, x0 & 3])
+                c110 = float(vol.payload[r + (z0 & 3), y1 & 3, x1 & 3])
+                c001 = float(vol.payload[r + (z1 & 3), y0 & 3, x0 & 3])
+                c101 = float(vol.payload[r + (z1 & 3), y0 & 3, x1 & 3])
+                c011 = float(vol.payload[r + (z1 & 3), y1 & 3, x0 & 3])
+                c111 = float(vol.payload[r + (z1 & 3), y1 & 3, x1 & 3])
+    else:
+        # At most two bricks per axis; most samples have all 8 corners in one (one table lookup).
+        bx0 = x0 >> 3
+        by0 = y0 >> 3
+        bz0 = z0 >> 3
+        bx1 = x1 >> 3
+        by1 = y1 >> 3
+        bz1 = z1 >> 3
+        s000 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by0, bz0)
+        s100 = s000
         if bx1 != bx0:
-            s110 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by1, bz0)
-    s001 = s000
-    s101 = s100
-    s011 = s010
-    s111 = s110
-    if bz1 != bz0:
-        s001 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by0, bz1)
-        s101 = s001
-        if bx1 != bx0:
-            s101 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by0, bz1)
-        s011 = s001
-        s111 = s101
+            s100 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by0, bz0)
+        s010 = s000
+        s110 = s100
         if by1 != by0:
-            s011 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by1, bz1)
-            s111 = s011
+            s010 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by1, bz0)
+            s110 = s010
             if bx1 != bx0:
-                s111 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by1, bz1)
-    c000 = brick_voxel(vol, s000, x0, y0, z0)
-    c100 = brick_voxel(vol, s100, x1, y0, z0)
-    c010 = brick_voxel(vol, s010, x0, y1, z0)
-    c110 = brick_voxel(vol, s110, x1, y1, z0)
-    c001 = brick_voxel(vol, s001, x0, y0, z1)
-    c101 = brick_voxel(vol, s101, x1, y0, z1)
-    c011 = brick_voxel(vol, s011, x0, y1, z1)
-    c111 = brick_voxel(vol, s111, x1, y1, z1)
+                s110 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by1, bz0)
+        s001 = s000
+        s101 = s100
+        s011 = s010
+        s111 = s110
+        if bz1 != bz0:
+            s001 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by0, bz1)
+            s101 = s001
+            if bx1 != bx0:
+                s101 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by0, bz1)
+            s011 = s001
+            s111 = s101
+            if by1 != by0:
+                s011 = brick_slot(vol.top, vol.sub, vol.shift, bx0, by1, bz1)
+                s111 = s011
+                if bx1 != bx0:
+                    s111 = brick_slot(vol.top, vol.sub, vol.shift, bx1, by1, bz1)
+        # Each distinct slot's mask and base read once (the corners mostly share one or two).
+        m000, k000 = slot_bits(vol, s000)
+        m100, k100 = m000, k000
+        if s100 != s000:
+            m100, k100 = slot_bits(vol, s100)
+        m010, k010 = m000, k000
+        if s010 != s000:
+            m010, k010 = slot_bits(vol, s010)
+        m110, k110 = m010, k010
+        if s110 != s010:
+            m110, k110 = slot_bits(vol, s110)
+        m001, k001 = m000, k000
+        if s001 != s000:
+            m001, k001 = slot_bits(vol, s001)
+        m101, k101 = m001, k001
+        if s101 != s001:
+            m101, k101 = slot_bits(vol, s101)
+        m011, k011 = m001, k001
+        if s011 != s001:
+            m011, k011 = slot_bits(vol, s011)
+        m111, k111 = m011, k011
+        if s111 != s011:
+            m111, k111 = slot_bits(vol, s111)
+        c000 = sub_voxel(vol, m000, k000, x0, y0, z0)
+        c100 = sub_voxel(vol, m100, k100, x1, y0, z0)
+        c010 = sub_voxel(vol, m010, k010, x0, y1, z0)
+        c110 = sub_voxel(vol, m110, k110, x1, y1, z0)
+        c001 = sub_voxel(vol, m001, k001, x0, y0, z1)
+        c101 = sub_voxel(vol, m101, k101, x1, y0, z1)
+        c011 = sub_voxel(vol, m011, k011, x0, y1, z1)
+        c111 = sub_voxel(vol, m111, k111, x1, y1, z1)
     return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, w)
 
 
