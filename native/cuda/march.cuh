@@ -204,6 +204,25 @@ __device__ inline float pool_voxel(const LaunchArgs &A, int slot, int x, int y, 
 template <typename T>
 __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Bricks<T>) {
     Footprint f = footprint(A.vol, p);
+    if ((f.x0 >> 2) == (f.x1 >> 2) && (f.y0 >> 2) == (f.y1 >> 2) && (f.z0 >> 2) == (f.z1 >> 2)) {
+        // All 8 corners in one 4^3 sub-brick (about 4 samples in 10): one lookup, one mask test.
+        const float bg = A.pool.bg;
+        float c[8] = {bg, bg, bg, bg, bg, bg, bg, bg};
+        const int slot = pool_entry(A, f.x0 >> 3, f.y0 >> 3, f.z0 >> 3);
+        if (slot >= 0) {
+            const unsigned m = __ldg(A.pool_mask + slot);
+            const int b = (((f.z0 & 7) >> 2) << 2) | (((f.y0 & 7) >> 2) << 1) | ((f.x0 & 7) >> 2);
+            if (m >> b & 1u) {
+                const T *v = static_cast<const T *>(A.voxels) +
+                             ((size_t(__ldg(A.pool_base + slot)) + size_t(__popc(m & ((1u << b) - 1u)))) << 6);
+                const int zo[2] = {(f.z0 & 3) << 4, (f.z1 & 3) << 4}, yo[2] = {(f.y0 & 3) << 2, (f.y1 & 3) << 2};
+                const int xo[2] = {f.x0 & 3, f.x1 & 3};
+#pragma unroll
+                for (int i = 0; i < 8; ++i) c[i] = float(__ldg(v + (zo[i >> 2] | yo[i >> 1 & 1] | xo[i & 1])));
+            }
+        }
+        return trilinear(f, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
+    }
     const int bx0 = f.x0 >> 3, by0 = f.y0 >> 3, bz0 = f.z0 >> 3;
     const bool sx = (f.x1 >> 3) != bx0, sy = (f.y1 >> 3) != by0, sz = (f.z1 >> 3) != bz0;
     const int s000 = pool_entry(A, bx0, by0, bz0);
