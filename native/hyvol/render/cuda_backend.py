@@ -88,7 +88,10 @@ class CudaBackend:
             sw = (pool.top, pool.sub, payload, pool.mask, pool.base)
             need += sum(a.nbytes for a in sw)
         if "hw" in filters:
-            atlas = _core.pool_atlas(pool)
+            try:
+                atlas = _core.pool_atlas(pool)
+            except ValueError as e:   # more bricks than one 3-D texture holds
+                raise DeviceError(f"the hw filter cannot hold this pool: {e} (use the sw filter)") from None
             voxels = atlas["voxels"].astype(np.float32) if f32 else atlas["voxels"]
             hw = (atlas["top"], atlas["sub"], voxels)
             need += voxels.nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
