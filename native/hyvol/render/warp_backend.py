@@ -29,6 +29,9 @@ _cache_dir = None
 SHIPPED = pathlib.Path(__file__).resolve().parent / "warp_aot"
 #: Rows per Warp launch at most (a launch cannot be stopped once it runs).
 BAND_ROWS = 8
+#: Samples one band may take at most (rows x width x samples per ray): a frame of long rays
+#: gets thinner bands, so Ctrl-C waits out a fraction of a second, not a band of seconds.
+BAND_SAMPLES = 4e7
 #: Warp keeps array strides in 32 bits: the bytes of one x-y slice of a dense volume, at most
 #: (a brick pool is marched as (bricks * 8, 8, 8) rows of 64 voxels and has no such limit).
 MAX_SLICE_BYTES = 2**31 - 1
@@ -309,7 +312,9 @@ class WarpBackend:
         t0 = time.perf_counter()
         # Rows cost unevenly (empty sky vs. dense volume): many thin bands balance the pool.
         # Bands of at most BAND_ROWS rows also bound what runs on after Ctrl-C.
-        nb = min(h, max(self.threads * 8 if self._pool else 1, -(-h // BAND_ROWS)))
+        per_ray = float(np.linalg.norm(fp.extent)) / float(fp.dt) + 1.0
+        rows = int(min(BAND_ROWS, max(1.0, BAND_SAMPLES // (w * per_ray))))
+        nb = min(h, max(self.threads * 8 if self._pool else 1, -(-h // rows)))
         edges = np.linspace(0, h, nb + 1).astype(int)
         jobs = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
         key = self._vol_key
