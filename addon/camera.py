@@ -81,8 +81,20 @@ def _to_volume(eye, forward, up, place: Placement):
     return eye_v, eye_v + fwd, up_v / np.linalg.norm(up_v)
 
 
-def scene_camera(scene, cam_obj, matrix_world) -> hyvol.Camera:
-    """The scene camera ``cam_obj`` as seen from a volume object with world matrix ``matrix_world``."""
+def in_placement(camera: hyvol.Camera, matrix_world) -> hyvol.Camera:
+    """A world-space camera (``scene_camera`` or ``view_camera`` without a matrix) as seen
+    from a volume object with world matrix ``matrix_world``."""
+    place = placement(matrix_world)
+    eye = np.asarray(camera.eye, np.float64)
+    eye, center, up = _to_volume(eye, np.asarray(camera.center, np.float64) - eye, camera.up, place)
+    d = camera.to_dict()
+    d.update(eye=list(eye), center=list(center), up=list(up), mirror=place.mirrored)
+    return hyvol.Camera.from_dict(d)
+
+
+def scene_camera(scene, cam_obj, matrix_world=None) -> hyvol.Camera:
+    """The scene camera ``cam_obj`` as seen from a volume object with world matrix
+    ``matrix_world`` (in world space without one)."""
     if cam_obj is None:
         raise CameraError("the scene has no camera")
     if cam_obj.type != "CAMERA":
@@ -101,7 +113,7 @@ def scene_camera(scene, cam_obj, matrix_world) -> hyvol.Camera:
     fitted = W if fit == "HORIZONTAL" else H
     cw = np.array(cam_obj.matrix_world, dtype=np.float64)
     rot = cw[:3, :3] / np.linalg.norm(cw[:3, :3], axis=0)
-    place = placement(matrix_world)
+    place = placement(np.eye(4) if matrix_world is None else matrix_world)
     eye, center, up = _to_volume(cw[:3, 3], -rot[:, 2], rot[:, 1], place)
     # Half of the fitted side on the image plane (at distance 1 for perspective).
     if cam.type == "PERSP":
@@ -119,8 +131,8 @@ def scene_camera(scene, cam_obj, matrix_world) -> hyvol.Camera:
     return hyvol.Camera(projection="orthographic", ortho_height=2 * half_h, **kw)
 
 
-def view_camera(view_matrix, window_matrix, width: int, height: int, matrix_world,
-                is_perspective: bool) -> hyvol.Camera:
+def view_camera(view_matrix, window_matrix, width: int, height: int, matrix_world=None,
+                is_perspective: bool = True) -> hyvol.Camera:
     """A viewport (world-to-view and projection matrices) as a camera in volume space.
 
     The projection's off-centre terms become lens shift, so the camera view of a viewport
@@ -140,7 +152,7 @@ def view_camera(view_matrix, window_matrix, width: int, height: int, matrix_worl
         # Parallel rays: start them far behind the view point so nothing in front of the
         # view plane is cut away (the image does not change).
         eye_w = eye_w + rot[:, 2] * (1.0 / abs(p[2, 2]))
-    place = placement(matrix_world)
+    place = placement(np.eye(4) if matrix_world is None else matrix_world)
     eye, center, up = _to_volume(eye_w, -rot[:, 2], rot[:, 1], place)
     kw = dict(eye=tuple(eye), center=tuple(center), up=tuple(up), width=int(width), height=int(height),
               shift=(cx / side, cy / side), mirror=place.mirrored)

@@ -1,13 +1,15 @@
 """The HYVOL render engine: F12 and animation renders, and interactive viewport rendering."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import bpy
 import gpu
 import hyvol
 from gpu_extras.presets import draw_texture_2d
 
-from . import camera as hcamera, frame, scene as hscene
+from . import camera as hcamera, frame, scene as hscene, viewport
 
 SAMPLES_PASS = "HyVol Samples"
 
@@ -53,19 +55,19 @@ def final_pixels(engine, depsgraph, warn=None):
     if cam_obj is None:
         raise hyvol.errors.CameraError("the scene has no camera: add one or set Scene > Camera")
     cam_eval = cam_obj.evaluated_get(depsgraph)
-    objects = hscene.render_volumes(depsgraph, warn)
+    backend = hscene.resolved_backend(scene, warn)
+    jobs = hscene.render_jobs(depsgraph, backend, warn)
+    camera = hcamera.scene_camera(scene, cam_eval)
     W, H = hcamera.frame_size(scene.render)
     crop = hcamera.border_crop(scene.render, W, H) or [0, 0, W, H]
     h, w = crop[3] - crop[1], crop[2] - crop[0]
-    if objects:
+    if jobs:
         now = scene.frame_current
-        for obj, _ in objects:      # an animation's next frame reads while this one renders
+        for obj, _ in hscene.shown_volumes(depsgraph):   # an animation's next frame reads while this one renders
             hscene.read_ahead(obj, now + scene.frame_step)
-        rgba, samples, _ = frame.render(
-            objects, lambda m: hcamera.scene_camera(scene, cam_eval, m),
-            np.array(cam_eval.matrix_world)[:3, 3], hscene.resolved_backend(scene, warn), bands=True,
-            progress=engine.update_progress if engine else None,
-            cancelled=engine.test_break if engine else None, frame=now)
+        rgba, samples, _ = frame.render(jobs, camera, bands=True,
+                                        progress=engine.update_progress if engine else None,
+                                        cancelled=engine.test_break if engine else None)
     else:
         rgba, samples = np.zeros((h, w, 4), np.float32), np.zeros((h, w), np.float32)
     if not scene.render.film_transparent:
@@ -81,9 +83,15 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self._view_key = None
-        self._view_pixels = None
+        self._view_key = None       # the view last handed to the worker
+        self._worker = None         # viewport.ViewportWorker, made on the first draw
         self._texture = None
+        self._texture_of = None     # the picture the texture holds
+
+    def __del__(self):
+        worker = getattr(self, "_worker", None)
+        if worker is not None:
+            worker.close(timeout=1.0)
 
     # ----- final render ------------------------------------------------------------------
     def render(self, depsgraph):
@@ -111,6 +119,8 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
         self.register_pass(scene, renderlayer, SAMPLES_PASS, 1, "X", "VALUE")
 
     # ----- viewport --------------------------------------------------------------------
+    # Both callbacks run on Blender's UI thread and only read Blender's data; the frames render
+    # on the worker (viewport.py), so neither waits for a volume, an index or a march.
     def view_update(self, context, depsgraph):
         # Any change (TF ramp, settings, objects) may change the picture.
         self._view_key = None
@@ -121,24 +131,35 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
         scale = context.scene.hyvol.viewport_scale
         w, h = max(1, int(region.width * scale)), max(1, int(region.height * scale))
         key = (tuple(map(tuple, rv3d.view_matrix)), tuple(map(tuple, rv3d.window_matrix)), w, h)
+        if self._worker is None:
+            self._worker = viewport.ViewportWorker(view_pixels)
+        warn = lambda msg: self.report({"WARNING"}, f"HyVol: {msg}")
         if key != self._view_key:
-            try:
-                self._view_pixels = viewport_pixels(depsgraph, rv3d.view_matrix, rv3d.window_matrix,
-                                                    rv3d.is_perspective, w, h,
-                                                    lambda msg: self.report({"WARNING"}, f"HyVol: {msg}"))
-            except (hyvol.HyvolError, OSError) as e:
-                self._view_pixels = None
-                self.report({"WARNING"}, f"HyVol: {e}")
             self._view_key = key
-            self._texture = None
-        if self._view_pixels is None:
-            return
+            try:
+                self._worker.submit(key, view_request(depsgraph, rv3d.view_matrix, rv3d.window_matrix,
+                                                      rv3d.is_perspective, w, h, warn))
+            except (hyvol.HyvolError, OSError) as e:
+                self._worker.cancel()
+                warn(str(e))
+        err = self._worker.take_error()
+        if err is not None:
+            warn(str(err) if isinstance(err, (hyvol.HyvolError, OSError, MemoryError)) else repr(err))
+        if self._worker.busy:
+            self.tag_redraw()       # come back for the next pass
+        pic = self._worker.picture()
+        if pic is not None:
+            self._draw(context, pic)
+
+    def _draw(self, context, pic):
         # Textures exist only with a GPU context (never in background mode), so the pixels
-        # above stay separate from this upload.
-        if self._texture is None:
-            pix = np.ascontiguousarray(self._view_pixels[::-1], dtype=np.float32)
-            buf = gpu.types.Buffer("FLOAT", pix.size, pix.ravel())
+        # stay testable apart from this upload.
+        if self._texture_of is not pic:
+            h, w = pic.rgba.shape[:2]
+            buf = gpu.types.Buffer("FLOAT", pic.rgba.size, pic.rgba.reshape(-1))
             self._texture = gpu.types.GPUTexture((w, h), format="RGBA16F", data=buf)
+            self._texture_of = pic
+        region = context.region
         gpu.state.blend_set("ALPHA_PREMULT")
         self.bind_display_space_shader(context.scene)
         draw_texture_2d(self._texture, (0, 0), region.width, region.height)
@@ -146,20 +167,47 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
         gpu.state.blend_set("NONE")
 
 
-def viewport_pixels(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn=None):
-    """The viewport's picture (premultiplied RGBA, row 0 on top) for its view and projection."""
+@dataclasses.dataclass(eq=False)
+class ViewRequest:
+    """One viewport view as plain data: what the worker renders without touching Blender."""
+    jobs: list
+    view_matrix: np.ndarray
+    window_matrix: np.ndarray
+    is_perspective: bool
+    width: int
+    height: int
+    background: tuple | None      # the world colour under the volume; None for a transparent film
+
+
+def view_request(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn=None) -> ViewRequest:
+    """Read what the view needs from Blender (the main thread's part: milliseconds)."""
     scene = depsgraph.scene
-    objects = hscene.render_volumes(depsgraph, warn)
-    if objects:
-        eye = np.linalg.inv(np.array(view_matrix, dtype=np.float64))[:3, 3]
-        rgba, _, _ = frame.render(
-            objects, lambda m: hcamera.view_camera(view_matrix, window_matrix, width, height, m, is_perspective),
-            eye, hscene.resolved_backend(scene, warn), frame=scene.frame_current)
+    jobs = hscene.render_jobs(depsgraph, hscene.resolved_backend(scene, warn), warn)
+    return ViewRequest(jobs, np.array(view_matrix, dtype=np.float64), np.array(window_matrix, dtype=np.float64),
+                       bool(is_perspective), int(width), int(height),
+                       None if scene.render.film_transparent else tuple(world_color(scene)))
+
+
+def view_pixels(req: ViewRequest, factor: int = 1, cancelled=None) -> np.ndarray:
+    """The view at ``1/factor`` of its size (premultiplied RGBA, row 0 at the bottom as a
+    texture takes it), on any thread."""
+    w, h = max(1, -(-req.width // factor)), max(1, -(-req.height // factor))
+    if req.jobs:
+        cam = hcamera.view_camera(req.view_matrix, req.window_matrix, w, h, None, req.is_perspective)
+        rgba, _, _ = frame.render(req.jobs, cam, bands=viewport.BAND_ROWS if factor == 1 else False,
+                                  cancelled=cancelled)
     else:
-        rgba = np.zeros((height, width, 4), np.float32)
-    if not scene.render.film_transparent:
-        rgba = frame.over_background(rgba, world_color(scene))
-    return rgba
+        rgba = np.zeros((h, w, 4), np.float32)
+    if req.background is not None:
+        rgba = frame.over_background(rgba, req.background)
+    return np.ascontiguousarray(rgba[::-1], dtype=np.float32)
+
+
+def viewport_pixels(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn=None):
+    """The viewport's full picture (premultiplied RGBA, row 0 on top) for its view and
+    projection, rendered here and now (what the worker's last pass draws)."""
+    req = view_request(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn)
+    return view_pixels(req)[::-1]
 
 
 # Blender's panels for what HyVol does not use: lights and light probes, materials, Freestyle,

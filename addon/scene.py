@@ -13,13 +13,7 @@ import hyvol
 import hyvol.limits
 from hyvol import sequence
 
-from . import cache, preferences, tframp
-
-#: The next frames of playing sequences, read and indexed while this one renders.
-READ_AHEAD = sequence.ReadAhead(keep=2)
-#: The renderer of each playing sequence, by (object, method, backend, filter).
-PLAYING: dict = {}
-
+from . import cache, job, preferences, tframp
 
 def data_cache() -> cache.DataCache:
     """The engine-side cache, sized as the preferences say now; the engine's memory budget
@@ -100,24 +94,30 @@ def load_settings(obj) -> dict:
     return dict(spacing=tuple(s.spacing))
 
 
+def volume_job(obj, matrix_world=None, frame=None, backend: str = "cpu", tf=None,
+               need_tf: bool = True) -> job.VolumeJob:
+    """The object's settings at ``frame`` read into a job (main thread only): what the heavy
+    work then needs, without Blender. ``tf`` defaults to the object's ramp (none is read
+    without ``need_tf``: the voxels alone need none)."""
+    obj = getattr(obj, "original", obj)
+    s = obj.hyvol
+    data_cache()
+    path = source_path(obj, frame)
+    if path is None:
+        raise _no_file(obj, frame)
+    return job.VolumeJob(
+        name=obj.name_full, key=cache_key(obj, frame), path=path, settings=load_settings(obj), kind=s.kind,
+        placed=np.array(s.placed, dtype=np.float64).reshape(4, 4),
+        matrix_world=np.array(obj.matrix_world if matrix_world is None else matrix_world, dtype=np.float64),
+        method=s.method, filter=s.filter, backend=backend,
+        tf=tf or (transfer_function(obj) if need_tf else None),
+        step=float(s.step), ert=float(s.ert), sequence=is_sequence(obj))
+
+
 def volume(obj, frame=None) -> hyvol.Volume:
     """The object's volume (at ``frame``, for a sequence) from the cache, read from its source
     on the first use after a (re)load, or taken from the read-ahead."""
-    obj = getattr(obj, "original", obj)
-    key = cache_key(obj, frame)
-    cache = data_cache()
-    if cache.peek_volume(key) is None:
-        _from_read_ahead(key)
-    return cache.volume(key, lambda: hyvol.load(source_path(obj, frame), **load_settings(obj)))
-
-
-def _from_read_ahead(key) -> None:
-    ahead = READ_AHEAD.take(key)     # waits for a read still under way
-    if ahead is not None:
-        vol, idx, method = ahead
-        data_cache().volume(key, lambda: vol)
-        if idx is not None:
-            data_cache().index(key, idx.tf, method, lambda: idx)
+    return job.volume(volume_job(obj, frame=frame, need_tf=False))
 
 
 def transfer_function(obj) -> hyvol.TransferFunction:
@@ -126,11 +126,7 @@ def transfer_function(obj) -> hyvol.TransferFunction:
 
 def index(obj, tf=None, build=None, frame=None):
     """The object's index for its method, built or brought up to date with ``tf``."""
-    obj = getattr(obj, "original", obj)
-    vol = volume(obj, frame)
-    tf = tf or transfer_function(obj)
-    method = obj.hyvol.method
-    return data_cache().index(cache_key(obj, frame), tf, method, build or (lambda: hyvol.build(vol, tf, method)))
+    return job.index(volume_job(obj, frame=frame, tf=tf), build)
 
 
 def read_ahead(obj, frame) -> None:
@@ -151,38 +147,16 @@ def read_ahead(obj, frame) -> None:
         vol = hyvol.load(path, **settings)
         return vol, (None if method == "naive" else hyvol.build(vol, tf, method)), method
 
-    READ_AHEAD.submit(key, work)
+    job.READ_AHEAD.submit(key, work)
 
 
-#: Blender before 5.0 draws VDB voxel i as the cell [i, i + 1], half a voxel from OpenVDB's
-#: convention, [i - 0.5, i + 0.5], which hyvol reads VDBs in and Blender 5 draws them in.
-VDB_CELLS_START_AT_INDEX = bpy.app.version < (5, 0)
+job.VDB_CELLS_START_AT_INDEX = bpy.app.version < (5, 0)
+placement_matrix = job.placement_matrix
 
 
-def placement_matrix(kind: str, vol) -> np.ndarray:
-    """The 4x4 matrix that places the volume's space where this Blender draws the file's
-    voxels: its origin and rotation, half a voxel further on Blender 4 for a VDB."""
-    m = np.eye(4)
-    if vol.rotation is not None:
-        m[:3, :3] = vol.rotation
-    m[:3, 3] = vol.origin
-    if kind == "VDB" and VDB_CELLS_START_AT_INDEX:
-        m[:3, 3] += m[:3, :3] @ (0.5 * np.asarray(vol.spacing))
-    return m
-
-
-def frame_matrix(obj, matrix_world, frame=None):
-    """The world matrix of the object's volume space at ``frame``: a sequence's frames differ
-    in box (a simulation grows), so each is placed by its own origin relative to the first's."""
-    vol = volume(obj, frame)
-    placed = np.array(obj.hyvol.placed, dtype=np.float64).reshape(4, 4)
-    if not placed.any():        # saved before placements were kept: the object's matrix holds
-        return matrix_world
-    here = placement_matrix(obj.hyvol.kind, vol)
-    if np.allclose(placed, here, rtol=0, atol=0):
-        return matrix_world
-    import mathutils
-    return matrix_world @ mathutils.Matrix((np.linalg.inv(placed) @ here).tolist())
+def frame_matrix(obj, matrix_world, frame=None) -> np.ndarray:
+    """The world matrix of the object's volume space at ``frame`` (see job.world_matrix)."""
+    return job.world_matrix(volume_job(obj, matrix_world, frame, need_tf=False))
 
 
 def resolved_backend(scene, warn=None) -> str:
@@ -204,30 +178,8 @@ def resolved_backend(scene, warn=None) -> str:
 
 
 def renderer(obj, tf, backend: str, frame=None):
-    """The object's renderer on ``backend`` (cuda or cpu); a new one starts with ``tf`` (a kept
-    one gets it from the caller, under its lock: see frame.render).
-
-    The CPU engine filters in software only, so the object's filter applies on CUDA.
-    """
-    obj = getattr(obj, "original", obj)
-    method = obj.hyvol.method
-    # naive skips nothing and needs no index; auto renders with the method its index chose.
-    src = volume(obj, frame) if method == "naive" else index(obj, tf, frame=frame)
-    filt = obj.hyvol.filter if backend == "cuda" else "sw"
-    make = lambda: hyvol.Renderer(src, tf, getattr(src, "method", method), backend, filt)
-    if is_sequence(obj):
-        # One renderer per playing object, handed each frame's volume: its device buffers
-        # carry over instead of one set per frame.
-        rkey = (obj.name_full, method, backend, filt)
-        r = PLAYING.get(rkey)
-        if r is None:
-            r = PLAYING[rkey] = make()
-        elif src is not r.index and src is not r.volume:
-            with r.lock:
-                r.set_tf(tf)
-                r.set_source(src, getattr(src, "method", method))
-        return r
-    return data_cache().renderer(cache_key(obj, frame), method, backend, filt, make)
+    """The object's renderer on ``backend`` (cuda or cpu); see job.renderer."""
+    return job.renderer(volume_job(obj, frame=frame, backend=backend, tf=tf))
 
 
 def cached_index(obj, frame=None):
@@ -259,9 +211,9 @@ def backend(scene) -> str:
     return dev.lower()
 
 
-def render_volumes(depsgraph, warn=None) -> list:
-    """``(object, world matrix)`` of every hyvol volume the render shows at the scene's frame:
-    the objects themselves and their instances (collection instances, geometry nodes,
+def shown_volumes(depsgraph, warn=None) -> list:
+    """``(object, instance matrix)`` of every hyvol volume the render shows at the scene's
+    frame: the objects themselves and their instances (collection instances, geometry nodes,
     particles). A sequence that shows no file at this frame is left out, as Blender leaves
     out its own.
 
@@ -269,9 +221,22 @@ def render_volumes(depsgraph, warn=None) -> list:
     overwrites, so the original object and a copy of the matrix are taken while iterating.
     """
     frame = depsgraph.scene.frame_current
-    found = [(inst.object.original, inst.matrix_world.copy()) for inst in depsgraph.object_instances
-             if is_volume(inst.object.original) and inst.show_self]
-    return [(obj, frame_matrix(obj, m, frame)) for obj, m in found if shows_file(obj, frame, warn)]
+    found = [(inst.object.original, np.array(inst.matrix_world, dtype=np.float64))
+             for inst in depsgraph.object_instances if is_volume(inst.object.original) and inst.show_self]
+    return [(obj, m) for obj, m in found if shows_file(obj, frame, warn)]
+
+
+def render_jobs(depsgraph, backend: str, warn=None) -> list:
+    """One job per volume (and instance) the render shows: everything a frame needs from
+    Blender, read now, on the main thread."""
+    frame = depsgraph.scene.frame_current
+    return [volume_job(obj, m, frame, backend) for obj, m in shown_volumes(depsgraph, warn)]
+
+
+def render_volumes(depsgraph, warn=None) -> list:
+    """``(object, world matrix of its volume space)`` of every volume the render shows."""
+    frame = depsgraph.scene.frame_current
+    return [(obj, frame_matrix(obj, m, frame)) for obj, m in shown_volumes(depsgraph, warn)]
 
 
 def shows_file(obj, frame, warn=None) -> bool:

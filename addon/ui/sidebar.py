@@ -145,7 +145,7 @@ class HYVOL_PT_stats(_HyvolTab, bpy.types.Panel):
     def draw(self, context):
         obj = _volume(context)
         layout = self.layout
-        rows = stats_rows(build_stats(obj), frame.LAST_STATS.get(obj.name, {}))
+        rows = stats_rows(build_stats(obj), frame.LAST_STATS.get(obj.name_full, {}))
         if not rows:
             layout.label(text="No build or render yet")
         col = layout.column(align=True)

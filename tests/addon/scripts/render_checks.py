@@ -153,8 +153,7 @@ cam.animation_data_clear()          # later shots place the camera themselves
 
 # 8. cancellation is honoured between bands.
 try:
-    frame.render([(vol, vol.matrix_world)], lambda m: hcam.scene_camera(scene, cam, m), np.zeros(3), "cpu", bands=True,
-                 cancelled=lambda: True)
+    frame.render([hscene.volume_job(vol)], hcam.scene_camera(scene, cam), bands=True, cancelled=lambda: True)
     R["cancelled"] = False
 except frame.Cancelled:
     R["cancelled"] = True

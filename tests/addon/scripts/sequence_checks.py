@@ -115,10 +115,10 @@ if R["openvdb_error"] is None:
     scene.frame_set(1)
     still(W / "ahead_1.exr")
     key2 = hscene.cache_key(hobj, 2)
-    R["ahead_pending"] = key2 in hscene.READ_AHEAD.pending() or hscene.data_cache().peek_volume(key2) is not None
+    R["ahead_pending"] = key2 in _boot.sub("job").READ_AHEAD.pending() or hscene.data_cache().peek_volume(key2) is not None
     scene.frame_set(2)
     still(W / "ahead_2.exr")
-    R["ahead_taken"] = key2 not in hscene.READ_AHEAD.pending() and hscene.data_cache().peek_volume(key2) is not None
+    R["ahead_taken"] = key2 not in _boot.sub("job").READ_AHEAD.pending() and hscene.data_cache().peek_volume(key2) is not None
     R["ahead_index"] = hscene.data_cache().peek_index(key2, hobj.hyvol.method) is not None
 
     # 4. A file missing from the cache: nothing shows at that frame, the render goes on.

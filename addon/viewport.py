@@ -1,0 +1,152 @@
+"""The viewport's pictures, rendered off the draw callback (no bpy here).
+
+Blender calls ``view_draw`` on its UI thread, so a frame rendered there freezes the UI for
+as long as the frame takes (a cold one reads the volume and builds its index first). As
+Cycles does, the engine only hands each new view to a worker thread and draws the newest
+picture the worker has finished; while work remains it asks Blender to draw again.
+
+A view renders in passes, coarse pixels first (``PASSES``: 1/4 of the size in each
+direction, 1/16 of the rays), then the full picture, which is the exact one: the coarse
+pass only bridges the wait. A newer view cancels the frame in flight between bands of rows
+of its full pass, so orbiting never queues work behind stale views, while each view's
+coarse pass runs to its end, so the picture follows the orbit.
+"""
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+from .frame import Cancelled
+
+#: Pixel-size factors of a view's passes, coarse to full; the last is always 1.
+PASSES = (4, 1)
+#: Rows per engine call in the full pass: how long a newer view waits for the one in flight.
+BAND_ROWS = 32
+
+
+@dataclasses.dataclass
+class Picture:
+    key: object          # the view it shows (what ``submit`` was given)
+    rgba: object         # (h, w, 4) float32, premultiplied, contiguous, row 0 at the bottom (as a texture takes it)
+    factor: int          # pixel size: 1 for the full picture
+    ms: float            # time from ``submit`` to this picture
+
+    @property
+    def final(self) -> bool:
+        return self.factor == 1
+
+
+class ViewportWorker:
+    """Renders the newest view on its own thread.
+
+    ``render(request, factor, cancelled)`` returns the pixels of ``request`` at ``1/factor``
+    of its size, calling ``cancelled()`` between bands and raising ``Cancelled`` when it
+    answers True (frame.Cancelled: frame.render raises it so). Errors reach the
+    drawing thread through ``take_error``, never as a traceback on the worker.
+    """
+
+    def __init__(self, render, passes=PASSES):
+        self._render = render
+        self._passes = tuple(passes)
+        self._cv = threading.Condition()
+        self._serial = 0              # bumped by every submit: older work is stale
+        self._pending = None          # (serial, key, request, submitted at)
+        self._working = False
+        self._closed = False
+        self._picture: Picture | None = None
+        self._error: BaseException | None = None
+        self.frames = {"started": 0, "cancelled": 0, "finished": 0}
+        self._thread = threading.Thread(target=self._run, name="hyvol-viewport", daemon=True)
+        self._thread.start()
+
+    # ----- the drawing thread's side -----------------------------------------------------
+    def submit(self, key, request) -> None:
+        """Render ``request`` (showing view ``key``) next; a frame in flight is cancelled."""
+        with self._cv:
+            self._serial += 1
+            self._pending = (self._serial, key, request, time.perf_counter())
+            self._cv.notify()
+
+    def cancel(self) -> None:
+        """Drop the pending view and stop the one in flight (its picture stays drawable)."""
+        with self._cv:
+            self._serial += 1
+            self._pending = None
+
+    def picture(self) -> Picture | None:
+        """The newest finished picture (of the latest view, or of an older one while the
+        latest renders)."""
+        return self._picture
+
+    def take_error(self) -> BaseException | None:
+        with self._cv:
+            err, self._error = self._error, None
+        return err
+
+    @property
+    def busy(self) -> bool:
+        """Work remains for the latest view (draw again soon to show it)."""
+        with self._cv:
+            return self._working or self._pending is not None
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until the worker is idle (for scripts and tests); False on timeout."""
+        end = None if timeout is None else time.perf_counter() + timeout
+        with self._cv:
+            while self._working or self._pending is not None:
+                left = None if end is None else end - time.perf_counter()
+                if left is not None and left <= 0:
+                    return False
+                self._cv.wait(left)
+        return True
+
+    def close(self, timeout: float = 5.0) -> None:
+        with self._cv:
+            self._closed = True
+            self._serial += 1
+            self._pending = None
+            self._cv.notify_all()
+        if self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+
+    # ----- the worker's side -------------------------------------------------------------
+    def _run(self):
+        while True:
+            with self._cv:
+                while self._pending is None and not self._closed:
+                    self._cv.wait()
+                if self._closed:
+                    return
+                serial, key, request, t0 = self._pending
+                self._pending = None
+                self._working = True
+            try:
+                self._render_view(serial, key, request, t0)
+            finally:
+                with self._cv:
+                    self._working = False
+                    self._cv.notify_all()
+
+    def _render_view(self, serial, key, request, t0):
+        stale = lambda: self._serial != serial
+        self.frames["started"] += 1
+        for i, factor in enumerate(self._passes):
+            if i and stale():
+                break
+            try:
+                # The first, coarse pass is never cancelled: it is what keeps the picture
+                # moving while the view changes every UI frame.
+                rgba = self._render(request, factor, (lambda: False) if i == 0 else stale)
+            except Cancelled:
+                break
+            except Exception as e:       # shown on the drawing thread, which reports it
+                with self._cv:
+                    if not stale():
+                        self._error = e
+                return
+            self._picture = Picture(key, rgba, factor, (time.perf_counter() - t0) * 1e3)
+        else:
+            self.frames["finished"] += 1
+            return
+        self.frames["cancelled"] += 1
