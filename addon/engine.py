@@ -46,7 +46,7 @@ def world_color(scene):
     return tuple(world.color)
 
 
-def final_pixels(engine, depsgraph, warn=None):
+def final_pixels(depsgraph, warn=None):
     """The scene camera's frame: ``(rgba, samples)`` with row 0 on top, background applied.
 
     ``warn(message)`` hears of a CUDA device asked for and missing (the CPU renders then)."""
@@ -65,9 +65,7 @@ def final_pixels(engine, depsgraph, warn=None):
         now = scene.frame_current
         for obj, _ in hscene.shown_volumes(depsgraph):   # an animation's next frame reads while this one renders
             hscene.read_ahead(obj, now + scene.frame_step)
-        rgba, samples, _ = frame.render(jobs, camera, bands=True,
-                                        progress=engine.update_progress if engine else None,
-                                        cancelled=engine.test_break if engine else None)
+        rgba, samples, _ = frame.render(jobs, camera, bands=True)
     else:
         rgba, samples = np.zeros((h, w, 4), np.float32), np.zeros((h, w), np.float32)
     if not scene.render.film_transparent:
@@ -97,7 +95,10 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
     def render(self, depsgraph):
         self.add_pass(SAMPLES_PASS, 1, "X")
         try:
-            rgba, samples = final_pixels(self, depsgraph, lambda msg: self.report({"WARNING"}, f"HyVol: {msg}"))
+            # Reading, the index build and every band report here and stop on Esc.
+            with hyvol.progress.watch(progress=self.update_progress, cancelled=self.test_break,
+                                      stage=lambda s: self.update_stats("", f"HyVol: {s}")):
+                rgba, samples = final_pixels(depsgraph, lambda msg: self.report({"WARNING"}, f"HyVol: {msg}"))
         except frame.Cancelled:
             return
         except hyvol.HyvolError as e:
@@ -194,8 +195,9 @@ def view_pixels(req: ViewRequest, factor: int = 1, cancelled=None) -> np.ndarray
     w, h = max(1, -(-req.width // factor)), max(1, -(-req.height // factor))
     if req.jobs:
         cam = hcamera.view_camera(req.view_matrix, req.window_matrix, w, h, None, req.is_perspective)
-        rgba, _, _ = frame.render(req.jobs, cam, bands=viewport.BAND_ROWS if factor == 1 else False,
-                                  cancelled=cancelled)
+        # The full pass stops between bands (and inside a cold read or index build) for a newer view.
+        with hyvol.progress.watch(cancelled=cancelled):
+            rgba, _, _ = frame.render(req.jobs, cam, bands=viewport.BAND_ROWS if factor == 1 else False)
     else:
         rgba = np.zeros((h, w, 4), np.float32)
     if req.background is not None:

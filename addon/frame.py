@@ -18,8 +18,7 @@ BAND_ROWS = 64
 LAST_STATS: dict = {}   # object full name -> stats of its last render
 
 
-class Cancelled(Exception):
-    pass
+Cancelled = hyvol.errors.Cancelled
 
 
 def _placed(jobs, eye_world):
@@ -34,7 +33,7 @@ def _placed(jobs, eye_world):
     return [(j, m) for _, j, m in out]
 
 
-def render(jobs, camera: hyvol.Camera, bands: bool = False, progress=None, cancelled=None):
+def render(jobs, camera: hyvol.Camera, bands: bool = False):
     """Render hyvol volumes and composite them front to back.
 
     ``jobs`` are volume jobs, one per object instance (the depsgraph's object instances: an
@@ -42,21 +41,30 @@ def render(jobs, camera: hyvol.Camera, bands: bool = False, progress=None, cance
     (camera.scene_camera / view_camera without a matrix) and is carried into each placement's
     space, whose scale folds into the renderer's spacing. Returns premultiplied linear RGBA
     ``(h, w, 4)`` float32 with row 0 on top, the per-pixel sample counts ``(h, w)`` and the
-    stats of each volume. ``cancelled()`` is asked between bands (``Cancelled`` is raised).
+    stats of each volume.
+
+    Progress and cancellation go to this thread's ``hyvol.progress`` watch: each volume's
+    reading comes first (the first 30 %), then each volume's index and bands in turn
+    (both done at once when cached; ``Cancelled`` is raised between bands).
     """
+    task = hyvol.progress.current()
     rgba = samples = None
     stats = {}
-    placed = _placed(jobs, np.asarray(camera.eye, dtype=np.float64))
+    n = max(1, len(jobs))
+    share = lambda i, a, b: (0.3 + 0.7 * (i + a) / n, 0.3 + 0.7 * (i + b) / n)
+    with task.span(0.0, 0.3, "reading"):
+        placed = _placed(jobs, np.asarray(camera.eye, dtype=np.float64))
     for i, (j, matrix) in enumerate(placed):
         cam = hcam.in_placement(camera, matrix)
-        r = hjob.renderer(j)
+        with task.span(*share(i, 0.0, 0.4), "building the index"):
+            r = hjob.renderer(j)
         spacing = np.asarray(hjob.volume(j).spacing) * hcam.placement(matrix).scale
         # Renderers are shared (F12, the viewport, operators): one TF and one placement for
         # every band of this frame, whatever another thread asks of the renderer meanwhile.
-        with r.lock:
+        with r.lock, task.span(*share(i, 0.4, 1.0), "rendering"):
             r.set_tf(j.tf)
             r.set_spacing(spacing)
-            img, cnt, st = _render_one(r, cam, j.step, j.ert, bands, progress, cancelled, i, len(placed))
+            img, cnt, st = _render_one(r, cam, j.step, j.ert, bands, task)
         if rgba is None:
             rgba, samples = img, cnt
         else:
@@ -67,20 +75,18 @@ def render(jobs, camera: hyvol.Camera, bands: bool = False, progress=None, cance
     return rgba, samples, stats
 
 
-def _render_one(r, cam, step_voxels, ert, bands, progress, cancelled, i, n):
+def _render_one(r, cam, step_voxels, ert, bands, task):
     x0, y0, x1, y1 = cam.window
     step = (BAND_ROWS if bands is True else int(bands)) if bands else (y1 - y0)
     parts, counts, stats = [], [], None
     for y in range(y0, y1, step):
-        if cancelled is not None and cancelled():
-            raise Cancelled()
+        task.check()
         band = hyvol.Camera.from_dict({**cam.to_dict(), "crop": [x0, y, x1, min(y + step, y1)]})
         img, st, cnt = r.render(band, step=step_voxels, ert=ert, counters=True)
         parts.append(np.asarray(img, dtype=np.float32))
         counts.append(np.asarray(cnt["samples"]))
         stats = st if stats is None else _merge(stats, st)
-        if progress is not None:
-            progress((i + (min(y + step, y1) - y0) / (y1 - y0)) / n)
+        task.report((min(y + step, y1) - y0) / (y1 - y0))
     stats = {**stats, "width": x1 - x0, "height": y1 - y0}
     return np.concatenate(parts, axis=0), np.concatenate(counts, axis=0), stats
 

@@ -7,7 +7,7 @@ The public surface, plain on purpose::
     index = hyvol.build(vol, tf, "hybrid-pc")
     rgba, stats, counts = hyvol.render(index, tf, camera)
 """
-from . import errors, tf
+from . import errors, progress, tf
 from .errors import HyvolError
 from .tf import TransferFunction
 from .volume import Volume

@@ -36,3 +36,8 @@ class OutputError(HyvolError):
 
 class BudgetError(HyvolError):
     """Work or memory beyond the stated budget (hyvol.limits), checked before it starts."""
+
+
+class Cancelled(HyvolError):
+    """Work stopped because its caller asked (Esc, Ctrl-C, a newer viewport frame); nothing
+    half made is kept (hyvol.progress)."""

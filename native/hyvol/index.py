@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _core
+from . import _core, progress
 from .errors import MethodError, TransferFunctionError, VolumeError
 from .tf import TransferFunction
 from .volume import Volume
@@ -168,11 +168,14 @@ class Index:
         self._height = 0
         self._svt = {}
         self._key_ranges = None
+        task = progress.current()
         if self.method in _MINMAX:
             t = time.perf_counter()
-            self.cell_minmax = _core.cell_minmax(self.volume.voxels, CELL)
+            with task.span(0.0, 0.3 if self.method in _TREE else 1.0, "building the value grid"):
+                self.cell_minmax = task.native(_core.cell_minmax, self.volume.voxels, CELL)
             self._times["grid_ms"] = _ms(t)
-        self._apply_tf(self.tf, force=True)
+        with task.span(0.3 if self.method in _MINMAX else 0.0, 1.0):
+            self._apply_tf(self.tf, force=True)
         self._finish_stats()
         self.stats["build_ms"] = _ms(t0)
 
@@ -201,7 +204,9 @@ class Index:
         # its voxels. A float TF whose range moved maps values to other keys: read them again.
         key_ranges = self._key_ranges if self._classifier is not None and cls.same_keys(self._classifier) else None
         self._classifier = cls
-        bricks = _core.BrickSet(self.volume.voxels, cls, key_ranges)
+        task = progress.current()
+        with task.span(0.0, 0.9, "classifying bricks"):
+            bricks = task.native(_core.BrickSet, self.volume.voxels, cls, key_ranges)
         self._key_ranges = bricks.key_ranges()
         times["classify_ms"], times["svt_ms"] = bricks.classify_ms, bricks.svt_ms
         self._occupancy = bricks.total / math.prod(self.volume.dims)
@@ -211,6 +216,7 @@ class Index:
             fraction, min_volume = SHALLOW_FRACTION, 1
         else:
             fraction, min_volume = 0.0, DEEP_MIN_VOLUME
+        task.check()
         nodes, height, sweep_ms = _core.build_kdtree(bricks, fraction, min_volume, self.kd.raster,
                                                      self.kd.max_bins, self.kd.all_axes)
         times["sweep_ms"] = sweep_ms
@@ -234,6 +240,16 @@ class Index:
             return self._update_tf(tf, force)
 
     def _update_tf(self, tf, force):
+        # A cancelled or failed update leaves the index as it was: every part is replaced, not
+        # edited in place, so the old parts are the state to go back to.
+        kept = {**self.__dict__, "_times": dict(self._times)}
+        try:
+            return self._update_tf_now(tf, force)
+        except BaseException:
+            self.__dict__.update(kept)
+            raise
+
+    def _update_tf_now(self, tf, force):
         t0 = time.perf_counter()
         self.tf = _as_tf(tf)
         if self.method in _MINMAX:

@@ -14,6 +14,7 @@ import re
 
 import numpy as np
 
+from . import progress
 from .errors import VolumeError
 from .volume import DTYPES, Volume, dims_str
 
@@ -156,6 +157,10 @@ def parse_raw_name(path):
     return m["name"], tuple(int(x) for x in m["dims"].lower().split("x")), m["type"].lower()
 
 
+#: Bytes read per call from a raw file (about a tenth of a second from a disk).
+READ_CHUNK = 64 << 20
+
+
 def load_raw(path, dims=None, dtype=None, spacing=None) -> Volume:
     """A raw little-endian file; explicit dims/dtype beat the name."""
     parsed = parse_raw_name(path)
@@ -174,9 +179,18 @@ def load_raw(path, dims=None, dtype=None, spacing=None) -> Volume:
     if have != need:
         raise VolumeError(f"raw file {path} has {have} bytes but {dims_str(d)} {dt.name} needs {need} bytes")
     data = np.empty((d[2], d[1], d[0]), dtype=dt)
+    task = progress.current()
     try:
         with open(path, "rb") as f:
-            got = f.readinto(memoryview(data).cast("B"))
+            # In pieces, so a watcher sees the read advance and Esc stops it between pieces.
+            buf, got = memoryview(data).cast("B"), 0
+            while got < need:
+                task.check()
+                n = f.readinto(buf[got:got + READ_CHUNK])
+                if not n:
+                    break
+                got += n
+                task.report(got / need)
     except OSError as e:
         raise VolumeError(f"cannot read {path}: {e.strerror or e}") from None
     if got != need:

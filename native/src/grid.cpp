@@ -4,6 +4,7 @@
 #include "bindings.h"
 #include "ndarray_out.h"
 #include "pool.h"
+#include "progress.h"
 #include "svt.h"
 #include "volume_view.h"
 #include <algorithm>
@@ -20,10 +21,12 @@ inline float down(double v) { float f = float(v); return double(f) > v ? std::ne
 inline float up(double v) { float f = float(v); return double(f) < v ? std::nextafter(f, INFINITY) : f; }
 
 template <class T>
-void minmax_cells(const T *data, const int n[3], int cell, const int g[3], float *out) {
+void minmax_cells(const T *data, const int n[3], int cell, const int g[3], float *out, Progress *progress) {
     const int rows = g[1] * g[2];
+    begin(progress, rows);
 #pragma omp parallel for schedule(dynamic, 1)
     for (int r = 0; r < rows; ++r) {
+        if (!keep_going(progress)) continue;
         const int cy = r % g[1], cz = r / g[1];
         // Samples in cell c interpolate voxels [c*cell - 1, (c+1)*cell] (clamped).
         const int y0 = std::max(0, cy * cell - 1), y1 = std::min(n[1] - 1, (cy + 1) * cell);
@@ -49,15 +52,18 @@ void minmax_cells(const T *data, const int n[3], int cell, const int g[3], float
             o[0] = down(double(a));
             o[1] = up(double(b));
         }
+        advance(progress);
     }
+    throw_if_stopped(progress);
 }
 
 // The same ranges from a brick pool, one gathered window per cell: min and max do not depend
 // on the order the voxels are read in, and the window's clamped duplicates are voxels it holds
 // anyway. A window that meets no stored brick is the background alone.
 template <class T>
-void minmax_cells(const PoolWindows<T> &pool, int cell, const int g[3], float *out) {
+void minmax_cells(const PoolWindows<T> &pool, int cell, const int g[3], float *out, Progress *progress) {
     const int rows = g[1] * g[2];
+    begin(progress, rows);
     const float bg_lo = down(double(pool.background)), bg_hi = up(double(pool.background));
 #pragma omp parallel
     {
@@ -65,7 +71,8 @@ void minmax_cells(const PoolWindows<T> &pool, int cell, const int g[3], float *o
         const int w[3] = {cell + 2, cell + 2, cell + 2};
         std::vector<T> win(size_t(w[0]) * w[1] * w[2]);
 #pragma omp for schedule(dynamic, 1)
-        for (int r = 0; r < rows; ++r)
+        for (int r = 0; r < rows; ++r) {
+            if (!keep_going(progress)) continue;
             for (int cx = 0; cx < g[0]; ++cx) {
                 const int lo[3] = {cx * cell - 1, (r % g[1]) * cell - 1, (r / g[1]) * cell - 1};
                 float *o = out + (size_t(r) * g[0] + cx) * 2;
@@ -75,14 +82,17 @@ void minmax_cells(const PoolWindows<T> &pool, int cell, const int g[3], float *o
                 o[0] = down(double(a));
                 o[1] = up(double(b));
             }
+            advance(progress);
+        }
     }
+    throw_if_stopped(progress);
 }
 
 }  // namespace
 
 void export_grid(nb::module_ &m) {
     m.def("cell_minmax",
-          [](const BrickPool &pool, int cell) {
+          [](const BrickPool &pool, int cell, Progress *progress) {
               if (cell < 1) throw std::invalid_argument("cell size must be positive");
               const int *n = pool.dims();
               int g[3];
@@ -90,13 +100,14 @@ void export_grid(nb::module_ &m) {
               std::vector<float> out(size_t(g[0]) * g[1] * g[2] * 2);
               {
                   nb::gil_scoped_release release;
-                  pool.with_windows([&](const auto &w) { minmax_cells(w, cell, g, out.data()); });
+                  pool.with_windows([&](const auto &w) { minmax_cells(w, cell, g, out.data(), progress); });
               }
               return to_numpy(std::move(out), {size_t(g[2]), size_t(g[1]), size_t(g[0]), 2});
           },
-          nb::arg("volume"), nb::arg("cell") = 16, "The same grid from a BrickPool of the volume.");
+          nb::arg("volume"), nb::arg("cell") = 16, nb::arg("progress").none() = nb::none(),
+          "The same grid from a BrickPool of the volume.");
     m.def("cell_minmax",
-          [](VolumeArray vol, int cell) {
+          [](VolumeArray vol, int cell, Progress *progress) {
               if (cell < 1) throw std::invalid_argument("cell size must be positive");
               VoxelType t = voxel_type(vol);
               VolumeView v = view_of(vol);
@@ -105,12 +116,13 @@ void export_grid(nb::module_ &m) {
               std::vector<float> out(size_t(g[0]) * g[1] * g[2] * 2);
               {
                   nb::gil_scoped_release release;
-                  with_voxels(t, v.data, [&](auto *p) { minmax_cells(p, v.n, cell, g, out.data()); });
+                  with_voxels(t, v.data, [&](auto *p) { minmax_cells(p, v.n, cell, g, out.data(), progress); });
               }
               return to_numpy(std::move(out), {size_t(g[2]), size_t(g[1]), size_t(g[0]), 2});
           },
-          nb::arg("volume"), nb::arg("cell") = 16,
-          "float32 (gz, gy, gx, 2): per cell the min and max value its samples can interpolate.");
+          nb::arg("volume"), nb::arg("cell") = 16, nb::arg("progress").none() = nb::none(),
+          "float32 (gz, gy, gx, 2): per cell the min and max value its samples can interpolate "
+          "(progress: one unit per row of cells).");
 
     m.def("range_tree",
           [](nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu> alpha) {

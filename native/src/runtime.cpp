@@ -1,5 +1,6 @@
 // Facts about the native build that the Python side reports (hyvol info, bench rows).
 #include "bindings.h"
+#include "progress.h"
 #include <omp.h>
 
 namespace nb = nanobind;
@@ -10,5 +11,14 @@ void export_runtime(nb::module_ &m) {
           "Number of OpenMP threads the native core uses.");
     m.def("set_num_threads", [](int n) { omp_set_num_threads(n > 0 ? n : 1); },
           nb::arg("n"), "Set the number of OpenMP threads of the native core.");
+
+    nb::exception<Cancelled>(m, "Cancelled");
+    nb::class_<Progress>(m, "Progress",
+                         "Progress of long native calls that take it (units done of total) and their stop switch.")
+        .def(nb::init<>())
+        .def_prop_ro("done", [](const Progress &p) { return p.done.load(); })
+        .def_prop_ro("total", [](const Progress &p) { return p.total.load(); })
+        .def_prop_ro("stopped", &Progress::stopped)
+        .def("stop", [](Progress &p) { p.stop.store(true); }, "Ask the call to stop; it raises Cancelled.");
 }
 }  // namespace hyvol

@@ -358,9 +358,11 @@ void build_svt(const uint32_t *m, uint16_t *s) {
 // Runs f(brick index, brick coords, count, occ, tight) over every brick in parallel, with the
 // key function that suits the voxel type.
 template <class Src, class F>
-void for_each_brick(const Src &src, const Classifier &c, const int bd[3], int32_t *ranges, F &&f) {
+void for_each_brick(const Src &src, const Classifier &c, const int bd[3], int32_t *ranges, F &&f,
+                    Progress *progress = nullptr) {
     using T = typename Src::Value;
     const int nb_ = bd[0] * bd[1] * bd[2];
+    begin(progress, nb_);
     auto run = [&](auto keyf, auto ktag) {
         using K = decltype(ktag);
 #pragma omp parallel
@@ -370,11 +372,13 @@ void for_each_brick(const Src &src, const Classifier &c, const int bd[3], int32_
             std::vector<uint8_t> occ(C * C * C);
 #pragma omp for schedule(dynamic, 4)
             for (int i = 0; i < nb_; ++i) {
+                if (!keep_going(progress)) continue;   // an OpenMP loop cannot break: the rest is skipped
                 int b[3] = {i % bd[0], (i / bd[0]) % bd[1], i / (bd[0] * bd[1])};
                 auto t0 = Clock::now();
                 Box tight;
                 int64_t count = classify_brick(src, win, b, keyf, c, s, occ.data(), tight, ranges + 2 * i);
                 f(i, b, count, occ.data(), tight, ms_since(t0));
+                advance(progress);
             }
         }
     };
@@ -400,7 +404,7 @@ void with_source(const BrickPool &pool, F &&f) {
 }  // namespace
 
 template <class Src>
-void BrickSet::build(const Src &src, const Classifier &c, std::vector<int32_t> key_ranges) {
+void BrickSet::build(const Src &src, const Classifier &c, std::vector<int32_t> key_ranges, Progress *progress) {
     for (int a = 0; a < 3; ++a) { n_[a] = src.n()[a]; bd_[a] = (n_[a] + C - 1) / C; }
     const int nb_ = bd_[0] * bd_[1] * bd_[2];
     if (key_ranges.size() == size_t(2 * nb_)) key_ranges_ = std::move(key_ranges);
@@ -435,7 +439,11 @@ void BrickSet::build(const Src &src, const Classifier &c, std::vector<int32_t> k
             slices_[i].reset(new SliceBox[3 * C]);
             build_slices(masks, slices_[i].get());
             t_svt[tid] += ms_since(t1);
-        });
+        }, progress);
+    }
+    if (!keep_going(progress)) {
+        TablePool::get().give(svt_);   // a throwing constructor runs no destructor
+        throw Cancelled();
     }
     times.wall_ms = ms_since(t0);
     double tc = 0, ts = 0;
@@ -446,12 +454,13 @@ void BrickSet::build(const Src &src, const Classifier &c, std::vector<int32_t> k
     for (auto k : counts) total_ += k;
 }
 
-BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, std::vector<int32_t> key_ranges) {
-    with_source(vol, type, [&](const auto &src) { build(src, c, std::move(key_ranges)); });
+BrickSet::BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, std::vector<int32_t> key_ranges,
+                   Progress *progress) {
+    with_source(vol, type, [&](const auto &src) { build(src, c, std::move(key_ranges), progress); });
 }
 
-BrickSet::BrickSet(const BrickPool &pool, const Classifier &c, std::vector<int32_t> key_ranges) {
-    with_source(pool, [&](const auto &src) { build(src, c, std::move(key_ranges)); });
+BrickSet::BrickSet(const BrickPool &pool, const Classifier &c, std::vector<int32_t> key_ranges, Progress *progress) {
+    with_source(pool, [&](const auto &src) { build(src, c, std::move(key_ranges), progress); });
 }
 
 BrickSet::~BrickSet() { TablePool::get().give(svt_); }
@@ -665,27 +674,31 @@ void export_svt(nb::module_ &m) {
     nb::class_<BrickSet>(m, "BrickSet", "Partial SVTs (32^3 bricks of 16-bit counts) of a volume under a TF.")
         .def("__init__",
              [](BrickSet *self, VolumeArray vol, const Classifier &c,
-                std::optional<nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>> ranges) {
+                std::optional<nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>> ranges,
+                Progress *progress) {
                  VoxelType t = voxel_type(vol);
                  if (t != c.type()) throw std::invalid_argument("classifier was made for another voxel type");
                  VolumeView v = view_of(vol);
                  std::vector<int32_t> kr;
                  if (ranges) kr.assign(ranges->data(), ranges->data() + ranges->size());
                  nb::gil_scoped_release release;
-                 new (self) BrickSet(v, t, c, std::move(kr));
+                 new (self) BrickSet(v, t, c, std::move(kr), progress);
              },
              nb::arg("volume"), nb::arg("classifier"), nb::arg("key_ranges") = nb::none(),
+             nb::arg("progress").none() = nb::none(),
              "key_ranges: the key_ranges of an earlier BrickSet of the same volume (skips empty bricks unread)")
         .def("__init__",
              [](BrickSet *self, const BrickPool &pool, const Classifier &c,
-                std::optional<nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>> ranges) {
+                std::optional<nb::ndarray<const int32_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>> ranges,
+                Progress *progress) {
                  if (pool.type() != c.type()) throw std::invalid_argument("classifier was made for another voxel type");
                  std::vector<int32_t> kr;
                  if (ranges) kr.assign(ranges->data(), ranges->data() + ranges->size());
                  nb::gil_scoped_release release;
-                 new (self) BrickSet(pool, c, std::move(kr));
+                 new (self) BrickSet(pool, c, std::move(kr), progress);
              },
              nb::arg("volume"), nb::arg("classifier"), nb::arg("key_ranges") = nb::none(),
+             nb::arg("progress").none() = nb::none(),
              "The same BrickSet from a BrickPool of the volume (bit for bit equal to the dense build)")
         .def("key_ranges",
                      [](const BrickSet &b) {

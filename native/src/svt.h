@@ -5,6 +5,7 @@
 #pragma once
 #include "box.h"
 #include "classify.h"
+#include "progress.h"
 #include "volume_view.h"
 #include <memory>
 #include <vector>
@@ -25,9 +26,12 @@ class BrickSet {
 public:
     // key_ranges: per brick the min and max key over its apron from an earlier BrickSet of the
     // same volume (skips bricks that are empty under this TF without reading them), or empty.
-    BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, std::vector<int32_t> key_ranges = {});
+    // progress: one unit per brick; a stop throws Cancelled (nothing kept).
+    BrickSet(const VolumeView &vol, VoxelType type, const Classifier &c, std::vector<int32_t> key_ranges = {},
+             Progress *progress = nullptr);
     // The same set from the volume's brick pool: the apron windows are gathered from the pool.
-    BrickSet(const BrickPool &pool, const Classifier &c, std::vector<int32_t> key_ranges = {});
+    BrickSet(const BrickPool &pool, const Classifier &c, std::vector<int32_t> key_ranges = {},
+             Progress *progress = nullptr);
     ~BrickSet();
     BrickSet(const BrickSet &) = delete;
     BrickSet &operator=(const BrickSet &) = delete;
@@ -51,7 +55,7 @@ public:
 private:
     // Src: where the voxels are read (svt.cpp: a dense array or a brick pool).
     template <class Src>
-    void build(const Src &src, const Classifier &c, std::vector<int32_t> key_ranges);
+    void build(const Src &src, const Classifier &c, std::vector<int32_t> key_ranges, Progress *progress);
     template <class Src>
     static BuildTimes mask_of(const Src &src, const Classifier &c, uint8_t *out);
     int brick_index(int bx, int by, int bz) const { return (bz * bd_[1] + by) * bd_[0] + bx; }

@@ -13,6 +13,7 @@ import numpy as np
 import _boot
 
 _boot.enable()
+import hyvol  # noqa: E402  (the extension's engine)
 api, hcam, engine, frame, hscene = (_boot.sub(n) for n in ("api", "camera", "engine", "frame", "scene"))
 W = _boot.WORK
 R = _boot.RESULT
@@ -71,7 +72,7 @@ else:
     tree = bpy.data.node_groups.new("Compositor", "CompositorNodeTree")
     R["pass_in_compositor"] = engine.SAMPLES_PASS in tree.nodes.new("CompositorNodeRLayers").outputs
     bpy.data.node_groups.remove(tree)
-    np.save(W / "persp_samples.npy", engine.final_pixels(None, bpy.context.evaluated_depsgraph_get())[1])
+    np.save(W / "persp_samples.npy", engine.final_pixels(bpy.context.evaluated_depsgraph_get())[1])
 R["persp_stats"] = frame.LAST_STATS["Vol"]
 
 # 1b. method auto: the index picks a method; the render matches hyvol render --method auto.
@@ -153,7 +154,8 @@ cam.animation_data_clear()          # later shots place the camera themselves
 
 # 8. cancellation is honoured between bands.
 try:
-    frame.render([hscene.volume_job(vol)], hcam.scene_camera(scene, cam), bands=True, cancelled=lambda: True)
+    with hyvol.progress.watch(cancelled=lambda: True):
+        frame.render([hscene.volume_job(vol)], hcam.scene_camera(scene, cam), bands=True)
     R["cancelled"] = False
 except frame.Cancelled:
     R["cancelled"] = True
