@@ -27,7 +27,7 @@ import hyvol.files
 import hyvol.sequence
 from hyvol import vdb
 
-from . import leaves, scene as hscene, tframp
+from . import job as hjob, leaves, scene as hscene, tframp
 
 
 def _kind(source: str) -> str:
@@ -55,6 +55,18 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
     when ``relative`` is true (default: the Relative Paths preference), else absolute;
     ``file_data`` names an existing Volume datablock to read the path from instead.
     """
+    load, add = volume_import(source, dims=dims, dtype=dtype, spacing=spacing, grid=grid, name=name,
+                              parent=parent, relative=relative, context=context, file_data=file_data,
+                              sequence=sequence)
+    return add(load())
+
+
+def volume_import(source, *, dims=None, dtype=None, spacing=None, grid=None, name=None,
+                  parent=None, relative=None, context=None, file_data=None, sequence=None):
+    """``add_volume`` in two steps, ``(load, add)``: ``load()`` reads the volume and touches no
+    Blender data (any thread: the import operators run it on a worker with progress and
+    Esc); ``add(volume)`` then puts it in the scene (main thread) and returns the object.
+    Arguments as ``add_volume``'s; they are checked here, before anything is read."""
     context = context or bpy.context
     hscene.data_cache()         # the preferences' memory budget, before anything is read
     source = str(source)
@@ -66,7 +78,11 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
         path = source = seq.path(first)
     if kind == "VDB" and not grid and path.lower().endswith(".vdb"):
         grid = default_grid(path)
-    vol = hyvol.load(path, dims=dims, dtype=dtype, spacing=spacing, grid=grid)
+    load = lambda: hyvol.load(path, dims=dims, dtype=dtype, spacing=spacing, grid=grid)
+    return load, lambda vol: _add_loaded(vol, context, source, kind, path, run, grid, name, parent, relative, file_data)
+
+
+def _add_loaded(vol, context, source, kind, path, run, grid, name, parent, relative, file_data):
     obj = _new_volume_object(context, name or vol.name or "HyVol", vol, parent, hscene.placement_matrix(kind, vol))
     s = obj.hyvol
     s.is_volume, s.kind = True, kind
@@ -75,6 +91,7 @@ def add_volume(source, *, dims=None, dtype=None, spacing=None, grid=None, name=N
     else:
         s.source_file = file_data or _file_datablock(source, relative, context)
         if run is not None:
+            _, first, count = run
             data = s.source_file
             data.is_sequence = True
             data.frame_start, data.frame_offset, data.frame_duration = 1, first - 1, count
@@ -210,7 +227,17 @@ def get_tf(obj) -> hyvol.TransferFunction:
 
 
 def build_index(obj, method=None, progress=None):
-    """Build (or bring up to date) the object's index; its stats are stored on the object."""
+    """Build (or bring up to date) the object's index; its stats are stored on the object.
+    ``progress(fraction)`` hears how far the reading and the build are."""
+    work, store = index_build(obj, method)
+    with hyvol.progress.watch(progress=progress):
+        return store(work())
+
+
+def index_build(obj, method=None):
+    """``build_index`` in two steps, ``(work, store)``: ``work()`` reads the volume and builds
+    the index without Blender's data (any thread, under a ``hyvol.progress`` watch);
+    ``store(index)`` keeps its stats on the object (main thread)."""
     _check(obj)
     if method is not None:
         if method not in hyvol.METHODS:
@@ -218,23 +245,31 @@ def build_index(obj, method=None, progress=None):
         obj.hyvol.method = method
     if obj.hyvol.method == "naive":
         raise hyvol.errors.MethodError("method naive skips nothing and has no index to build")
-    if progress:
-        progress(0.1)
-    vol = hscene.volume(obj)
-    if progress:
-        progress(0.3)
-    tf = tframp.to_tf(obj)
-    idx = hscene.index(obj, tf)
-    if progress:
-        progress(1.0)
-    stats = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in dict(idx.stats).items()}
-    stats.setdefault("method", idx.method)
-    stats["volume"] = vol.name
-    obj.hyvol.stats = json.dumps(stats)
-    if obj.hyvol.leaves_object is not None and obj.hyvol.leaves_object.name in bpy.data.objects:
-        # Leaves already on show follow the rebuilt index.
-        leaves.show(obj, np.asarray(idx.leaves), vol.spacing)
-    return idx
+    vjob = hscene.volume_job(obj)
+    name = obj.name
+
+    def work():
+        task = hyvol.progress.current()
+        with task.span(0.0, 0.3, "reading"):
+            hjob.volume(vjob)
+        with task.span(0.3, 1.0, "building the index"):
+            return hjob.index(vjob)
+
+    def store(idx):
+        target = bpy.data.objects.get(name)
+        if target is None:            # deleted while the index was built
+            return idx
+        vol = hjob.volume(vjob)
+        stats = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in dict(idx.stats).items()}
+        stats.setdefault("method", idx.method)
+        stats["volume"] = vol.name
+        target.hyvol.stats = json.dumps(stats)
+        if target.hyvol.leaves_object is not None and target.hyvol.leaves_object.name in bpy.data.objects:
+            # Leaves already on show follow the rebuilt index.
+            leaves.show(target, np.asarray(idx.leaves), vol.spacing)
+        return idx
+
+    return work, store
 
 
 def show_leaves(obj) -> bpy.types.Object:

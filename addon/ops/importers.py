@@ -8,11 +8,14 @@ from bpy_extras.io_utils import ImportHelper
 
 from .. import api
 from ..props import DTYPE_ITEMS
+from ._background import ModalWork
 from ._report import guarded
 
 
-class _FileImport(ImportHelper):
-    """A file browser import that keeps the path as Blender's own importers do."""
+class _FileImport(ModalWork, ImportHelper):
+    """A file browser import that keeps the path as Blender's own importers do; the file is
+    read on a worker (progress, Esc) once picked in the browser."""
+    work_label = "reading the volume"
     relative_path: bpy.props.BoolProperty(
         name="Relative Path", default=True,
         description="Keep the file's path relative to the .blend file (once the .blend is saved)")
@@ -20,11 +23,21 @@ class _FileImport(ImportHelper):
     def invoke(self, context, event):
         if not self.properties.is_property_set("relative_path"):
             self.relative_path = context.preferences.filepaths.use_relative_paths
+        self.run_modal = True
         return ImportHelper.invoke(self, context, event)
 
     def relative(self):
         """The operator's choice, or None (the preference) when a script did not set it."""
         return self.relative_path if self.properties.is_property_set("relative_path") else None
+
+
+def _plan(op, source, **kw):
+    """The import as ModalWork's ``(work, finish)``: read the volume, then add its object."""
+    steps = guarded(op, lambda: api.volume_import(source, **kw))
+    if steps is None:
+        return None
+    load, add = steps
+    return load, lambda vol: _finish(op, guarded(op, lambda: add(vol)))
 
 
 def _finish(op, obj):
@@ -65,15 +78,14 @@ class HYVOL_OT_import_raw(_FileImport, bpy.types.Operator):
             return changed
         return False
 
-    def execute(self, context):
+    def begin(self, context):
         parsed = hyvol.io.parse_raw_name(self.filepath) if self.use_name else None
         given = self.properties
         # An explicitly set field beats the name; the name beats the defaults.
         dims = tuple(self.dims) if (given.is_property_set("dims") or parsed is None) else None
         dtype = self.dtype if (given.is_property_set("dtype") or parsed is None) else None
-        obj = guarded(self, lambda: api.add_volume(self.filepath, dims=dims, dtype=dtype, spacing=tuple(self.spacing),
-                                                   relative=self.relative(), context=context))
-        return _finish(self, obj)
+        return _plan(self, self.filepath, dims=dims, dtype=dtype, spacing=tuple(self.spacing),
+                     relative=self.relative(), context=context)
 
 
 _GRID_ITEMS = {}   # path -> enum items; Blender needs the item strings kept alive
@@ -111,16 +123,14 @@ class HYVOL_OT_import_vdb(_FileImport, bpy.types.Operator):
         description="Play the numbered files beside this one (smoke_0001.vdb, smoke_0002.vdb, ...) as an "
                     "animation, one file per frame, as selecting several of them does")
 
-    def execute(self, context):
+    def begin(self, context):
         grid = None if self.grid == _NO_GRID else self.grid
         path, sequence = self.filepath, self.use_sequence
         picked = [f.name for f in self.files if f.name]
         if len(picked) > 1:
             # As Blender's Volume import: the selected files from the lowest number on, while consecutive.
             path, sequence = _selected_run(self.directory or os.path.dirname(self.filepath), picked)
-        obj = guarded(self, lambda: api.add_volume(path, grid=grid, relative=self.relative(), context=context,
-                                                   sequence=sequence))
-        return _finish(self, obj)
+        return _plan(self, path, grid=grid, relative=self.relative(), context=context, sequence=sequence)
 
 
 def _selected_run(folder, names):
@@ -153,8 +163,9 @@ class HYVOL_OT_from_volume_object(bpy.types.Operator):
         return _finish(self, obj)
 
 
-class HYVOL_OT_add_generated(bpy.types.Operator):
+class HYVOL_OT_add_generated(ModalWork, bpy.types.Operator):
     """Add a generated volume (the benchmark scenes of hyvol.generate)"""
+    work_label = "generating the volume"
     bl_idname = "hyvol.add_generated"
     bl_label = "Add Generated Volume"
     bl_options = {"REGISTER", "UNDO"}
@@ -169,9 +180,8 @@ class HYVOL_OT_add_generated(bpy.types.Operator):
     size: bpy.props.IntProperty(name="Size", default=128, min=8, soft_max=1024, description="Voxels per side")
     seed: bpy.props.IntProperty(name="Seed", default=0, min=0, description="Seed of the random scene")
 
-    def execute(self, context):
-        obj = guarded(self, lambda: api.add_volume(f"gen:{self.kind}:{self.size}:{self.seed}", context=context))
-        return _finish(self, obj)
+    def begin(self, context):
+        return _plan(self, f"gen:{self.kind}:{self.size}:{self.seed}", context=context)
 
 
 CLASSES = (HYVOL_OT_import_raw, HYVOL_OT_import_vdb, HYVOL_OT_from_volume_object, HYVOL_OT_add_generated)

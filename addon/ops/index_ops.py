@@ -6,6 +6,7 @@ from bpy_extras.io_utils import ExportHelper
 
 from .. import api, scene as hscene
 from ..props import METHOD_ITEMS
+from ._background import ModalWork
 from ._report import guarded
 
 
@@ -23,28 +24,28 @@ class _OnVolume:
         return True
 
 
-class HYVOL_OT_build_index(_OnVolume, bpy.types.Operator):
-    """Build the active volume's empty-space skipping index for its transfer function"""
+class HYVOL_OT_build_index(ModalWork, _OnVolume, bpy.types.Operator):
+    """Build the active volume's empty-space skipping index for its transfer function (Esc cancels)"""
     bl_idname = "hyvol.build_index"
     bl_label = "Build Index"
     bl_options = {"REGISTER", "UNDO"}
+    work_label = "building the index"
 
     method: bpy.props.EnumProperty(name="Method", items=METHOD_ITEMS, default="hybrid-pc",
                                    description="Method to build for (default: the volume's own)")
 
-    def execute(self, context):
+    def begin(self, context):
         obj = _volume(context)
         # Without an explicit method the volume keeps its own.
         method = self.method if self.properties.is_property_set("method") else obj.hyvol.method
-        wm = context.window_manager
-        wm.progress_begin(0, 100)
-        try:
-            idx = guarded(self, lambda: api.build_index(obj, method,
-                                                        progress=lambda f: wm.progress_update(int(100 * f))))
-        finally:
-            wm.progress_end()
-        if idx is None:
-            return {"CANCELLED"}
+        plan = guarded(self, lambda: api.index_build(obj, method))
+        if plan is None:
+            return None
+        work, store = plan
+        return work, lambda idx: self._stored(obj, store, idx)
+
+    def _stored(self, obj, store, idx):
+        store(idx)
         st = json.loads(obj.hyvol.stats)
         self.report({"INFO"}, "HyVol: {} index: {} leaves, {} nodes, {:.1f} MiB, built in {:.0f} ms".format(
             st.get("method"), st.get("leaves", 0), st.get("nodes", 0),
