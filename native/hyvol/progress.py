@@ -94,12 +94,17 @@ class Task:
 
         helper = threading.Thread(target=run, name="hyvol-native", daemon=True)
         helper.start()
-        while helper.is_alive():
-            helper.join(POLL_S)
-            if p.total:
-                self.report(p.done / p.total)
-            if not p.stopped and self.cancelled():
-                p.stop()
+        try:
+            while helper.is_alive():
+                helper.join(POLL_S)
+                if p.total:
+                    self.report(p.done / p.total)
+                if not p.stopped and self.cancelled():
+                    p.stop()
+        except BaseException:       # Ctrl-C while watching: the native call stops too
+            p.stop()
+            helper.join()
+            raise
         err = out.get("error")
         if isinstance(err, _core.Cancelled):
             raise Cancelled("cancelled") from None

@@ -231,14 +231,23 @@ class Sink:
 def run_per_dataset(args, suite: str, rows_for, plot) -> int:
     """A suite whose rows come one dataset at a time from ``rows_for(name, volume, tf)``:
     written as they come, then ``plot(rows, png, fields)`` unless ``--no-plot``."""
+    from ..commands.common import bar
     fields = machine_fields()
     rows, sink = [], Sink(args, suite, fields)
-    for name in names(args.datasets):
+    datasets = names(args.datasets)
+    b = bar(total=len(datasets), unit="dataset", desc=suite)
+    for name in datasets:
+        if b is not None:
+            b.set_postfix_str(name)
         vol = load(name, args.data)
         new = rows_for(name, vol, tf_for(vol))
         sink.add(new)
         rows += new
         del vol
+        if b is not None:
+            b.update(1)
+    if b is not None:
+        b.close()
     if not args.no_plot:
         plot(rows, png_path(args, suite, fields), fields)
     return 0

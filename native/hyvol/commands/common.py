@@ -1,7 +1,35 @@
 """Arguments that several subcommands share: how to name a volume and a TF."""
 from __future__ import annotations
 
+import contextlib
+import sys
+
+from .. import progress
 from ..errors import VolumeError
+
+
+def bar(**kw):
+    """A tqdm bar on stderr, shown only on a terminal (and where tqdm is installed)."""
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(file=sys.stderr, disable=None, leave=False, dynamic_ncols=True, **kw)
+
+
+@contextlib.contextmanager
+def progress_bar(desc: str):
+    """A bar that follows the hyvol work inside (reading, index, bands) from 0 to 100 %."""
+    b = bar(total=1000, desc=desc, bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
+    if b is None:
+        yield
+        return
+    try:
+        with progress.watch(progress=lambda f: b.update(int(1000 * f) - b.n),
+                            stage=lambda s: b.set_description_str(f"{desc}: {s}")):
+            yield
+    finally:
+        b.close()
 
 
 def add_volume_args(p):

@@ -13,8 +13,9 @@ import time
 
 import numpy as np
 
+from .. import progress
 from ..errors import HyvolError
-from .common import add_tf_arg, add_volume_args, load_tf, load_volume
+from .common import add_tf_arg, add_volume_args, bar, load_tf, load_volume, progress_bar
 
 
 def add_parser(sub):
@@ -70,11 +71,16 @@ def run(args) -> int:
         raise OutputError(f"--counts must end in .npy, got {os.path.basename(args.counts)!r}")
     background = _colour(args.background) if args.background else None
     camera = Camera.load(args.camera)
-    vol = load_volume(args)
-    tf = load_tf(args, vol)
-    renderer = Renderer(vol, tf, args.method, backend=args.backend, filter=args.filter)
     counters = bool(args.stats or args.counts)
-    rgba, stats, counts = renderer.render(camera, step=args.step, ert=args.ert, counters=counters)
+    with progress_bar(os.path.basename(args.volume)):
+        task = progress.current()
+        with task.span(0.0, 0.3, "reading"):
+            vol = load_volume(args)
+            tf = load_tf(args, vol)
+        with task.span(0.3, 0.6, "index"):
+            renderer = Renderer(vol, tf, args.method, backend=args.backend, filter=args.filter)
+        with task.span(0.6, 1.0, "rendering"):
+            rgba, stats, counts = renderer.render(camera, step=args.step, ert=args.ert, counters=counters)
     _write(args, args.out, args.stats, args.counts, rgba, stats, counts, background)
     print(f"rendered {vol.name or vol.source} {stats['width']}x{stats['height']} with {stats['method']} "
           f"({stats['backend']}, {stats['filter']}) in {stats['render_ms']:.1f} ms "
@@ -143,7 +149,10 @@ def _run_frames(args) -> int:
     t_all = time.perf_counter()
     done = sequence.render_frames(paths, camera, tf, args.method, args.backend, args.filter, args.step, args.ert,
                                   counters, load)
+    frames_bar = bar(total=len(numbers), unit="frame", desc=seq.pattern)
     for n, (path, rgba, stats, counts) in zip(numbers, done):
+        if frames_bar is not None:
+            frames_bar.update(1)
         stats["frame"] = n
         out = outs["--out"].path(n)
         _write(args, out, outs["--stats"] and outs["--stats"].path(n), outs["--counts"] and outs["--counts"].path(n),
@@ -151,6 +160,8 @@ def _run_frames(args) -> int:
         print(f"frame {n}: {os.path.basename(path)} {stats['width']}x{stats['height']} with {stats['method']} "
               f"({stats['backend']}) in {stats['render_ms']:.1f} ms (read {stats['load_ms']:.0f} ms, index "
               f"{stats['build_ms']:.0f} ms, ahead) -> {out}", flush=True)
+    if frames_bar is not None:
+        frames_bar.close()
     total = time.perf_counter() - t_all
     print(f"rendered {len(numbers)} frames of {seq.pattern} in {total:.2f} s ({total / len(numbers) * 1e3:.1f} ms "
           "per frame)")

@@ -20,6 +20,7 @@ from concurrent.futures import ThreadPoolExecutor, wait
 
 import numpy as np
 
+from .. import progress
 from .frame import METHOD_IDS
 
 _lock = threading.Lock()
@@ -325,11 +326,14 @@ class WarpBackend:
             band(a, a + 1)
             jobs = ([(a + 1, b)] if b > a + 1 else []) + jobs[1:]
             self._compiled.add(key)
+        task = progress.current()      # a watcher hears of each band and may stop the rest
         if self._pool:
             futures = [self._pool.submit(band, a, b) for a, b in jobs]
             try:
-                for fut in futures:
+                for i, fut in enumerate(futures):
                     fut.result()
+                    task.report((i + 1) / len(futures))
+                    task.check()
             except BaseException:
                 # Ctrl-C (or a failed band): bands not yet started never start, and the
                 # few running finish before the error goes on.
@@ -338,8 +342,10 @@ class WarpBackend:
                 wait(futures)
                 raise
         else:
-            for a, b in jobs:
+            for i, (a, b) in enumerate(jobs):
                 band(a, b)
+                task.report((i + 1) / len(jobs))
+                task.check()
         ms = (time.perf_counter() - t0) * 1e3
         counts = None
         if counters:
