@@ -81,7 +81,8 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self._view_key = None       # the view last handed to the worker
+        self._view_key = None       # the view last read (None: read it again)
+        self._view_print = None     # what the picture shows (ViewRequest.fingerprint)
         self._worker = None         # viewport.ViewportWorker, made on the first draw
         self._texture = None
         self._texture_of = None     # the picture the texture holds
@@ -138,11 +139,16 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
         if key != self._view_key:
             self._view_key = key
             try:
-                self._worker.submit(key, view_request(depsgraph, rv3d.view_matrix, rv3d.window_matrix,
-                                                      rv3d.is_perspective, w, h, warn))
+                req = view_request(depsgraph, rv3d.view_matrix, rv3d.window_matrix, rv3d.is_perspective, w, h, warn)
             except (hyvol.HyvolError, OSError) as e:
                 self._worker.cancel()
+                self._view_print = None
                 warn(str(e))
+            else:
+                # A change elsewhere in the scene (another object moved) leaves this picture as it is.
+                if req.fingerprint() != self._view_print:
+                    self._view_print = req.fingerprint()
+                    self._worker.submit(key, req)
         err = self._worker.take_error()
         if err is not None:
             warn(str(err) if isinstance(err, (hyvol.HyvolError, OSError, MemoryError)) else repr(err))
@@ -178,6 +184,13 @@ class ViewRequest:
     width: int
     height: int
     background: tuple | None      # the world colour under the volume; None for a transparent film
+
+    def fingerprint(self) -> tuple:
+        """Everything the picture depends on: equal fingerprints, equal pictures."""
+        jobs = tuple((j.key, j.matrix_world.tobytes(), j.tf.fingerprint(), j.method, j.filter, j.backend,
+                      j.step, j.ert) for j in self.jobs)
+        return (jobs, self.view_matrix.tobytes(), self.window_matrix.tobytes(), self.is_perspective,
+                self.width, self.height, self.background)
 
 
 def view_request(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn=None) -> ViewRequest:

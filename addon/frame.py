@@ -82,11 +82,11 @@ def _render_one(r, cam, step_voxels, ert, bands, task):
     for y in range(y0, y1, step):
         task.check()
         band = hyvol.Camera.from_dict({**cam.to_dict(), "crop": [x0, y, x1, min(y + step, y1)]})
-        img, st, cnt = r.render(band, step=step_voxels, ert=ert, counters=True)
+        with task.span((y - y0) / (y1 - y0), (min(y + step, y1) - y0) / (y1 - y0)):
+            img, st, cnt = r.render(band, step=step_voxels, ert=ert, counters=True)
         parts.append(np.asarray(img, dtype=np.float32))
         counts.append(np.asarray(cnt["samples"]))
         stats = st if stats is None else _merge(stats, st)
-        task.report((min(y + step, y1) - y0) / (y1 - y0))
     stats = {**stats, "width": x1 - x0, "height": y1 - y0}
     return np.concatenate(parts, axis=0), np.concatenate(counts, axis=0), stats
 

@@ -5,22 +5,27 @@ as long as the frame takes (a cold one reads the volume and builds its index fir
 Cycles does, the engine only hands each new view to a worker thread and draws the newest
 picture the worker has finished; while work remains it asks Blender to draw again.
 
-A view renders in passes, coarse pixels first (``PASSES``: 1/4 of the size in each
-direction, 1/16 of the rays), then the full picture, which is the exact one: the coarse
-pass only bridges the wait. A newer view cancels the frame in flight between bands of rows
+A view renders in passes, coarse pixels first (each ``f`` x ``f`` pixels one ray, ``f``
+picked so the pass takes about ``COARSE_MS``; none where the full picture is that fast),
+then the full picture, which is the exact one: the coarse pass only bridges the wait. A newer view cancels the frame in flight between bands of rows
 of its full pass, so orbiting never queues work behind stale views, while each view's
 coarse pass runs to its end, so the picture follows the orbit.
 """
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 import time
 
 from .frame import Cancelled
 
-#: Pixel-size factors of a view's passes, coarse to full; the last is always 1.
-PASSES = (4, 1)
+#: The coarse pass's pixel size before any full picture was timed.
+FIRST_COARSE = 4
+#: What a coarse pass may take: its pixel size is picked from the last full pass's time so the
+#: first picture of a new view comes within about one UI frame.
+COARSE_MS = 8.0
+MAX_COARSE = 16
 #: Rows per engine call in the full pass: how long a newer view waits for the one in flight.
 BAND_ROWS = 32
 
@@ -46,9 +51,9 @@ class ViewportWorker:
     drawing thread through ``take_error``, never as a traceback on the worker.
     """
 
-    def __init__(self, render, passes=PASSES):
+    def __init__(self, render):
         self._render = render
-        self._passes = tuple(passes)
+        self._full_ms = None          # how long the last full pass took
         self._cv = threading.Condition()
         self._serial = 0              # bumped by every submit: older work is stale
         self._pending = None          # (serial, key, request, submitted at)
@@ -128,10 +133,18 @@ class ViewportWorker:
                     self._working = False
                     self._cv.notify_all()
 
+    def passes(self) -> tuple:
+        """Pixel sizes of the next view's passes, coarse to full."""
+        if self._full_ms is None:
+            return (FIRST_COARSE, 1)
+        f = math.ceil(math.sqrt(self._full_ms / COARSE_MS))
+        return (1,) if f <= 1 else (min(MAX_COARSE, f), 1)
+
     def _render_view(self, serial, key, request, t0):
         stale = lambda: self._serial != serial
         self.frames["started"] += 1
-        for i, factor in enumerate(self._passes):
+        for i, factor in enumerate(self.passes()):
+            t_pass = time.perf_counter()
             if i and stale():
                 break
             try:
@@ -145,7 +158,10 @@ class ViewportWorker:
                     if not stale():
                         self._error = e
                 return
-            self._picture = Picture(key, rgba, factor, (time.perf_counter() - t0) * 1e3)
+            now = time.perf_counter()
+            if factor == 1:
+                self._full_ms = (now - t_pass) * 1e3
+            self._picture = Picture(key, rgba, factor, (now - t0) * 1e3)
         else:
             self.frames["finished"] += 1
             return

@@ -36,7 +36,8 @@ class Driver:
         import mathutils
         self._mathutils = mathutils
         cls = addon.engine.HyvolRenderEngine
-        self.engine = types.SimpleNamespace(_view_key=None, _worker=None, _texture=None, _texture_of=None)
+        self.engine = types.SimpleNamespace(_view_key=None, _view_print=None, _worker=None, _texture=None,
+                                             _texture_of=None)
         self.drawn = []          # the pictures drawn, in order
         self.reports = []        # (level, message) the engine reported
         self.redraws = 0
@@ -192,7 +193,7 @@ def main(argv=None):
         ms = np.array([r["ms"] for r in rows if r["region"] == region and r["callback"] == "view_draw"
                        and r["phase"] != "settle"])
         up = [r["ms"] for r in rows if r["region"] == region and r["callback"] == "view_update"]
-        first = [r["drawn_ms"] for r in rows if r["region"] == region and r["drawn_factor"] == 4]
+        first = [r["drawn_ms"] for r in rows if r["region"] == region and r["drawn_factor"] not in ("", 1)]
         full = [r["drawn_ms"] for r in rows if r["region"] == region and r["drawn_factor"] == 1 and r["phase"] != "settle"]
         print(f"{region}: view_draw ms p50 {np.median(ms):.2f} p95 {np.percentile(ms, 95):.2f} max {ms.max():.2f} "
               f"({len(ms)} calls); view_update max {max(up, default=0):.2f}; coarse pictures {len(first)} "

@@ -20,8 +20,12 @@ import math
 
 import numpy as np
 
+from . import progress
 from .errors import VolumeError
 from .volume import Volume
+
+#: Voxels filled per native call (a slab of slices): the grain of progress and Esc.
+SLAB_VOXELS = 1 << 25
 
 #: Smallest value that is non-empty under the "sparse-simulation" preset on uint8 data.
 EDGE = 26
@@ -55,7 +59,14 @@ def render_scene(balls: np.ndarray, tubes: np.ndarray, n: int, out: np.ndarray |
     tubes = np.ascontiguousarray(np.asarray(tubes, dtype=np.float32).reshape(-1, _TUBE_COLS))
     if out is None:
         out = np.empty((n, n, n), dtype=np.uint8)
-    _core.generate_scene(out, balls, tubes, 0, out.shape[0], float(EDGE))
+    # In slabs, so a watcher (hyvol.progress) sees the fill advance and may stop it.
+    task = progress.current()
+    nz = out.shape[0]
+    step = max(1, SLAB_VOXELS // max(1, out.shape[1] * out.shape[2]))
+    for z0 in range(0, nz, step):
+        task.check()
+        _core.generate_scene(out[z0:z0 + step], balls, tubes, z0, nz, float(EDGE))
+        task.report(min(nz, z0 + step) / nz)
     return out
 
 

@@ -22,6 +22,11 @@ def test_a_tf_edit_re_renders_the_view(vp):
     assert vp["tf_edit_vs_direct"] == 0.0
 
 
+def test_only_changes_to_what_the_picture_shows_render_again(vp):
+    assert vp["unrelated_frames"] == 0
+    assert vp["moved_frames"] == 1
+
+
 def test_a_newer_view_cancels_the_frame_in_flight(vp):
     assert vp["a_in_flight"]
     f = vp["cancel_frames"]

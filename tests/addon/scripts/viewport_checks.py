@@ -69,6 +69,23 @@ d.settle(120)
 ref2 = direct(d)
 R["tf_edit_vs_direct"] = float(np.abs(d.drawn[-1].rgba[::-1] - ref2).max())
 R["tf_edit_changed"] = float(np.abs(ref2 - ref).max())
+
+# 2b. a change elsewhere in the scene (another object added and moved) renders nothing anew.
+started = d.worker.frames["started"]
+cube = bpy.data.objects.new("Other", None)
+scene.collection.objects.link(cube)
+cube.location = (5.0, 0.0, 0.0)
+bpy.context.view_layer.update()
+d.update()
+d.settle(60)
+R["unrelated_frames"] = d.worker.frames["started"] - started
+vol.location = (1.0, 0.0, 0.0)          # while moving the volume itself does
+bpy.context.view_layer.update()
+d.update()
+d.settle(60)
+R["moved_frames"] = d.worker.frames["started"] - started
+vol.location = (0.0, 0.0, 0.0)
+bpy.context.view_layer.update()
 d.close()
 
 # 3. a newer view cancels the frame in flight: view A's full pass is held until view B
