@@ -39,3 +39,9 @@ def test_operators_from_scripts_still_run_in_place(pc):
 
 def test_a_render_stops_inside_a_cold_index_build(pc):
     assert pc["f12_cancelled"] and not pc["f12_index_cached"]
+
+
+def test_a_frame_keeps_its_tf_while_another_thread_edits_it(pc):
+    assert pc["tf_race_alpha"] > 0.2               # the shot shows the volume
+    assert pc["tf_race_a_vs_b"] > 1e-3            # and the two TFs render it differently
+    assert pc["tf_race_max_diff"] == 0.0

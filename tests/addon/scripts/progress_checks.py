@@ -125,6 +125,7 @@ hscene.data_cache().clear()
 vol.hyvol.method = "kd-deep"
 cam = _boot.add_camera(scene)
 api.look_at(cam, vol)
+bpy.context.view_layer.update()
 esc = []         # Esc is pressed once the brick pass of the index build begins
 try:
     with hyvol.progress.watch(cancelled=lambda: bool(esc),
@@ -134,3 +135,38 @@ try:
 except frame.Cancelled:
     R["f12_cancelled"] = True
 R["f12_index_cached"] = hscene.cached_index(vol) is not None
+
+# 8. a frame keeps the TF it was started with while another thread edits the same renderer's
+# TF between its bands (the viewport and F12 share one renderer per volume).
+hscene.data_cache().clear()
+vol.hyvol.method = "hybrid-pc"
+scene.render.resolution_x, scene.render.resolution_y = 96, 256     # four bands of 64 rows
+scene.render.resolution_percentage = 100
+job_a = hscene.volume_job(vol)
+ramp = vol.hyvol.tf_texture.color_ramp
+ramp.elements.new(0.5).color = (0.0, 1.0, 0.2, 1.0)
+job_b = hscene.volume_job(vol)                 # the edited ramp, as the viewport would read it
+cam_w = hcam.scene_camera(scene, cam)
+ref_a = frame.render([job_a], cam_w, bands=True)[0]
+ref_b = frame.render([job_b], cam_w, bands=True)[0]
+stop = threading.Event()
+
+
+def edit_all_the_time():
+    r = _boot.sub("job").renderer(job_b)
+    while not stop.is_set():
+        for tf in (job_b.tf, job_a.tf):
+            with r.lock:
+                r.set_tf(tf)
+
+
+editor = threading.Thread(target=edit_all_the_time)
+editor.start()
+try:
+    got = [frame.render([job_a], cam_w, bands=True)[0] for _ in range(3)]
+finally:
+    stop.set()
+    editor.join()
+R["tf_race_alpha"] = float(ref_a[..., 3].max())
+R["tf_race_a_vs_b"] = float(np.abs(ref_a - ref_b).max())
+R["tf_race_max_diff"] = max(float(np.abs(g - ref_a).max()) for g in got)
