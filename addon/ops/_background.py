@@ -88,6 +88,7 @@ class ModalWork:
         if plan is None:
             return {"CANCELLED"}
         if self.run_modal and not bpy.app.background and context.window is not None:
+            self.run_modal = False      # a redo from the Adjust Last Operation panel runs in place
             return self.start_modal(context, *plan)
         work, finish = plan
         wm = context.window_manager
