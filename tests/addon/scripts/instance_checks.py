@@ -58,7 +58,7 @@ scene.collection.objects.link(inst)
 bpy.context.view_layer.update()
 got = shot("collection_instance")
 dg = bpy.context.evaluated_depsgraph_get()
-R["collection_instances"] = [list(map(list, m)) for _, m in hscene.render_volumes(dg)]
+R["collection_instances"] = [np.asarray(m).tolist() for _, m in hscene.render_volumes(dg)]
 # The same volume placed at the instance's matrix, as an object of its own.
 bpy.context.view_layer.layer_collection.children["Source"].exclude = False
 inst.hide_render = True
@@ -93,7 +93,7 @@ got = shot("gn_instances")
 dg = bpy.context.evaluated_depsgraph_get()
 gn = [m for _, m in hscene.render_volumes(dg)]
 R["gn_count"] = len(gn)
-R["gn_translations"] = [list(m.translation) for m in gn]
+R["gn_translations"] = [[float(x) for x in np.asarray(m)[:3, 3]] for m in gn]
 R["vol_translation"] = list(vol.matrix_world.translation)
 # Reference: one HyVol object of its own per instance matrix.
 points.hide_render = True
