@@ -104,7 +104,7 @@ for i, m in enumerate(gn):
     c = vol.copy()          # shares the source, settings and transfer function
     c.hide_render = False
     scene.collection.objects.link(c)
-    c.matrix_world = m
+    c.matrix_world = mathutils.Matrix(np.asarray(m).tolist())   # rows (bpy reads a bare array as columns)
     copies.append(c)
 bpy.context.view_layer.update()
 want = shot("gn_direct")
