@@ -36,9 +36,22 @@ def to_tf(obj, n: int = ENTRIES) -> hyvol.TransferFunction:
     if tex is None or not tex.use_color_ramp:
         raise hyvol.errors.TransferFunctionError(f"{obj.name} has no HyVol transfer function ramp")
     ramp = tex.color_ramp
-    u = (np.arange(n) + 0.5) / n
-    rgba = np.array([ramp.evaluate(float(x)) for x in u], dtype=np.float64)
-    return hyvol.TransferFunction(np.clip(rgba, 0.0, 1.0), tuple(obj.hyvol.tf_range), name=tex.name)
+    # The viewport reads the TF on every view change: sampling the ramp is most of that, so
+    # a ramp seen before (its elements and modes) gives its TF back at once.
+    key = (tex.name, n, tuple(obj.hyvol.tf_range), ramp.interpolation, ramp.color_mode, ramp.hue_interpolation,
+           tuple((e.position, *e.color) for e in ramp.elements))
+    tf = _SAMPLED.get(key)
+    if tf is None:
+        u = (np.arange(n) + 0.5) / n
+        rgba = np.array([ramp.evaluate(float(x)) for x in u], dtype=np.float64)
+        tf = hyvol.TransferFunction(np.clip(rgba, 0.0, 1.0), key[2], name=tex.name)
+        if len(_SAMPLED) >= 64:
+            _SAMPLED.pop(next(iter(_SAMPLED)))
+        _SAMPLED[key] = tf
+    return tf
+
+
+_SAMPLED: dict = {}     # ramp state -> its TF (TransferFunction is never changed in place)
 
 
 def set_points(ramp, points) -> None:
