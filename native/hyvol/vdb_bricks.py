@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import vdb
+from . import progress, vdb
 from .errors import BudgetError, VolumeError
 
 BRICK = 8
@@ -108,7 +108,11 @@ def read(path, grid: str | None = None, via: str = "auto") -> GridBricks:
                           f"{need / 2**30:.3g} GiB, more than the budget of {budget.host_bytes() / 2**30:.3g} GiB "
                           "(raise it with --max-memory or hyvol.limits.budget.max_host_bytes)")
     keep, out = [], []
-    for c in coords:
+    task = progress.current()
+    for k, c in enumerate(coords):
+        if k % 4096 == 0:          # a watcher sees the bricks come and may stop the read
+            task.report(k / len(coords))
+            task.check()
         ijk = tuple(int(lo[i]) + BRICK * c[i] for i in range(3))
         v = vdb._dense(g, kind, (BRICK, BRICK, BRICK), ijk)        # [i][j][k]
         if grid_class == "level set":
