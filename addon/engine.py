@@ -7,7 +7,7 @@ import numpy as np
 import bpy
 import gpu
 import hyvol
-from gpu_extras.presets import draw_texture_2d
+from gpu_extras.batch import batch_for_shader
 
 from . import camera as hcamera, frame, scene as hscene, viewport
 
@@ -169,9 +169,25 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
         region = context.region
         gpu.state.blend_set("ALPHA_PREMULT")
         self.bind_display_space_shader(context.scene)
-        draw_texture_2d(self._texture, (0, 0), region.width, region.height)
+        _draw_rows_top_first(self._texture, region.width, region.height)
         self.unbind_display_space_shader()
         gpu.state.blend_set("NONE")
+
+
+_QUAD = ((0, 0), (1, 0), (1, 1), (0, 1))
+#: The picture's row 0 is its top row, a texture's is its bottom one: the texture is read upside
+#: down instead of the rows being turned over on the host (a copy of the whole picture).
+_TOP_FIRST = ((0, 1), (1, 1), (1, 0), (0, 0))
+
+
+def _draw_rows_top_first(texture, width, height):
+    """``draw_texture_2d`` (gpu_extras) for a texture uploaded with row 0 on top."""
+    shader = gpu.shader.from_builtin("IMAGE")
+    batch = batch_for_shader(shader, "TRIS", {"pos": _QUAD, "texCoord": _TOP_FIRST}, indices=((0, 1, 2), (2, 3, 0)))
+    with gpu.matrix.push_pop():
+        gpu.matrix.scale((width, height))
+        shader.uniform_sampler("image", texture)
+        batch.draw(shader)
 
 
 @dataclasses.dataclass(eq=False)
@@ -203,8 +219,8 @@ def view_request(depsgraph, view_matrix, window_matrix, is_perspective, width, h
 
 
 def view_pixels(req: ViewRequest, factor: int = 1, cancelled=None) -> np.ndarray:
-    """The view at ``1/factor`` of its size (premultiplied RGBA, row 0 at the bottom as a
-    texture takes it), on any thread."""
+    """The view at ``1/factor`` of its size (premultiplied RGBA, row 0 on top, contiguous
+    float32: the texture's data as it is), on any thread."""
     w, h = max(1, -(-req.width // factor)), max(1, -(-req.height // factor))
     if req.jobs:
         cam = hcamera.view_camera(req.view_matrix, req.window_matrix, w, h, None, req.is_perspective)
@@ -215,14 +231,14 @@ def view_pixels(req: ViewRequest, factor: int = 1, cancelled=None) -> np.ndarray
         rgba = np.zeros((h, w, 4), np.float32)
     if req.background is not None:
         rgba = frame.over_background(rgba, req.background)
-    return np.ascontiguousarray(rgba[::-1], dtype=np.float32)
+    return np.ascontiguousarray(rgba, dtype=np.float32)
 
 
 def viewport_pixels(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn=None):
     """The viewport's full picture (premultiplied RGBA, row 0 on top) for its view and
     projection, rendered here and now (what the worker's last pass draws)."""
     req = view_request(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn)
-    return view_pixels(req)[::-1]
+    return view_pixels(req)
 
 
 # Blender's panels for what HyVol does not use: lights and light probes, materials, Freestyle,

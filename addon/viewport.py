@@ -33,7 +33,7 @@ BAND_ROWS = 32
 @dataclasses.dataclass
 class Picture:
     key: object          # the view it shows (what ``submit`` was given)
-    rgba: object         # (h, w, 4) float32, premultiplied, contiguous, row 0 at the bottom (as a texture takes it)
+    rgba: object         # (h, w, 4) float32, premultiplied, contiguous, row 0 on top
     factor: int          # pixel size: 1 for the full picture
     ms: float            # time from ``submit`` to this picture
 

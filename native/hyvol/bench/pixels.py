@@ -1,5 +1,5 @@
 """Viewport pixels end to end: the march, the image's copy to the host and the conversion the
-Blender viewport makes before its upload (rows bottom first, contiguous float32).
+Blender viewport makes before its upload (contiguous float32; none when the image is so).
 
 Per scene, filter and method: the kernel alone (``kernel_ms``: the engine's ``render_ms``),
 the whole render call with the copy (``call_ms``: ``frame_ms``), the conversion
@@ -28,7 +28,7 @@ def add_arguments(p):
 
 def display_rows(rgba: np.ndarray) -> np.ndarray:
     """What the add-on's viewport hands to the texture (engine.view_pixels does the same)."""
-    return np.ascontiguousarray(rgba[::-1], dtype=np.float32)
+    return np.ascontiguousarray(rgba, dtype=np.float32)
 
 
 def run(args) -> int:

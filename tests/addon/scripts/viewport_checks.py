@@ -41,7 +41,7 @@ def recording(req, factor=1, cancelled=None):
 def direct(d):
     """The full picture of the driver's view, rendered here (row 0 on top)."""
     return real(engine.view_request(bpy.context.evaluated_depsgraph_get(), d.rv3d.view_matrix,
-                                    d.rv3d.window_matrix, True, W, H))[::-1]
+                                    d.rv3d.window_matrix, True, W, H))
 
 
 # 1. a view: the picture arrives from the worker, coarse first, and ends as the exact one.
@@ -57,7 +57,7 @@ final = d.drawn[-1]
 ref = direct(d)
 R["final_factor"] = final.factor
 R["final_key_is_view"] = final.key == d.engine._view_key
-R["final_vs_direct"] = float(np.abs(final.rgba[::-1] - ref).max())
+R["final_vs_direct"] = float(np.abs(final.rgba - ref).max())
 R["alpha"] = float(ref[..., 3].max())
 R["redraws_asked"] = d.redraws
 
@@ -67,7 +67,7 @@ el.color = (1.0, 0.1, 0.1, 0.9)
 d.update()
 d.settle(120)
 ref2 = direct(d)
-R["tf_edit_vs_direct"] = float(np.abs(d.drawn[-1].rgba[::-1] - ref2).max())
+R["tf_edit_vs_direct"] = float(np.abs(d.drawn[-1].rgba - ref2).max())
 R["tf_edit_changed"] = float(np.abs(ref2 - ref).max())
 
 # 2b. a change elsewhere in the scene (another object added and moved) renders nothing anew.
@@ -111,7 +111,7 @@ gate.set()
 d.settle(120)
 R["cancel_frames"] = dict(d.worker.frames)
 R["cancel_final_factor"] = d.drawn[-1].factor
-R["cancel_final_vs_b"] = float(np.abs(d.drawn[-1].rgba[::-1] - direct(d)).max())
+R["cancel_final_vs_b"] = float(np.abs(d.drawn[-1].rgba - direct(d)).max())
 d.close()
 engine.view_pixels = real
 
