@@ -24,17 +24,6 @@ from .. import progress
 from .frame import METHOD_IDS
 
 _lock = threading.Lock()
-#: How much lower the band threads run than the rest of the process (Linux nice steps): with
-#: every core marching, an interactive caller's own thread (Blender's UI) still gets a core
-#: at once; on an idle machine nothing changes.
-BAND_NICE = 5
-
-
-def _yield_to_ui():
-    try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), os.getpriority(os.PRIO_PROCESS, 0) + BAND_NICE)
-    except (AttributeError, OSError):     # not Linux, or not allowed: run as they are
-        pass
 _wp = None
 _cache_dir = None
 # The kernels compiled when the wheel was built (native/warp_aot_build.py), per Warp version.
@@ -166,8 +155,7 @@ class WarpBackend:
         from . import warp_kernels as K
         self.K = K
         self.threads = max(1, threads or os.cpu_count() or 1)
-        self._pool = (ThreadPoolExecutor(self.threads, thread_name_prefix="hyvol-band", initializer=_yield_to_ui)
-                      if self.threads > 1 else None)
+        self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="hyvol-band") if self.threads > 1 else None
         self.vol = None
         self._vol_key = None   # (storage, voxel type) of self.vol: which overload of march it launches
         self.table = None
