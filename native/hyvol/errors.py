@@ -41,3 +41,7 @@ class BudgetError(HyvolError):
 class Cancelled(HyvolError):
     """Work stopped because its caller asked (Esc, Ctrl-C, a newer viewport frame); nothing
     half made is kept (hyvol.progress)."""
+
+
+class NativeError(HyvolError):
+    """hyvol's native core cannot be loaded in this Python (hyvol._native)."""

@@ -54,7 +54,8 @@ def render_scene(balls: np.ndarray, tubes: np.ndarray, n: int, out: np.ndarray |
     to just above ``EDGE``; beyond it a tail falls from ``EDGE - 1`` to 0 at
     ``(1 + tail) * radius``.
     """
-    from . import _core
+    from ._native import core
+    _core = core()
     balls = np.ascontiguousarray(np.asarray(balls, dtype=np.float32).reshape(-1, _BALL_COLS))
     tubes = np.ascontiguousarray(np.asarray(tubes, dtype=np.float32).reshape(-1, _TUBE_COLS))
     if out is None:
@@ -78,7 +79,8 @@ def scene_volume(balls: np.ndarray, tubes: np.ndarray, n: int, storage: str = "d
         return render_scene(balls, tubes, n)
     if storage != "sparse":
         raise VolumeError(f"storage must be 'dense' or 'sparse', got {storage!r}")
-    from . import _core
+    from ._native import core
+    _core = core()
     balls = np.ascontiguousarray(np.asarray(balls, dtype=np.float32).reshape(-1, _BALL_COLS))
     tubes = np.ascontiguousarray(np.asarray(tubes, dtype=np.float32).reshape(-1, _TUBE_COLS))
     coords, values = _core.generate_scene_bricks(balls, tubes, n, float(EDGE))

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _core, progress
+from . import progress
+from ._native import lazy_core as _core
 from .errors import MethodError, TransferFunctionError, VolumeError
 from .tf import TransferFunction
 from .volume import Volume

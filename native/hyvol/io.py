@@ -55,7 +55,8 @@ def sparse(vol, background=None) -> Volume:
 
     ``background`` defaults to the most common value of the volume's corners and faces'
     sample, the value empty space holds in scans and simulations alike."""
-    from . import _core
+    from ._native import core
+    _core = core()
     if vol.pool is not None:
         return vol
     if background is None:
@@ -73,7 +74,9 @@ def _background(data) -> float:
 
 def _vdb_bricks(path, grid, spacing) -> Volume:
     """A VDB grid straight from its bricks into a sparse Volume."""
-    from . import _core, vdb_bricks
+    from . import vdb_bricks
+    from ._native import core
+    _core = core()
     b = vdb_bricks.read(path, grid)
     try:
         pool = _core.BrickPool.from_bricks(b.dims, b.coords, b.values, b.background)

@@ -80,7 +80,8 @@ class Task:
         """``fn(*args, progress=..., **kwargs)``, a native call that counts its units of work in
         a ``_core.Progress`` and stops when asked; watched from this thread when anyone
         listens, called directly otherwise."""
-        from . import _core
+        from ._native import core
+        _core = core()
         p = _core.Progress()
         if not self.watched:
             return fn(*args, progress=p, **kwargs)

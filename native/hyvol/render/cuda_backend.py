@@ -78,7 +78,8 @@ class CudaBackend:
     def _set_pool(self, volume, filters):
         """A brick pool goes up as its payload and table (``sw``) and as its texture atlas
         (``hw``, native/src/pool_atlas.h), built here from the pool for the upload only."""
-        from .. import _core
+        from .._native import core
+        _core = core()
         pool = volume.pool
         f32 = pool.dtype == "float64"   # the card marches float32 either way
         sw = hw = None
