@@ -124,7 +124,8 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
     # Both callbacks run on Blender's UI thread and only read Blender's data; the frames render
     # on the worker (viewport.py), so neither waits for a volume, an index or a march.
     def view_update(self, context, depsgraph):
-        # Any change (TF ramp, settings, objects) may change the picture.
+        # Any change (TF ramp, settings, objects) may change the picture: the next draw reads
+        # the scene again, and renders only if what the picture shows differs.
         self._view_key = None
         self.tag_redraw()
 
