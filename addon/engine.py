@@ -147,8 +147,9 @@ class HyvolRenderEngine(bpy.types.RenderEngine):
                 warn(str(e))
             else:
                 # A change elsewhere in the scene (another object moved) leaves this picture as it is.
-                if req.fingerprint() != self._view_print:
-                    self._view_print = req.fingerprint()
+                shows = req.fingerprint()
+                if shows != self._view_print:
+                    self._view_print = shows
                     self._worker.submit(key, req)
         err = self._worker.take_error()
         if err is not None:

@@ -37,10 +37,6 @@ class Picture:
     factor: int          # pixel size: 1 for the full picture
     ms: float            # time from ``submit`` to this picture
 
-    @property
-    def final(self) -> bool:
-        return self.factor == 1
-
 
 class ViewportWorker:
     """Renders the newest view on its own thread.

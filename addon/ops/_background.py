@@ -45,10 +45,6 @@ class BackgroundWork:
         self._stop.set()
 
     @property
-    def cancelled(self) -> bool:
-        return self._stop.is_set()
-
-    @property
     def done(self) -> bool:
         return not self._thread.is_alive()
 
