@@ -5,7 +5,9 @@
 // Counts, per variant, the samples whose value is not bitwise tex(x):
 //   raw      x + 64 m as a float add;
 //   floor s  x floored to a multiple of 2^-s first (then the add is exact below 2^(23 - s));
-//   round 8  x rounded to the nearest multiple of 2^-8 first;
+//   round 8  x rounded to the nearest multiple of 2^-8 first, against tex(x);
+//   snapped  x rounded so, shifted, against tex of the rounded x unshifted: what the engine's
+//            hw samplers do (native/cuda/march.cuh hw_snap), and it must count 0;
 //   clamp    tex(x) for x < 0.5 against tex(0.5), the low edge the atlas clamps to.
 // Build and run: nvcc -O2 -o /tmp/probe bench/probes/hw_atlas_coords.cu && /tmp/probe
 #include <cstdio>
@@ -26,8 +28,9 @@ __device__ float unit(uint32_t h) { return float(mix(h) >> 8) * (1.0f / 16777216
 __global__ void probe(cudaTextureObject_t t, unsigned long long *bad) {
     int i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= N) return;
-    float x = 0.5f + unit(3 * i) * 62.0f, y = 0.5f + unit(3 * i + 1) * 7.0f, z = 0.5f + unit(3 * i + 2) * 7.0f;
-    if (i & 1) x = floorf(x) + (floorf(unit(7 * i) * 256.0f) + (i & 2 ? 0.9999f : 0.0001f)) / 256.0f;  // near a weight step
+    float x = 1.5f + unit(3 * i) * 61.0f, y = 0.5f + unit(3 * i + 1) * 7.0f, z = 0.5f + unit(3 * i + 2) * 7.0f;
+    // near a weight step, and never below texel 1: the shifted reads have no clamped edge
+    if (i & 1) x = floorf(x) + (floorf(unit(7 * i) * 256.0f) + (i & 2 ? 0.9999f : 0.0001f)) / 256.0f;
     float ref = tex3D<float>(t, x, y, z);
     const int ms[4] = {1, 15, 31, 62};
     for (int j = 0; j < 4; ++j) {
@@ -43,6 +46,9 @@ __global__ void probe(cudaTextureObject_t t, unsigned long long *bad) {
     for (int j = 0; j < 4; ++j) {
         float xr = rintf(x * 256.0f) / 256.0f + float(64 * ms[j]);
         if (__float_as_uint(tex3D<float>(t, xr, y, z)) != __float_as_uint(ref)) atomicAdd(bad + 44 + j, 1ull);
+        float x0 = rintf(x * 256.0f) / 256.0f, y0 = rintf(y * 256.0f) / 256.0f, z0 = rintf(z * 256.0f) / 256.0f;
+        if (__float_as_uint(tex3D<float>(t, x0 + float(64 * ms[j]), y0, z0)) != __float_as_uint(tex3D<float>(t, x0, y0, z0)))
+            atomicAdd(bad + 48 + j, 1ull);
     }
     float xl = unit(11 * i) * 0.5f;
     if (__float_as_uint(tex3D<float>(t, xl, y, z)) != __float_as_uint(tex3D<float>(t, 0.5f, y, z))) atomicAdd(bad + 40, 1ull);
@@ -89,6 +95,7 @@ int main() {
     for (int s = 8; s <= 14; ++s)
         printf("floor 2^-%-2d         %8llu %8llu %8llu %8llu\n", s, b[4 + 4 * (s - 8)], b[5 + 4 * (s - 8)], b[6 + 4 * (s - 8)], b[7 + 4 * (s - 8)]);
     printf("round 2^-8          %8llu %8llu %8llu %8llu\n", b[44], b[45], b[46], b[47]);
+    printf("snapped             %8llu %8llu %8llu %8llu\n", b[48], b[49], b[50], b[51]);
     printf("clamp low x<0.5 vs 0.5: %llu; high x>n-0.5 vs n-0.5: %llu\n", b[40], b[41]);
     return 0;
 }

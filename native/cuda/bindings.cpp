@@ -126,7 +126,7 @@ NB_MODULE(_cuda, m) {
         }, "which"_a, "data"_a)
         .def("set_grid", &hyvol::Engine::set_grid, "gx"_a, "gy"_a, "gz"_a, "tree_p"_a)
         .def("set_leaf_count", &hyvol::Engine::set_leaf_count, "n"_a)
-        .def("render", [](hyvol::Engine &e, nb::dict fr, int method, bool hw, FloatOut image,
+        .def("render", [](hyvol::Engine &e, nb::dict fr, int method, bool hw,
                           nb::object samples, nb::object steps, nb::object nonempty) {
             hyvol::FrameDesc f{};
             f.eye = vec3(fr["eye"]);
@@ -146,7 +146,6 @@ NB_MODULE(_cuda, m) {
             f.step = nb::cast<float>(fr["step"]);
             f.ert = nb::cast<float>(fr["ert"]);
             f.eps = nb::cast<float>(fr["eps"]);
-            if (image.size() != size_t(f.width) * f.height * 4) throw nb::value_error("image has the wrong size");
             int *s = nullptr, *t = nullptr, *ne = nullptr;
             if (!samples.is_none()) {
                 IntOut sa = nb::cast<IntOut>(samples), ta = nb::cast<IntOut>(steps), na = nb::cast<IntOut>(nonempty);
@@ -156,10 +155,28 @@ NB_MODULE(_cuda, m) {
                 t = ta.data();
                 ne = na.data();
             }
-            float *img = image.data();
-            nb::gil_scoped_release release;
-            return e.render(f, method, hw, img, s, t, ne);
-        }, "frame"_a, "method"_a, "hw"_a, "image"_a, "samples"_a.none(), "steps"_a.none(), "nonempty"_a.none())
+            // The image lives in a page-locked buffer that goes back to the engine's frames
+            // when the array is freed.
+            struct Held {
+                std::shared_ptr<hyvol::HostFrames> frames;
+                float *data;
+                size_t bytes;
+            };
+            const size_t bytes = size_t(f.width) * size_t(f.height) * 4 * sizeof(float);
+            auto *held = new Held{e.frames(), e.frames()->take(bytes), bytes};
+            nb::capsule owner(held, [](void *p) noexcept {
+                auto *h = static_cast<Held *>(p);
+                h->frames->give(h->data, h->bytes);
+                delete h;
+            });
+            float ms;
+            {
+                nb::gil_scoped_release release;
+                ms = e.render(f, method, hw, held->data, s, t, ne);
+            }
+            FloatOut image(held->data, {size_t(f.height), size_t(f.width), size_t(4)}, owner);
+            return nb::make_tuple(ms, image);
+        }, "frame"_a, "method"_a, "hw"_a, "samples"_a.none(), "steps"_a.none(), "nonempty"_a.none())
         .def_prop_ro("bytes_uploaded", &hyvol::Engine::bytes_uploaded)
         .def_prop_ro("device_bytes", &hyvol::Engine::device_bytes);
 }

@@ -2,7 +2,7 @@
 // launch path every frame goes through.
 #include <cuda_runtime.h>
 
-#include <cstdlib>
+#include <algorithm>
 #include <cstring>
 #include <string>
 
@@ -82,12 +82,62 @@ std::string device_name() {
     return prop.name;
 }
 
+HostFrames::~HostFrames() {
+    for (auto &f : free_) cudaFreeHost(f.second);
+}
+
+float *HostFrames::take(size_t bytes) {
+    {
+        std::lock_guard<std::mutex> lock(m_);
+        // The smallest kept buffer that fits: a viewport's coarse and full frames differ in size.
+        size_t best = free_.size();
+        for (size_t i = 0; i < free_.size(); ++i)
+            if (free_[i].first >= bytes && (best == free_.size() || free_[i].first < free_[best].first)) best = i;
+        if (best < free_.size()) {
+            float *p = free_[best].second;
+            kept_ -= free_[best].first;
+            free_.erase(free_.begin() + std::ptrdiff_t(best));
+            return p;
+        }
+    }
+    void *p = nullptr;
+    cudaError_t e = cudaMallocHost(&p, bytes ? bytes : 1);
+    if (e != cudaSuccess) {
+        cudaGetLastError();
+        throw DeviceOutOfMemory(std::string("out of page-locked host memory for a frame (") + cudaGetErrorString(e) + ")");
+    }
+    return static_cast<float *>(p);
+}
+
+void HostFrames::give(float *p, size_t bytes) {
+    {
+        std::lock_guard<std::mutex> lock(m_);
+        if (kept_ + bytes <= kKeepBytes) {
+            free_.emplace_back(bytes, p);
+            kept_ += bytes;
+            return;
+        }
+    }
+    cudaFreeHost(p);
+}
+
 Engine::Engine() {
     cudaEvent_t a, b;
     check(cudaEventCreate(&a), "cudaEventCreate");
     check(cudaEventCreate(&b), "cudaEventCreate");
     start_ = a;
     stop_ = b;
+    for (auto &e : band_done_) {
+        cudaEvent_t d;
+        check(cudaEventCreateWithFlags(&d, cudaEventDisableTiming), "cudaEventCreate");
+        e = d;
+    }
+    // Blocking streams: they wait for the uploads, which run on the default stream.
+    cudaStream_t m, c;
+    check(cudaStreamCreate(&m), "cudaStreamCreate");
+    check(cudaStreamCreate(&c), "cudaStreamCreate");
+    march_stream_ = m;
+    copy_stream_ = c;
 }
 
 Engine::~Engine() {
@@ -97,6 +147,9 @@ Engine::~Engine() {
     cudaFree(out_);
     cudaEventDestroy(static_cast<cudaEvent_t>(start_));
     cudaEventDestroy(static_cast<cudaEvent_t>(stop_));
+    for (void *e : band_done_) cudaEventDestroy(static_cast<cudaEvent_t>(e));
+    cudaStreamDestroy(static_cast<cudaStream_t>(march_stream_));
+    cudaStreamDestroy(static_cast<cudaStream_t>(copy_stream_));
 }
 
 void Engine::release_volume() {
@@ -194,10 +247,7 @@ void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, cons
 void Engine::set_pool(const PoolUpload &p) {
     release_volume();
     set_geometry(p.type, p.dims[0], p.dims[1], p.dims[2], p.spacing);
-    // Diagnostic: HYVOL_HW_FRAC_ROUND=1 rounds the atlas fraction instead of cutting it
-    // (bench/probes/hw_atlas_coords.cu measures which one the texture unit does).
-    const char *round = std::getenv("HYVOL_HW_FRAC_ROUND");
-    pool_desc_ = {p.shift, p.regions[0], p.regions[1], p.background, round && round[0] == '1'};
+    pool_desc_ = {p.shift, p.regions[0], p.regions[1], p.background};
     const size_t top_n = size_t(p.regions[0]) * p.regions[1] * p.regions[2];
     try {
         if (p.payload) {
@@ -332,19 +382,45 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     if (smem > 48 * 1024)
         check(cudaFuncSetAttribute(k, cudaFuncAttributeMaxDynamicSharedMemorySize, int(smem)),
               "cudaFuncSetAttribute(range tree in shared memory)");
-    dim3 block(16, 8);
-    dim3 grid((f.width + block.x - 1) / block.x, (f.height + block.y - 1) / block.y);
-    auto start = static_cast<cudaEvent_t>(start_), stop = static_cast<cudaEvent_t>(stop_);
-    check(cudaEventRecord(start), "cudaEventRecord");
-    k<<<grid, block, smem>>>(A);
+    // A large frame marches in bands of rows, and each band's copy to the host (page-locked,
+    // see HostFrames) runs on a second stream while the next band marches: the copy, 0.6 ms at
+    // 1920x1080, hides behind the kernel instead of following it. The bands' pixels are the
+    // frame's pixels (a ray depends only on its own pixel), so the image is the same.
+    const int bands = px >= kBandedPixels ? kCopyBands : 1;
+    const int rows = (f.height + bands - 1) / bands;
+    auto march = static_cast<cudaStream_t>(march_stream_), copy = static_cast<cudaStream_t>(copy_stream_);
     std::string what = std::string("march_kernel<") + kMethodNames[method] + (hw ? ", hw" : ", sw") +
                        (pool_ ? ", pool" : "") + ">";
-    check(cudaGetLastError(), what.c_str());
-    check(cudaEventRecord(stop), "cudaEventRecord");
+    dim3 block(16, 8);
+    auto start = static_cast<cudaEvent_t>(start_), stop = static_cast<cudaEvent_t>(stop_);
+    check(cudaEventRecord(start, march), "cudaEventRecord");
+    for (int b = 0; b < bands; ++b) {
+        const int y = b * rows, h = std::min(rows, f.height - y);
+        if (h <= 0) break;
+        const size_t off = size_t(y) * f.width, n = size_t(h) * f.width;
+        LaunchArgs B = A;
+        B.f.y0 = f.y0 + y;
+        B.f.height = h;
+        B.image = A.image + off;
+        if (count) {
+            B.samples = A.samples + off;
+            B.steps = A.steps + off;
+            B.nonempty = A.nonempty + off;
+        }
+        dim3 grid((f.width + block.x - 1) / block.x, (h + block.y - 1) / block.y);
+        k<<<grid, block, smem, march>>>(B);
+        check(cudaGetLastError(), what.c_str());
+        auto done = static_cast<cudaEvent_t>(band_done_[b]);
+        check(cudaEventRecord(done, march), "cudaEventRecord");
+        check(cudaStreamWaitEvent(copy, done, 0), "cudaStreamWaitEvent");
+        check(cudaMemcpyAsync(image + 4 * off, B.image, n * sizeof(float4), cudaMemcpyDeviceToHost, copy),
+              "cudaMemcpyAsync(image)");
+    }
+    check(cudaEventRecord(stop, march), "cudaEventRecord");
     check(cudaEventSynchronize(stop), what.c_str());
     float ms = 0.0f;
     check(cudaEventElapsedTime(&ms, start, stop), "cudaEventElapsedTime");
-    check(cudaMemcpy(image, out_, px * sizeof(float4), cudaMemcpyDeviceToHost), "cudaMemcpy(image)");
+    check(cudaStreamSynchronize(copy), "cudaMemcpyAsync(image)");
     if (count) {
         check(cudaMemcpy(samples, A.samples, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(samples)");
         check(cudaMemcpy(steps, A.steps, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(steps)");

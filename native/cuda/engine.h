@@ -2,8 +2,12 @@
 // compile with the host compiler and never see CUDA headers.
 #pragma once
 #include <cstddef>
+#include <memory>
+#include <mutex>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "params.h"
 
@@ -27,6 +31,24 @@ bool device_memory(size_t &free_bytes, size_t &total_bytes);
 
 // Index structures uploaded separately, so a TF change uploads only what changed.
 enum Buffer : int { LEAVES = 0, NODES = 1, OCCUPIED = 2, MINMAX = 3, TREE = 4, N_BUFFERS = 5 };
+
+// Page-locked host buffers for finished frames. The card copies into them at full bus speed
+// (a 1920x1080 float RGBA frame: 0.6 ms pinned, 2.5 ms pageable, and 50 ms into fresh pageable
+// memory at 2160x2160 for its page faults; bench/probes/image_copy.cu), and the array that holds
+// one gives it back here when it is freed, so a stream of frames allocates once. Shared by the
+// engine and the arrays, which may outlive it.
+class HostFrames {
+public:
+    ~HostFrames();
+    float *take(size_t bytes);          // a buffer of at least `bytes`; throws DeviceOutOfMemory
+    void give(float *p, size_t bytes);  // kept for reuse while under kKeepBytes, else freed
+    static constexpr size_t kKeepBytes = size_t(512) << 20;
+
+private:
+    std::mutex m_;
+    std::vector<std::pair<size_t, float *>> free_;
+    size_t kept_ = 0;
+};
 
 class Engine {
 public:
@@ -75,6 +97,7 @@ public:
                  int *nonempty);
 
     size_t bytes_uploaded() const { return bytes_uploaded_; }
+    const std::shared_ptr<HostFrames> &frames() const { return frames_; }
     size_t device_bytes() const;
 
 private:
@@ -107,6 +130,11 @@ private:
     size_t voxel_bytes_ = 0, array_bytes_ = 0;
     size_t bytes_uploaded_ = 0;
     void *start_ = nullptr, *stop_ = nullptr;  // cudaEvent_t
+    static constexpr size_t kBandedPixels = size_t(1) << 20;  // frames this large copy band by band
+    static constexpr int kCopyBands = 4;
+    void *band_done_[kCopyBands] = {};         // cudaEvent_t: a band has marched
+    void *march_stream_ = nullptr, *copy_stream_ = nullptr;  // cudaStream_t
+    std::shared_ptr<HostFrames> frames_ = std::make_shared<HostFrames>();
 };
 
 }  // namespace hyvol

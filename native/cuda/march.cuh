@@ -250,23 +250,23 @@ __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Bricks<T>) {
                      pool_voxel<T>(A, s011, f.x0, f.y1, f.z1), pool_voxel<T>(A, s111, f.x1, f.y1, f.z1));
 }
 
-// Hardware trilinear: texel centres at i + 0.5, clamp addressing; the filter weights are
-// 9-bit fixed point with 8 fractional bits (CUDA Programming Guide, "Linear Filtering").
+// The texture unit blends with 9-bit fixed-point weights (8 fractional bits, CUDA Programming
+// Guide, "Linear Filtering"), and how it turns a float coordinate into them is not specified:
+// a coordinate moved by whole texels, as an atlas slot moves it, can land on another weight
+// (bench/probes/hw_atlas_coords.cu counts how often). So every hw sample first rounds its
+// texel coordinate to a multiple of 1/256: the unit then reads it exactly, the move into a slot
+// is exact in float, and the dense texture and the atlas blend the same texels with the same
+// weights. The rounding is within the unit's own quantisation.
+constexpr float kHwSteps = 256.0f;
+
+__device__ inline float hw_snap(float c) { return rintf(c * kHwSteps) * (1.0f / kHwSteps); }
+
+// Hardware trilinear: texel centres at i + 0.5, clamp addressing.
 __device__ inline float sample_hw(const LaunchArgs &A, float3 p) {
     const VolumeDesc &vol = A.vol;
-    float v = tex3D<float>(A.vol_tex, p.x * vol.inv_spacing.x, p.y * vol.inv_spacing.y,
-                           p.z * vol.inv_spacing.z);
+    float v = tex3D<float>(A.vol_tex, hw_snap(p.x * vol.inv_spacing.x), hw_snap(p.y * vol.inv_spacing.y),
+                           hw_snap(p.z * vol.inv_spacing.z));
     return v * vol.hw_scale;
-}
-
-// The texture unit keeps kHwFracBits fractional bits of a coordinate for its weights
-// (bench/probes/hw_atlas_coords.cu measures which). Moving a coordinate into an atlas slot
-// adds a whole number of texels, which rounds its low bits away at large atlas positions; so
-// the fraction is cut to those bits first, as the unit would cut it, and the sum is exact.
-constexpr float kHwFrac = 256.0f;  // 2^kHwFracBits, kHwFracBits = 8
-
-__device__ inline float hw_fraction(float f, int round) {
-    return (round ? rintf(f * kHwFrac) : floorf(f * kHwFrac)) / kHwFrac;
 }
 
 // sample_hw through the pool's atlas: the slot of the brick holding the lower texel, then the
@@ -274,16 +274,17 @@ __device__ inline float hw_fraction(float f, int round) {
 // [0.5, n - 0.5] (clamp addressing reads the edge texel there, as the clamped slot does).
 __device__ inline float sample_hw(const LaunchArgs &A, float3 p, Bricks<float>) {
     const VolumeDesc &vol = A.vol;
-    float qx = fminf(fmaxf(p.x * vol.inv_spacing.x - 0.5f, 0.0f), float(vol.nx - 1));
-    float qy = fminf(fmaxf(p.y * vol.inv_spacing.y - 0.5f, 0.0f), float(vol.ny - 1));
-    float qz = fminf(fmaxf(p.z * vol.inv_spacing.z - 0.5f, 0.0f), float(vol.nz - 1));
+    float qx = fminf(fmaxf(hw_snap(p.x * vol.inv_spacing.x) - 0.5f, 0.0f), float(vol.nx - 1));
+    float qy = fminf(fmaxf(hw_snap(p.y * vol.inv_spacing.y) - 0.5f, 0.0f), float(vol.ny - 1));
+    float qz = fminf(fmaxf(hw_snap(p.z * vol.inv_spacing.z) - 0.5f, 0.0f), float(vol.nz - 1));
     float fx = floorf(qx), fy = floorf(qy), fz = floorf(qz);
     int ix = int(fx), iy = int(fy), iz = int(fz);
     int e = pool_entry(A, ix >> 3, iy >> 3, iz >> 3);
     unsigned u = e < 0 ? 0u : unsigned(e);
-    float ax = float(int(u & 2047u) * kAtlasSlot + (ix & 7)) + 0.5f + hw_fraction(qx - fx, A.pool.frac_round);
-    float ay = float(int(u >> 11 & 2047u) * kAtlasSlot + (iy & 7)) + 0.5f + hw_fraction(qy - fy, A.pool.frac_round);
-    float az = float(int(u >> 22) * kAtlasSlot + (iz & 7)) + 0.5f + hw_fraction(qz - fz, A.pool.frac_round);
+    // Whole texels plus a fraction of 8 bits: exact below 2^15 texels, and slots end below 2^15.
+    float ax = float(int(u & 2047u) * kAtlasSlot + (ix & 7)) + 0.5f + (qx - fx);
+    float ay = float(int(u >> 11 & 2047u) * kAtlasSlot + (iy & 7)) + 0.5f + (qy - fy);
+    float az = float(int(u >> 22) * kAtlasSlot + (iz & 7)) + 0.5f + (qz - fz);
     return tex3D<float>(A.vol_tex, ax, ay, az) * vol.hw_scale;
 }
 

@@ -46,7 +46,6 @@ struct PoolDesc {
     int shift;              // log2 of bricks per region edge
     int rx, ry;             // top grid regions along x and y
     float bg;               // the background as float(voxel) reads it
-    int frac_round;         // hw atlas: round the fraction to 8 bits (1) or cut it (0)
 };
 
 struct TfDesc {

@@ -283,3 +283,44 @@ def test_a_sequence_on_the_card_renders_each_frame_as_its_own_file(tmp_path, met
         one, _, _ = hyvol.render(hyvol.load(path), tf, cam, method=method, backend="cuda")
         assert np.array_equal(rgba, one)
     assert not np.array_equal(got[0], got[1])
+
+
+def _windows(cam, rows):
+    """The camera cut into horizontal windows of `rows` rows (the last one shorter)."""
+    d = cam.to_dict()
+    out = []
+    for y in range(0, cam.height, rows):
+        d["crop"] = [0, y, cam.width, min(y + rows, cam.height)]
+        out.append(Camera.from_dict(d))
+    return out
+
+
+@pytest.mark.parametrize("filt", ["sw", "hw"])
+def test_a_frame_marched_in_bands_is_the_frame_marched_whole(vols, filt):
+    # 1024 x 1041 is past the size the engine bands (its copy overlapping the next band), with a
+    # last band shorter than the others; windows of 200 rows are each below it, so each marches
+    # and copies as one piece. Counters come back band by band too.
+    vol = vols["nbody"]
+    r = hyvol.Renderer(vol, hyvol.tf.default_for(vol), "hybrid-pc", backend="cuda", filter=filt)
+    cam = Camera.orbit(vol, width=1024, height=1041, azimuth_deg=35)
+    whole, _, counts = r.render(cam, counters=True)
+    parts = [r.render(c, counters=True) for c in _windows(cam, 200)]
+    assert np.array_equal(whole, np.concatenate([p[0] for p in parts]))
+    for k in ("samples", "steps", "nonempty"):
+        assert np.array_equal(counts[k], np.concatenate([p[2][k] for p in parts])), k
+    assert whole[..., 3].max() > 0
+
+
+def test_each_frame_is_its_own_array(vols):
+    # Frames come back in page-locked buffers the engine reuses once an array is freed: an
+    # array still held keeps its pixels when the next frames are rendered.
+    vol = vols["bonsai"]
+    r = hyvol.Renderer(vol, hyvol.tf.default_for(vol), "hybrid-pc", backend="cuda")
+    first, _, _ = r.render(Camera.orbit(vol, width=300, height=200, azimuth_deg=10))
+    kept = first.copy()
+    for az in (100, 190, 280):
+        other, _, _ = r.render(Camera.orbit(vol, width=300, height=200, azimuth_deg=az))
+        assert not np.shares_memory(first, other)
+        del other
+    assert np.array_equal(first, kept)
+    assert first.flags.writeable and first.flags.c_contiguous

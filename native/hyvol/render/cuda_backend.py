@@ -154,10 +154,9 @@ class CudaBackend:
         need = w * h * (limits.IMAGE_BYTES_PER_PIXEL + (limits.COUNTER_BYTES_PER_PIXEL if counters else 0))
         self._check_device("frame", need, self._frame_bytes)
         self._frame_bytes = max(self._frame_bytes, need)
-        image = np.empty((h, w, 4), np.float32)
         samples = np.empty((h, w), np.int32) if counters else None
         steps = np.empty((h, w), np.int32) if counters else None
         nonempty = np.empty((h, w), np.int32) if counters else None
-        ms = self._call(self.engine.render, frame, METHOD_IDS[method], filter == "hw", image, samples, steps, nonempty)
+        ms, image = self._call(self.engine.render, frame, METHOD_IDS[method], filter == "hw", samples, steps, nonempty)
         counts = {"samples": samples, "steps": steps, "nonempty": nonempty} if counters else None
         return image, counts, float(ms)
