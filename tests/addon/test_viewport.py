@@ -40,3 +40,18 @@ def test_an_error_on_the_worker_is_one_report_line(vp):
     assert msgs, "the missing file must be reported"
     assert any("viewport.raw" in m for m in msgs)
     assert all("\n" not in m and "Traceback" not in m for m in msgs)
+
+
+def test_the_picture_passes_the_view_transform_once(vp):
+    log = [e[0] for e in vp["colour_log"]]
+    one = ["blend", "bind", "shader", "push", "scale", "sampler", "draw", "pop", "unbind", "blend"]
+    assert log == one + one                          # each draw binds and unbinds once
+    assert vp["colour_log"][0] == ["blend", "ALPHA_PREMULT"] and vp["colour_log"][1] == ["bind", "True"]
+    assert vp["colour_log"][2] == ["shader", "IMAGE"] and vp["colour_log"][-1] == ["blend", "NONE"]
+    assert vp["colour_uploads"] == 1                 # a picture goes up once, however often drawn
+    size, fmt, kind = vp["colour_texture"]
+    assert size == [64, 48] and fmt == "RGBA16F" and kind == "FLOAT"
+    assert vp["colour_upload_equals_picture"]        # linear, premultiplied, no tone map of its own
+    tex, pos = vp["colour_texcoords"]
+    # the quad's bottom corners (y = 0) read the texture's last row: row 0 of the picture is on top
+    assert [t[1] for t, p in zip(tex, pos) if p[1] == 0] == [1, 1]

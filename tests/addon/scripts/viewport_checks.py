@@ -132,3 +132,71 @@ except Exception as e:         # what must not happen
     R["missing_raised"] = repr(e)
 R["missing_reports"] = d.reports
 d.close()
+
+# 5. the colour path: the engine's own _draw with `gpu` replaced by a recorder (background
+# mode has no GPU context). The picture goes up as linear half floats, untouched, and is drawn
+# between one bind and one unbind of Blender's display-space shader, so the view transform
+# applies exactly once; the texture is read top row first.
+import types  # noqa: E402
+
+log = []
+
+
+class _Shader:
+    def uniform_sampler(self, name, tex):
+        log.append(("sampler", name, tex is rec_engine._texture))
+
+
+class _Batch:
+    def draw(self, shader):
+        log.append(("draw",))
+
+
+class _Matrix:
+    def push_pop(self):
+        class _Ctx:
+            def __enter__(self_):
+                log.append(("push",))
+
+            def __exit__(self_, *exc):
+                log.append(("pop",))
+        return _Ctx()
+
+    def scale(self, s):
+        log.append(("scale", tuple(s)))
+
+
+uploads = []
+fake_gpu = types.SimpleNamespace(
+    types=types.SimpleNamespace(Buffer=lambda fmt, n, data: ("buffer", fmt, n, np.array(data, copy=True)),
+                                GPUTexture=lambda size, format, data: uploads.append((size, format, data)) or "texture"),
+    state=types.SimpleNamespace(blend_set=lambda mode: log.append(("blend", mode))),
+    shader=types.SimpleNamespace(from_builtin=lambda name: log.append(("shader", name)) or _Shader()),
+    matrix=_Matrix())
+coords = {}
+
+
+def fake_batch(shader, kind, attrs, indices=None):
+    coords.update(attrs)
+    return _Batch()
+
+
+saved = engine.gpu, engine.batch_for_shader
+engine.gpu, engine.batch_for_shader = fake_gpu, fake_batch
+rec_engine = types.SimpleNamespace(_texture=None, _texture_of=None,
+                                   bind_display_space_shader=lambda sc: log.append(("bind", sc == scene)),
+                                   unbind_display_space_shader=lambda: log.append(("unbind",)))
+pic_rgba = np.random.default_rng(3).random((H, W, 4), dtype=np.float32)
+pic = types.SimpleNamespace(rgba=pic_rgba)
+ctx = types.SimpleNamespace(region=types.SimpleNamespace(width=W * 2, height=H * 2), scene=scene)
+try:
+    engine.HyvolRenderEngine._draw(rec_engine, ctx, pic)
+    engine.HyvolRenderEngine._draw(rec_engine, ctx, pic)   # the same picture: no second upload
+finally:
+    engine.gpu, engine.batch_for_shader = saved
+R["colour_log"] = [list(map(str, e)) for e in log]
+R["colour_uploads"] = len(uploads)
+size, fmt, buf = uploads[0]
+R["colour_texture"] = [list(size), fmt, buf[1]]
+R["colour_upload_equals_picture"] = bool(np.array_equal(buf[3], pic_rgba.reshape(-1)))
+R["colour_texcoords"] = [list(map(list, coords["texCoord"])), list(map(list, coords["pos"]))]
