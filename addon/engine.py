@@ -1,8 +1,6 @@
 """The HYVOL render engine: F12 and animation renders, and interactive viewport rendering."""
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import bpy
 import gpu
@@ -10,6 +8,7 @@ import hyvol
 from gpu_extras.batch import batch_for_shader
 
 from . import camera as hcamera, frame, scene as hscene, viewport
+from .viewport import ViewRequest, view_pixels
 
 SAMPLES_PASS = "HyVol Samples"
 
@@ -192,25 +191,6 @@ def _draw_rows_top_first(texture, width, height):
         batch.draw(shader)
 
 
-@dataclasses.dataclass(eq=False)
-class ViewRequest:
-    """One viewport view as plain data: what the worker renders without touching Blender."""
-    jobs: list
-    view_matrix: np.ndarray
-    window_matrix: np.ndarray
-    is_perspective: bool
-    width: int
-    height: int
-    background: tuple | None      # the world colour under the volume; None for a transparent film
-
-    def fingerprint(self) -> tuple:
-        """Everything the picture depends on: equal fingerprints, equal pictures."""
-        jobs = tuple((j.key, j.matrix_world.tobytes(), j.tf.fingerprint(), j.method, j.filter, j.backend,
-                      j.step, j.ert) for j in self.jobs)
-        return (jobs, self.view_matrix.tobytes(), self.window_matrix.tobytes(), self.is_perspective,
-                self.width, self.height, self.background)
-
-
 def view_request(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn=None) -> ViewRequest:
     """Read what the view needs from Blender (the main thread's part: milliseconds)."""
     scene = depsgraph.scene
@@ -218,22 +198,6 @@ def view_request(depsgraph, view_matrix, window_matrix, is_perspective, width, h
     return ViewRequest(jobs, np.array(view_matrix, dtype=np.float64), np.array(window_matrix, dtype=np.float64),
                        bool(is_perspective), int(width), int(height),
                        None if scene.render.film_transparent else tuple(world_color(scene)))
-
-
-def view_pixels(req: ViewRequest, factor: int = 1, cancelled=None) -> np.ndarray:
-    """The view at ``1/factor`` of its size (premultiplied RGBA, row 0 on top, contiguous
-    float32: the texture's data as it is), on any thread."""
-    w, h = max(1, -(-req.width // factor)), max(1, -(-req.height // factor))
-    if req.jobs:
-        cam = hcamera.view_camera(req.view_matrix, req.window_matrix, w, h, None, req.is_perspective)
-        # The full pass stops between bands (and inside a cold read or index build) for a newer view.
-        with hyvol.progress.watch(cancelled=cancelled):
-            rgba, _, _ = frame.render(req.jobs, cam, bands=viewport.BAND_ROWS if factor == 1 else False)
-    else:
-        rgba = np.zeros((h, w, 4), np.float32)
-    if req.background is not None:
-        rgba = frame.over_background(rgba, req.background)
-    return np.ascontiguousarray(rgba, dtype=np.float32)
 
 
 def viewport_pixels(depsgraph, view_matrix, window_matrix, is_perspective, width, height, warn=None):

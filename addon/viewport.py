@@ -18,6 +18,10 @@ import math
 import threading
 import time
 
+import numpy as np
+import hyvol
+
+from . import camera as hcamera, frame
 from .frame import Cancelled
 
 #: The coarse pass's pixel size before any full picture was timed.
@@ -162,3 +166,38 @@ class ViewportWorker:
             self.frames["finished"] += 1
             return
         self.frames["cancelled"] += 1
+
+
+@dataclasses.dataclass(eq=False)
+class ViewRequest:
+    """One viewport view as plain data: what the worker renders without touching Blender."""
+    jobs: list
+    view_matrix: np.ndarray
+    window_matrix: np.ndarray
+    is_perspective: bool
+    width: int
+    height: int
+    background: tuple | None      # the world colour under the volume; None for a transparent film
+
+    def fingerprint(self) -> tuple:
+        """Everything the picture depends on: equal fingerprints, equal pictures."""
+        jobs = tuple((j.key, j.matrix_world.tobytes(), j.tf.fingerprint(), j.method, j.filter, j.backend,
+                      j.step, j.ert) for j in self.jobs)
+        return (jobs, self.view_matrix.tobytes(), self.window_matrix.tobytes(), self.is_perspective,
+                self.width, self.height, self.background)
+
+
+def view_pixels(req: ViewRequest, factor: int = 1, cancelled=None) -> np.ndarray:
+    """The view at ``1/factor`` of its size (premultiplied RGBA, row 0 on top, contiguous
+    float32: the texture's data as it is), on any thread."""
+    w, h = max(1, -(-req.width // factor)), max(1, -(-req.height // factor))
+    if req.jobs:
+        cam = hcamera.view_camera(req.view_matrix, req.window_matrix, w, h, None, req.is_perspective)
+        # The full pass stops between bands (and inside a cold read or index build) for a newer view.
+        with hyvol.progress.watch(cancelled=cancelled):
+            rgba, _, _ = frame.render(req.jobs, cam, bands=BAND_ROWS if factor == 1 else False)
+    else:
+        rgba = np.zeros((h, w, 4), np.float32)
+    if req.background is not None:
+        rgba = frame.over_background(rgba, req.background)
+    return np.ascontiguousarray(rgba, dtype=np.float32)
