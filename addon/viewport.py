@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import threading
 import time
 
@@ -193,9 +194,12 @@ def view_pixels(req: ViewRequest, factor: int = 1, cancelled=None) -> np.ndarray
     w, h = max(1, -(-req.width // factor)), max(1, -(-req.height // factor))
     if req.jobs:
         cam = hcamera.view_camera(req.view_matrix, req.window_matrix, w, h, None, req.is_perspective)
-        # The full pass stops between bands (and inside a cold read or index build) for a newer view.
-        with hyvol.progress.watch(cancelled=cancelled):
-            rgba, _, _ = frame.render(req.jobs, cam, bands=BAND_ROWS if factor == 1 else False)
+        # The full pass stops between bands (and inside a cold read or index build) for a newer
+        # view. On the card a whole frame takes about a millisecond, less than a band's own
+        # overhead on the host, so it goes in one call there.
+        banded = factor == 1 and any(j.backend != "cuda" for j in req.jobs)
+        with hyvol.progress.watch(cancelled=cancelled), hyvol.cpu_threads(max(1, (os.cpu_count() or 1) - 1)):
+            rgba, _, _ = frame.render(req.jobs, cam, bands=BAND_ROWS if banded else False)
     else:
         rgba = np.zeros((h, w, 4), np.float32)
     if req.background is not None:

@@ -37,20 +37,37 @@ NB_MODULE(_cuda, m) {
     nb::exception<hyvol::DeviceOutOfMemory>(m, "OutOfDeviceMemory", PyExc_MemoryError);
     nb::exception<hyvol::DeviceFailure>(m, "DeviceFailure", PyExc_RuntimeError);
 
+    // Every call that can wait on the driver lets go of the interpreter: the first one creates
+    // the CUDA context (a quarter of a second), and Blender's UI thread must not wait for it.
     m.def("device_status", []() {
         std::string why;
-        bool ok = hyvol::device_status(why);
+        bool ok;
+        {
+            nb::gil_scoped_release release;
+            ok = hyvol::device_status(why);
+        }
         return std::make_pair(ok, why);
     }, "(ok, reason): whether a CUDA device works here.");
-    m.def("device_name", &hyvol::device_name);
+    m.def("device_name", []() {
+        nb::gil_scoped_release release;
+        return hyvol::device_name();
+    });
     m.def("device_memory", []() -> nb::object {
         size_t free_bytes = 0, total_bytes = 0;
-        if (!hyvol::device_memory(free_bytes, total_bytes)) return nb::none();
+        bool ok;
+        {
+            nb::gil_scoped_release release;
+            ok = hyvol::device_memory(free_bytes, total_bytes);
+        }
+        if (!ok) return nb::none();
         return nb::make_tuple(free_bytes, total_bytes);
     }, "(free, total) bytes of the current device, or None where it cannot say.");
 
     nb::class_<hyvol::Engine>(m, "Engine")
-        .def(nb::init<>())
+        .def("__init__", [](hyvol::Engine *e) {
+            nb::gil_scoped_release release;
+            new (e) hyvol::Engine();
+        })
         .def("set_volume", [](hyvol::Engine &e, HostArray data, nb::handle spacing, bool texture, bool linear) {
             if (data.ndim() != 3) throw nb::value_error("volume must be 3-D (nz, ny, nx)");
             double sp[3] = {nb::cast<double>(spacing[0]), nb::cast<double>(spacing[1]), nb::cast<double>(spacing[2])};
@@ -119,9 +136,11 @@ NB_MODULE(_cuda, m) {
         }, "dims"_a, "spacing"_a, "background"_a, "shift"_a, "regions"_a, "sw"_a.none(), "hw"_a.none())
         .def("set_tf", [](hyvol::Engine &e, nb::ndarray<const float, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> rgba,
                           float vmin, float vmax) {
+            nb::gil_scoped_release release;
             e.set_tf(rgba.data(), int(rgba.shape(0)), vmin, vmax);
         }, "rgba"_a, "vmin"_a, "vmax"_a)
         .def("set_buffer", [](hyvol::Engine &e, int which, HostArray data) {
+            nb::gil_scoped_release release;
             e.set_buffer(which, data.data(), data.nbytes());
         }, "which"_a, "data"_a)
         .def("set_grid", &hyvol::Engine::set_grid, "gx"_a, "gy"_a, "gz"_a, "tree_p"_a)

@@ -26,6 +26,7 @@ def __getattr__(name):
         "build": ("index", "build"), "Index": ("index", "Index"),
         "render": ("render", "render"), "Renderer": ("render", "Renderer"),
         "Camera": ("camera", "Camera"), "camera": ("camera", None),
+        "cpu_threads": ("render.warp_backend", "threads_at_most"),
     }
     if name not in lazy:
         raise AttributeError(f"module 'hyvol' has no attribute {name!r}")

@@ -36,6 +36,26 @@ BAND_SAMPLES = 4e7
 #: Warp keeps array strides in 32 bits: the bytes of one x-y slice of a dense volume, at most
 #: (a brick pool is marched as (bricks * 8, 8, 8) rows of 64 voxels and has no such limit).
 MAX_SLICE_BYTES = 2**31 - 1
+_share = threading.local()      # this thread's cap on band threads (threads_at_most)
+
+
+@contextlib.contextmanager
+def threads_at_most(n: int):
+    """CPU renders started on this thread inside the block march on at most ``n`` threads
+    (``hyvol.cpu_threads``).
+
+    The viewport's worker leaves one core to Blender's UI thread: with every core marching,
+    the UI thread waits for a core and for the interpreter lock (on 2 cores it woke 10 ms late
+    at the median and over 30 ms in one frame of eight; with one core left, under 1 ms,
+    ``tools/bench_viewport_worker.py``)."""
+    before = getattr(_share, "n", None)
+    _share.n = max(1, int(n))
+    try:
+        yield
+    finally:
+        _share.n = before
+
+
 #: Where this process's CPU kernels came from: "shipped", "compiled" (at first launch,
 #: cached in Warp's kernel cache) or None before the first CPU render.
 kernel_origin = None
@@ -315,7 +335,9 @@ class WarpBackend:
         # Bands of at most BAND_ROWS rows also bound what runs on after Ctrl-C.
         per_ray = float(np.linalg.norm(fp.extent)) / float(fp.dt) + 1.0
         rows = int(min(BAND_ROWS, max(1.0, BAND_SAMPLES // (w * per_ray))))
-        nb = min(h, max(self.threads * 8 if self._pool else 1, -(-h // rows)))
+        cap = getattr(_share, "n", None)
+        par = self.threads if cap is None else min(cap, self.threads)   # bands at once
+        nb = min(h, max(par * 8 if self._pool and par > 1 else 1, -(-h // rows)))
         edges = np.linspace(0, h, nb + 1).astype(int)
         jobs = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
         key = self._vol_key
@@ -327,7 +349,14 @@ class WarpBackend:
             jobs = ([(a + 1, b)] if b > a + 1 else []) + jobs[1:]
             self._compiled.add(key)
         task = progress.current()      # a watcher hears of each band and may stop the rest
-        if self._pool:
+        if self._pool and 1 < par < self.threads:
+            # At most `cap` bands at once: the pool's other threads wait, taking no core.
+            gate, march = threading.Semaphore(par), band
+
+            def band(r0, r1):
+                with gate:
+                    march(r0, r1)
+        if self._pool and par > 1:
             futures = [self._pool.submit(band, a, b) for a, b in jobs]
             try:
                 for i, fut in enumerate(futures):
