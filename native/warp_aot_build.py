@@ -1,15 +1,17 @@
 """Compile the Warp CPU kernels ahead of time for the wheel (run by CMakeLists.txt).
 
-Usage: python warp_aot_build.py OUT_DIR
+Usage: python warp_aot_build.py OUT_DIR CORE_MODULE
 
 Writes ``OUT_DIR/<warp version>/`` with the object and meta files Warp's
 ``load_aot_module`` reads (render/warp_backend.py loads them). The kernels module is
-loaded from this source tree under its package name, ``hyvol.render.warp_kernels``,
-without importing ``hyvol`` (its native module is not built yet): Warp names the object
+loaded from this source tree under its package name, ``hyvol.render.warp_kernels``, with
+the native core just built (CORE_MODULE, the path of ``_core``) standing in for the installed
+one, since the kernels take their ids and sizes from it (hyvol/contract.py): Warp names the object
 after the module and a hash of its kernels, so the runtime finds exactly this build and
 ignores it once the kernels change. Warp's hash does not cover its own version, hence
 the version folder.
 """
+import importlib.machinery
 import importlib.util
 import pathlib
 import sys
@@ -20,7 +22,11 @@ NAME = "hyvol.render.warp_kernels"
 SOURCE = pathlib.Path(__file__).resolve().parent / "hyvol" / "render" / "warp_kernels.py"
 
 
-def main(out: pathlib.Path) -> None:
+def main(out: pathlib.Path, core: pathlib.Path) -> None:
+    loader = importlib.machinery.ExtensionFileLoader("hyvol._core", str(core))
+    module = importlib.util.module_from_spec(importlib.util.spec_from_loader("hyvol._core", loader))
+    loader.exec_module(module)
+    sys.modules["hyvol._core"] = module
     wp.config.quiet = True
     wp.init()
     spec = importlib.util.spec_from_file_location(NAME, SOURCE)
@@ -39,4 +45,4 @@ def main(out: pathlib.Path) -> None:
 
 
 if __name__ == "__main__":
-    main(pathlib.Path(sys.argv[1]))
+    main(pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2]))

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import hyvol
-from hyvol import _core, generate, index
+from hyvol import _core, contract, generate, index
 from hyvol import tf as tfmod
 from hyvol.volume import Volume
 
@@ -362,7 +362,7 @@ def same_brickset(a, b, dims, rng):
     for box in random_boxes(rng, dims, 150):
         assert a.count(box) == b.count(box), box
         assert list(a.tight(box)) == list(b.tight(box)), box
-    assert np.array_equal(_core.cell_occupied(a, index.CELL), _core.cell_occupied(b, index.CELL))
+    assert np.array_equal(_core.cell_occupied(a, contract.CELL), _core.cell_occupied(b, contract.CELL))
     for fraction, min_volume in ((index.SHALLOW_FRACTION, 1), (0.0, index.DEEP_MIN_VOLUME)):
         ta = _core.build_kdtree(a, fraction, min_volume, 4, 64, True)
         tb = _core.build_kdtree(b, fraction, min_volume, 4, 64, True)
@@ -375,8 +375,8 @@ def test_index_from_pool_equals_dense(data_dir, scene):
     vol = Volume(data)
     pool = _core.BrickPool.from_dense(vol.data, bg)
     assert np.array_equal(pool.to_dense(), vol.data)
-    mm = _core.cell_minmax(vol.data, index.CELL)
-    assert np.array_equal(_core.cell_minmax(pool, index.CELL).view(np.uint32), mm.view(np.uint32))
+    mm = _core.cell_minmax(vol.data, contract.CELL)
+    assert np.array_equal(_core.cell_minmax(pool, contract.CELL).view(np.uint32), mm.view(np.uint32))
     for cell in (1, 5, 32):
         assert np.array_equal(_core.cell_minmax(pool, cell), _core.cell_minmax(vol.data, cell)), cell
     rng = np.random.default_rng(8)

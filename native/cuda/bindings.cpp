@@ -5,6 +5,7 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/array.h>
 
+#include "../src/contract_export.h"
 #include "engine.h"
 
 namespace nb = nanobind;
@@ -48,6 +49,7 @@ NB_MODULE(_cuda, m) {
         }
         return std::make_pair(ok, why);
     }, "(ok, reason): whether a CUDA device works here.");
+    m.def("contract", &hyvol::contract_dict, "native/src/contract.h as this module was compiled with it.");
     m.def("device_name", []() {
         nb::gil_scoped_release release;
         return hyvol::device_name();

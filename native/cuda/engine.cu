@@ -38,8 +38,6 @@ KernelFn kernel_for(int method, bool hw, bool count, int type, bool pool) {
     }
 }
 
-const char *kMethodNames[] = {"naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc"};
-
 size_t voxel_size(int type) { return type == U8 ? 1 : (type == F32 ? 4 : 2); }
 
 }  // namespace
@@ -337,10 +335,12 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
                      int *nonempty) {
     if (hw ? !vol_tex_ : !voxels_) throw DeviceFailure("the volume is not on the device for this filter");
     if (!tf_table_ || !tf_tex_) throw DeviceFailure("the transfer function is not on the device");
-    if ((method == GRID || method == HYBRID_MM) && (!buffers_[MINMAX] || !buffers_[TREE]))
-        throw DeviceFailure("the min-max grid and range tree are not on the device");
-    if (method == HYBRID_PC && !buffers_[OCCUPIED]) throw DeviceFailure("the occupancy grid is not on the device");
-    if (n_leaves_ > 0 && !buffers_[LEAVES]) throw DeviceFailure("the leaves are not on the device");
+    if (method < 0 || method >= N_METHODS) throw DeviceFailure("unknown method id " + std::to_string(method));
+    for (int b = 0; b < N_BUFFERS; ++b) {
+        if (!(kNeeds[method] & buffer_bit(Buffer(b))) || buffers_[b]) continue;
+        if ((b == LEAVES && n_leaves_ == 0) || (b == NODES && node_bytes_ == 0)) continue;  // a TF with nothing visible
+        throw DeviceFailure(std::string("the ") + kBufferNames[b] + " are not on the device for " + kMethodNames[method]);
+    }
     bool count = samples && steps && nonempty;
     size_t px = size_t(f.width) * f.height;
     size_t need = px * (sizeof(float4) + (count ? 3 * sizeof(int) : 0));

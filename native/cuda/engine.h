@@ -29,8 +29,6 @@ std::string device_name();
 // False (and zeros) where the device cannot say.
 bool device_memory(size_t &free_bytes, size_t &total_bytes);
 
-// Index structures uploaded separately, so a TF change uploads only what changed.
-enum Buffer : int { LEAVES = 0, NODES = 1, OCCUPIED = 2, MINMAX = 3, TREE = 4, N_BUFFERS = 5 };
 
 // Page-locked host buffers for finished frames. The card copies into them at full bus speed
 // (a 1920x1080 float RGBA frame: 0.6 ms pinned, 2.5 ms pageable, and 50 ms into fresh pageable

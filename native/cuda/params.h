@@ -3,18 +3,12 @@
 #pragma once
 #include <cstdint>
 
+#include "../src/contract.h"
 #include "hostdev.h"
 
 namespace hyvol {
 
-// Method ids, shared with hyvol/render/frame.py (METHOD_IDS) and the Warp kernel.
-enum Method : int { NAIVE = 0, GRID = 1, KD_SHALLOW = 2, KD_DEEP = 3, HYBRID_MM = 4, HYBRID_PC = 5 };
 enum VoxelType : int { U8 = 0, U16 = 1, I16 = 2, F32 = 3 };
-
-constexpr int kStack = 64;  // deepest k-d tree a ray traverses (the paper's deepest has height 58)
-constexpr int kCell = 16;   // voxels per grid cell side
-constexpr int kPoolBrick = 8;    // the pool's bricks (native/src/pool.h)
-constexpr int kAtlasSlot = 9;    // atlas slots: a brick + its +x/+y/+z apron (native/src/pool_atlas.h)
 
 struct Vec3 {
     float x, y, z;

@@ -25,14 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import progress
+from . import METHODS as _PUBLIC, contract, progress
 from ._native import lazy_core as _core
 from .errors import MethodError, TransferFunctionError, VolumeError
 from .tf import TransferFunction
 from .volume import Volume
 
-METHODS = ("naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
-CELL = 16                   # voxels per grid cell edge
+METHODS = tuple(m for m in _PUBLIC if m != "auto")
 SHALLOW_FRACTION = 0.10     # shallow leaves hold >= 10 % of the root's volume
 DEEP_MIN_VOLUME = 8 ** 3    # deep leaves hold >= 8^3 voxel cells
 FLOAT_BINS = 1 << 16        # value bins of the float classification (conservative)
@@ -47,6 +46,7 @@ class KdOptions:
     raster: int = 4         # candidate planes at multiples of this many voxels
     max_bins: int = 64      # top levels: coarser raster so no axis has more slabs than this (0: off)
     all_axes: bool = True   # sweep x, y and z (else the node's longest axis only)
+    max_height: int = 0     # tree levels at most (0: the kernels' stack, contract.STACK; never more)
 
 
 def check_method(method: str) -> str:
@@ -140,7 +140,7 @@ def _check_index_budget(volume) -> None:
     """Refuse an index whose per-cell structures would not fit (a sparse volume's box may be
     far larger than its voxels: two voxels 10^5 apart span 6250³ cells)."""
     from .limits import check_box
-    cells = [-(-n // CELL) for n in volume.dims]
+    cells = [-(-n // contract.CELL) for n in volume.dims]
     bricks = [-(-n // 32) for n in volume.dims]
     check_box(f"the index of {volume.name or 'the volume'}", cells,
               CELL_BYTES + BRICK_BYTES * math.prod(bricks) // max(1, math.prod(cells)), unit="cells of 16^3 voxels")
@@ -173,7 +173,7 @@ class Index:
         if self.method in _MINMAX:
             t = time.perf_counter()
             with task.span(0.0, 0.3 if self.method in _TREE else 1.0, "building the value grid"):
-                self.cell_minmax = task.native(_core.cell_minmax, self.volume.voxels, CELL)
+                self.cell_minmax = task.native(_core.cell_minmax, self.volume.voxels, contract.CELL)
             self._times["grid_ms"] = _ms(t)
         with task.span(0.3 if self.method in _MINMAX else 0.0, 1.0):
             self._apply_tf(self.tf, force=True)
@@ -219,7 +219,8 @@ class Index:
             fraction, min_volume = 0.0, DEEP_MIN_VOLUME
         task.check()
         nodes, height, sweep_ms = _core.build_kdtree(bricks, fraction, min_volume, self.kd.raster,
-                                                     self.kd.max_bins, self.kd.all_axes)
+                                                     self.kd.max_bins, self.kd.all_axes,
+                                                     self.kd.max_height or contract.STACK)
         times["sweep_ms"] = sweep_ms
         self.nodes, self._height = nodes, height
         rows = _core.leaf_rows(nodes)
@@ -228,7 +229,7 @@ class Index:
         self._row_to_leaf[rows] = np.arange(rows.size, dtype=np.int32)
         if self.method == "hybrid-pc":
             t = time.perf_counter()
-            self.cell_occupied = _core.cell_occupied(bricks, CELL)
+            self.cell_occupied = _core.cell_occupied(bricks, contract.CELL)
             times["grid_ms"] = _ms(t)
 
     def update_tf(self, tf: TransferFunction, force: bool = False) -> "Index":

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <nanobind/stl/tuple.h>
+#include <string>
 #include <utility>
 
 namespace nb = nanobind;
@@ -98,7 +99,9 @@ KdTree build_kdtree(const BrickSet &bs, const KdParams &p) {
     std::vector<int> frontier{0};
     std::vector<Box> boxes, slab;
     while (!frontier.empty()) {
-        ++t.height;
+        // A tree deeper than the kernels' stack would have subtrees they cannot reach: the
+        // last level's nodes stay leaves, which only marches more samples (exact either way).
+        if (++t.height >= p.max_height) break;
         boxes.clear();
         for (int i : frontier) boxes.push_back(nodes[i].box);
         size_t total = 0;
@@ -148,8 +151,10 @@ KdTree build_kdtree(const BrickSet &bs, const KdParams &p) {
 void export_kdtree(nb::module_ &m) {
     m.def("build_kdtree",
           [](const BrickSet &bs, double min_child_fraction, int64_t min_child_volume, int raster, int max_bins,
-             bool all_axes) {
-              KdParams p{min_child_fraction, min_child_volume, raster, max_bins, all_axes};
+             bool all_axes, int max_height) {
+              if (max_height < 1 || max_height > kStack)
+                  throw nb::value_error(("max_height must be 1 to " + std::to_string(kStack)).c_str());
+              KdParams p{min_child_fraction, min_child_volume, raster, max_bins, all_axes, max_height};
               KdTree t;
               {
                   nb::gil_scoped_release release;
@@ -161,7 +166,7 @@ void export_kdtree(nb::module_ &m) {
               return std::make_tuple(to_numpy(std::move(t.nodes), {rows, 8}), height, ms);
           },
           nb::arg("bricks"), nb::arg("min_child_fraction"), nb::arg("min_child_volume"), nb::arg("raster"),
-          nb::arg("max_bins"), nb::arg("all_axes"),
+          nb::arg("max_bins"), nb::arg("all_axes"), nb::arg("max_height") = kStack,
           "Greedy plane-sweep k-d tree: (nodes int32 (M, 8), height, sweep_ms).");
 }
 

@@ -14,6 +14,7 @@ struct KdParams {
     int raster = 4;                   // candidate planes at multiples of this many voxels
     int max_bins = 64;                // at most this many slabs per axis (coarser raster on top levels); 0 = off
     bool all_axes = true;             // sweep every axis (else only the node's longest)
+    int max_height = kStack;          // levels at most: nodes at the last one stay leaves
 };
 
 struct KdTree {

@@ -12,6 +12,7 @@
 // slots, -1 = background. A flat per-brick table would cost 512 MiB at 4096^3, more than a
 // sparse uint8 payload; the two levels cost 8 MiB there plus 256 B per non-empty region.
 #pragma once
+#include "contract.h"
 #include "volume_view.h"
 #include <algorithm>
 #include <cstdint>
@@ -20,9 +21,7 @@
 
 namespace hyvol {
 
-constexpr int kPoolBrick = 8;
 constexpr int kPoolBrickVoxels = kPoolBrick * kPoolBrick * kPoolBrick;
-constexpr int kPoolSub = 4;  // kept sub-bricks: 4^3 voxels, 8 per brick
 constexpr int kPoolSubVoxels = kPoolSub * kPoolSub * kPoolSub;
 
 inline int popcount8(unsigned m) { return __builtin_popcount(m & 0xffu); }

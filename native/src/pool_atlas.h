@@ -12,7 +12,6 @@
 
 namespace hyvol {
 
-constexpr int kAtlasSlot = kPoolBrick + 1;
 constexpr int kAtlasMaxTexels = 16384;  // cudaDevAttrMaxTexture3D{Width,Height,Depth} on sm_60 and later
 
 struct PoolAtlas {

@@ -1,5 +1,6 @@
 // Facts about the native build that the Python side reports (hyvol info, bench rows).
 #include "bindings.h"
+#include "contract_export.h"
 #include "progress.h"
 #include <omp.h>
 
@@ -7,6 +8,7 @@ namespace nb = nanobind;
 
 namespace hyvol {
 void export_runtime(nb::module_ &m) {
+    m.def("contract", &contract_dict, "The ids and sizes every part of hyvol shares (native/src/contract.h).");
     m.def("omp_max_threads", []() { return omp_get_max_threads(); },
           "Number of OpenMP threads the native core uses.");
     m.def("set_num_threads", [](int n) { omp_set_num_threads(n > 0 ? n : 1); },

@@ -4,6 +4,7 @@
 // tight-box queries over any box touch only the bricks the box overlaps.
 #pragma once
 #include "box.h"
+#include "contract.h"
 #include "classify.h"
 #include "progress.h"
 #include "volume_view.h"
@@ -13,8 +14,6 @@
 namespace hyvol {
 
 class BrickPool;
-
-constexpr int kBrick = 32;
 
 enum BrickState : uint8_t { kEmpty = 0, kFull = 1, kMixed = 2 };
 

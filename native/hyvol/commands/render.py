@@ -19,12 +19,12 @@ from .common import add_tf_arg, add_volume_args, bar, load_tf, load_volume, prog
 
 
 def add_parser(sub):
-    from ..render.frame import METHOD_IDS
+    from .. import METHODS   # the public names: building the parser loads no native module
     p = sub.add_parser("render", help="render one frame (premultiplied linear RGBA)")
     add_volume_args(p)
     add_tf_arg(p)
     p.add_argument("--camera", required=True, metavar="CAM.json", help="camera JSON (volume space)")
-    p.add_argument("--method", default="hybrid-pc", choices=list(METHOD_IDS) + ["auto"])
+    p.add_argument("--method", default="hybrid-pc", choices=list(METHODS))
     p.add_argument("--backend", default="auto", choices=("auto", "cuda", "cpu"))
     p.add_argument("--filter", default="sw", choices=("sw", "hw"))
     p.add_argument("--step", type=float, default=1.0, help="sample distance in voxels (default 1)")

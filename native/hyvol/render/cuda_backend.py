@@ -5,13 +5,14 @@ import dataclasses
 
 import numpy as np
 
-from .. import limits
+from .. import contract, limits
 from ..errors import DeviceError
-from .frame import METHOD_IDS
+from .frame import METHOD_IDS, NEEDS
 
-# Buffer ids of native/cuda/engine.h.
-LEAVES, NODES, OCCUPIED, MINMAX, TREE = range(5)
-_CELL = 16
+BUFFER_IDS = contract.BUFFER_IDS
+#: How each index structure goes up (the leaves come per frame, through set_leaves).
+_UPLOAD = {"nodes": (np.int32, (-1, 8)), "cell_occupied": (np.uint8, None), "cell_minmax": (np.float32, None),
+           "range_tree": (np.float32, None)}
 
 
 class CudaBackend:
@@ -69,7 +70,7 @@ class CudaBackend:
         self._volume = volume
         self._filters = set(filters)
         nx, ny, nz = volume.dims
-        self._gdims = tuple(-(-n // _CELL) for n in (nx, ny, nz))
+        self._gdims = tuple(-(-n // contract.CELL) for n in (nx, ny, nz))
         # A second upload (another filter mode) keeps the range tree already on the card.
         self._tree_p = getattr(self, "_tree_p", 1)
         self._call(self.engine.set_grid, *self._gdims, self._tree_p)
@@ -125,19 +126,19 @@ class CudaBackend:
         self._upload(name, host, self.engine.set_buffer, which, host)
 
     def set_index(self, index, method):
-        if method in ("grid", "hybrid-mm"):
-            self._buffer("cell_minmax", MINMAX, np.asarray(index.cell_minmax, dtype=np.float32))
-            tree = np.asarray(index.range_tree, dtype=np.float32)
-            self._buffer("range_tree", TREE, tree)
-            self._tree_p = (tree.size + 1) // 2
-            self._call(self.engine.set_grid, *self._gdims, self._tree_p)
-        if method == "hybrid-pc":
-            self._buffer("cell_occupied", OCCUPIED, np.asarray(index.cell_occupied, dtype=np.uint8))
-        if method == "kd-deep":
-            self._buffer("nodes", NODES, np.asarray(index.nodes, dtype=np.int32).reshape(-1, 8))
+        """Upload the structures the method reads (contract.NEEDS; only those that changed)."""
+        for name in NEEDS[method]:
+            if name == "leaves":
+                continue
+            dtype, shape = _UPLOAD[name]
+            host = np.asarray(getattr(index, name), dtype=dtype)
+            self._buffer(name, BUFFER_IDS[name], host if shape is None else host.reshape(shape))
+            if name == "range_tree":
+                self._tree_p = (host.size + 1) // 2
+                self._call(self.engine.set_grid, *self._gdims, self._tree_p)
 
     def set_leaves(self, boxes):
-        self._buffer("leaves", LEAVES, boxes)
+        self._buffer("leaves", BUFFER_IDS["leaves"], boxes)
         self.engine.set_leaf_count(int(boxes.shape[0]))
 
     def render(self, fp, method, volume, counters: bool, filter: str = "sw"):

@@ -8,15 +8,7 @@ import numpy as np
 
 from ..errors import MethodError
 
-METHOD_IDS = {"naive": 0, "grid": 1, "kd-shallow": 2, "kd-deep": 3, "hybrid-mm": 4, "hybrid-pc": 5}
-NEEDS = {  # which index structures each method reads
-    "naive": (),
-    "grid": ("cell_minmax", "range_tree"),
-    "kd-shallow": ("leaves",),
-    "kd-deep": ("nodes",),
-    "hybrid-mm": ("leaves", "cell_minmax", "range_tree"),
-    "hybrid-pc": ("leaves", "cell_occupied"),
-}
+from ..contract import METHOD_IDS, NEEDS  # noqa: F401  (re-exported: the backends' one table)
 FILTERS = ("sw", "hw")
 # Interval widening of the robustness rule, in units of the smallest spacing. Non-empty
 # samples sit at least half a voxel inside every leaf and occupied cell (the exact

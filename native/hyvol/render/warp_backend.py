@@ -21,7 +21,7 @@ from concurrent.futures import ThreadPoolExecutor, wait
 import numpy as np
 
 from .. import progress
-from .frame import METHOD_IDS
+from .frame import METHOD_IDS, NEEDS
 
 _lock = threading.Lock()
 _wp = None
@@ -261,15 +261,16 @@ class WarpBackend:
         self._tf = t
 
     def set_index(self, index, method):
-        """Upload the structures the method reads (only those that changed)."""
+        """Upload the structures the method reads (contract.NEEDS; only those that changed)."""
         wp = self.wp
-        if method in ("grid", "hybrid-mm"):
-            self._put("cell_minmax", np.ascontiguousarray(index.cell_minmax, dtype=np.float32), wp.vec2)
-            self._put("range_tree", np.ascontiguousarray(index.range_tree, dtype=np.float32), wp.float32)
-        if method == "hybrid-pc":
-            self._put("cell_occupied", np.ascontiguousarray(index.cell_occupied, dtype=np.uint8), wp.uint8)
-        if method == "kd-deep":
-            self._put("nodes", np.ascontiguousarray(index.nodes, dtype=np.int32).reshape(-1, 8), wp.int32)
+        upload = {"nodes": (np.int32, wp.int32, (-1, 8)), "cell_occupied": (np.uint8, wp.uint8, None),
+                  "cell_minmax": (np.float32, wp.vec2, None), "range_tree": (np.float32, wp.float32, None)}
+        for name in NEEDS[method]:
+            if name == "leaves":
+                continue          # per frame, through set_leaves
+            dtype, wtype, shape = upload[name]
+            host = np.ascontiguousarray(getattr(index, name), dtype=dtype)
+            self._put(name, host if shape is None else host.reshape(shape), wtype)
 
     def set_leaves(self, boxes):
         self._put("leaves", boxes, self.wp.float32)
@@ -282,10 +283,11 @@ class WarpBackend:
         g.dims = wp.vec3i(*gd)
         g.cell = wp.vec3(*[K.CELL * s for s in volume.spacing])
         empty3 = self._dummy("d_u8", np.zeros((1, 1, 1), np.uint8), wp.uint8)
-        g.occupied = self._arrays.get("cell_occupied", empty3) if method == "hybrid-pc" else empty3
-        mm = self._arrays.get("cell_minmax") if method in ("grid", "hybrid-mm") else None
+        reads = NEEDS[method]
+        g.occupied = self._arrays.get("cell_occupied", empty3) if "cell_occupied" in reads else empty3
+        mm = self._arrays.get("cell_minmax") if "cell_minmax" in reads else None
         g.minmax = mm if mm is not None else self._dummy("d_mm", np.zeros((1, 1, 1, 2), np.float32), wp.vec2)
-        tree = self._arrays.get("range_tree") if method in ("grid", "hybrid-mm") else None
+        tree = self._arrays.get("range_tree") if "range_tree" in reads else None
         g.tree = tree if tree is not None else self._dummy("d_rt", np.zeros(1, np.float32), wp.float32)
         g.tree_p = (int(g.tree.shape[0]) + 1) // 2
         return g

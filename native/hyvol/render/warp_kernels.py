@@ -19,15 +19,17 @@ from typing import Any
 
 import warp as wp
 
+from .. import contract
+
 # A renderer never differentiates: no adjoint kernels (half the compile time and the object).
 # Warp launches CPU kernels with one thread per block, and the block size is part of the
 # module's hash: with it set here, the kernels compiled ahead of time are the ones launched.
 wp.set_module_options({"enable_backward": False, "block_dim": 1})
 
-# Method ids shared with the CUDA engine (native/cuda/params.h).
-NAIVE, GRID, KD_SHALLOW, KD_DEEP, HYBRID_MM, HYBRID_PC = range(6)
-STACK = 64  # deepest k-d tree a ray can traverse (the paper's deepest tree has height 58)
-CELL = 16   # voxels per grid cell side
+# Method ids and sizes from native/src/contract.h (hyvol/contract.py), as the CUDA engine has them.
+NAIVE, GRID, KD_SHALLOW, KD_DEEP, HYBRID_MM, HYBRID_PC = (contract.METHOD_IDS[m] for m in contract.METHODS)
+STACK = contract.STACK  # k-d tree stack entries of a ray (the builder keeps trees this low)
+CELL = contract.CELL    # voxels per grid cell side
 
 stack_t = wp.types.vector(length=STACK, dtype=wp.int32)
 

@@ -1,0 +1,37 @@
+// What every part of hyvol agrees on, written once: the method and buffer ids, which buffers
+// each method reads, and the sizes the index and the kernels share. The core and the CUDA
+// engine include this header; Python and the Warp kernels read it through _core.contract()
+// (hyvol/contract.py), and tests/test_contract.py checks that every copy agrees.
+#pragma once
+
+namespace hyvol {
+
+enum Method : int { NAIVE = 0, GRID = 1, KD_SHALLOW = 2, KD_DEEP = 3, HYBRID_MM = 4, HYBRID_PC = 5, N_METHODS = 6 };
+inline constexpr const char *kMethodNames[N_METHODS] = {"naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm",
+                                                         "hybrid-pc"};
+
+// Index structures, uploaded one by one, so a TF change uploads only what changed.
+enum Buffer : int { LEAVES = 0, NODES = 1, OCCUPIED = 2, MINMAX = 3, TREE = 4, N_BUFFERS = 5 };
+inline constexpr const char *kBufferNames[N_BUFFERS] = {"leaves", "nodes", "cell_occupied", "cell_minmax",
+                                                         "range_tree"};
+constexpr unsigned buffer_bit(Buffer b) { return 1u << unsigned(b); }
+// The buffers each method reads, as bits of Buffer.
+inline constexpr unsigned kNeeds[N_METHODS] = {
+    0u,                                                            // naive
+    buffer_bit(MINMAX) | buffer_bit(TREE),                         // grid
+    buffer_bit(LEAVES),                                            // kd-shallow
+    buffer_bit(NODES),                                             // kd-deep
+    buffer_bit(LEAVES) | buffer_bit(MINMAX) | buffer_bit(TREE),    // hybrid-mm
+    buffer_bit(LEAVES) | buffer_bit(OCCUPIED),                     // hybrid-pc
+};
+
+constexpr int kCell = 16;                    // voxels per grid cell side
+constexpr int kBrick = 32;                   // voxel cells per SVT brick side
+constexpr int kPoolBrick = 8;                // voxels per pool brick side
+constexpr int kPoolSub = 4;                  // voxels per kept sub-brick side (8 per pool brick)
+constexpr int kAtlasSlot = kPoolBrick + 1;   // atlas slot side: a pool brick and its +x/+y/+z apron
+// Entries of a ray's k-d tree stack. The builder stops a tree at this height, so a traversal
+// never needs more (a node at depth d leaves at most d - 1 far children pending, then pushes 2).
+constexpr int kStack = 64;
+
+}  // namespace hyvol
