@@ -252,7 +252,7 @@ def kernel_cache_dir():
 
 
 def register():
-    from hyvol.render.warp_backend import set_kernel_cache_dir
+    from hyvol.rendering.warp_backend import set_kernel_cache_dir
     cache_dir = kernel_cache_dir()
     if cache_dir:
         set_kernel_cache_dir(cache_dir)

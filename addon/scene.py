@@ -167,7 +167,7 @@ def resolved_backend(scene, warn=None) -> str:
     workers render the frames instead of failing them)."""
     b = backend(scene)
     if b in ("auto", "cuda"):
-        from hyvol.render import cuda_status
+        from hyvol.rendering import cuda_status
         ok, why = cuda_status()
         if ok:
             return "cuda"

@@ -41,11 +41,11 @@ if(HYVOL_WARP_RC EQUAL 0)
             "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/warp_aot_build.py" "${HYVOL_AOT_DIR}"
             "$<TARGET_FILE:_core>"
     COMMAND "${CMAKE_COMMAND}" -E touch "${HYVOL_AOT_DIR}/${HYVOL_WARP_VERSION}/stamp"
-    DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/hyvol/render/warp_kernels.py" "${CMAKE_CURRENT_SOURCE_DIR}/warp_aot_build.py"
+    DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/hyvol/rendering/warp_kernels.py" "${CMAKE_CURRENT_SOURCE_DIR}/warp_aot_build.py"
             _core
     COMMENT "hyvol: compiling the Warp CPU kernels (Warp ${HYVOL_WARP_VERSION}) ahead of time")
   add_custom_target(warp_aot ALL DEPENDS "${HYVOL_AOT_DIR}/${HYVOL_WARP_VERSION}/stamp")
-  install(DIRECTORY "${HYVOL_AOT_DIR}/" DESTINATION hyvol/render/warp_aot PATTERN stamp EXCLUDE)
+  install(DIRECTORY "${HYVOL_AOT_DIR}/" DESTINATION hyvol/rendering/warp_aot PATTERN stamp EXCLUDE)
 else()
   message(STATUS "hyvol: Warp is not importable at build time: the CPU kernels compile at first use")
 endif()

@@ -3,8 +3,8 @@
 Usage: python warp_aot_build.py OUT_DIR CORE_MODULE
 
 Writes ``OUT_DIR/<warp version>/`` with the object and meta files Warp's
-``load_aot_module`` reads (render/warp_backend.py loads them). The kernels module is
-loaded from this source tree under its package name, ``hyvol.render.warp_kernels``, with
+``load_aot_module`` reads (rendering/warp_backend.py loads them). The kernels module is
+loaded from this source tree under its package name, ``hyvol.rendering.warp_kernels``, with
 the native core just built (CORE_MODULE, the path of ``_core``) standing in for the installed
 one, since the kernels take their ids and sizes from it (hyvol/contract.py): Warp names the object
 after the module and a hash of its kernels, so the runtime finds exactly this build and
@@ -18,8 +18,8 @@ import sys
 
 import warp as wp
 
-NAME = "hyvol.render.warp_kernels"
-SOURCE = pathlib.Path(__file__).resolve().parent / "hyvol" / "render" / "warp_kernels.py"
+NAME = "hyvol.rendering.warp_kernels"
+SOURCE = pathlib.Path(__file__).resolve().parent / "hyvol" / "rendering" / "warp_kernels.py"
 
 
 def main(out: pathlib.Path, core: pathlib.Path) -> None:

@@ -30,7 +30,7 @@ def test_the_cuda_module_was_compiled_with_the_same_table():
 
 def test_the_warp_kernels_take_the_table():
     pytest.importorskip("warp")
-    from hyvol.render import warp_kernels as K
+    from hyvol.rendering import warp_kernels as K
     ids = (K.NAIVE, K.GRID, K.KD_SHALLOW, K.KD_DEEP, K.HYBRID_MM, K.HYBRID_PC)
     assert ids == tuple(contract.METHOD_IDS[m] for m in contract.METHODS)
     assert (K.CELL, K.STACK) == (contract.CELL, contract.STACK)

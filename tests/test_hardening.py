@@ -73,7 +73,7 @@ def test_out_with_an_upper_case_suffix_is_written_where_it_says(scene):
 
 # ----- writes are atomic ------------------------------------------------------------------
 def test_a_failed_write_leaves_the_old_file_whole_and_no_partial_file(tmp_path, monkeypatch):
-    from hyvol.render import image_io
+    from hyvol.rendering import image_io
     path = tmp_path / "img.npy"
     good = np.ones((4, 4, 4), np.float32)
     image_io.save_image(path, good)

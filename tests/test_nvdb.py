@@ -135,7 +135,7 @@ def write_file(path, *segments, codec=0, magic=b"NanoVDB2"):
 
 @pytest.fixture(scope="module")
 def wp():
-    from hyvol.render.warp_backend import warp
+    from hyvol.rendering.warp_backend import warp
     w = warp()
     if w is None:
         pytest.skip("warp-lang is not installed")

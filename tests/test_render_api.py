@@ -7,7 +7,7 @@ import pytest
 import hyvol
 from conftest import run_cli
 from hyvol.camera import Camera
-from hyvol.render import cuda_status
+from hyvol.rendering import cuda_status
 from hyvol.errors import CameraError, DeviceError, MethodError
 
 
@@ -38,7 +38,7 @@ def test_stats_have_the_design_keys(nbody):
     tf = hyvol.tf.default_for(nbody)
     _, st, counts = hyvol.render(nbody, tf, Camera.orbit(nbody, width=12, height=10), method="hybrid-pc",
                                  backend="cpu", counters=True)
-    from hyvol.render import STATS_KEYS
+    from hyvol.rendering import STATS_KEYS
     assert set(STATS_KEYS) <= set(st)
     assert (st["width"], st["height"]) == (12, 10)
     assert counts["samples"].shape == counts["steps"].shape == (10, 12)
@@ -148,7 +148,7 @@ def test_cli_render_writes_npy_png_exr_stats_and_counts(tmp_path, data_dir):
     from matplotlib import image as mimage
     png = mimage.imread(tmp_path / "img.png")
     assert png.shape == (20, 24, 4)
-    from hyvol.render.image_io import to_png_rgba8
+    from hyvol.rendering.image_io import to_png_rgba8
     assert np.abs(png * 255 - to_png_rgba8(img)).max() <= 0.51
     try:
         import OpenEXR
@@ -162,7 +162,7 @@ def test_cli_render_writes_npy_png_exr_stats_and_counts(tmp_path, data_dir):
 
 
 def test_srgb_png_encoding_of_known_values():
-    from hyvol.render.image_io import to_png_rgba8
+    from hyvol.rendering.image_io import to_png_rgba8
     rgba = np.array([[[0.5, 0.0, 0.0, 0.5], [0.002, 0.0, 1.0, 1.0], [0.0, 0.0, 0.0, 0.0]]], np.float32)
     px = to_png_rgba8(rgba)
     assert px[0, 0].tolist() == [255, 0, 0, 128]       # straight colour 1.0 at alpha 0.5

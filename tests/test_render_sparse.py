@@ -183,7 +183,7 @@ def test_pool_renders_the_dense_image_and_counters_bit_for_bit(scenes, scene, me
 # ----- the upload ------------------------------------------------------------------------
 def test_the_pool_is_marched_in_place_without_a_dense_copy(scenes):
     vol, pvol, _ = scenes("blobs")
-    from hyvol.render.warp_backend import WarpBackend
+    from hyvol.rendering.warp_backend import WarpBackend
     be = WarpBackend(threads=1)
     be.set_volume(pvol)
     b, pool = be.vol, pvol.pool
@@ -218,8 +218,8 @@ def test_the_dense_slice_limit_does_not_bind_a_pool():
     values = np.full((1, 8, 8, 8), 200, np.uint8)
     pool = _core.BrickPool.from_bricks(dims, coords, values, 0)
     pvol = PoolVolume(pool)
-    from hyvol.render.frame import frame_params
-    from hyvol.render.warp_backend import WarpBackend
+    from hyvol.rendering.frame import frame_params
+    from hyvol.rendering.warp_backend import WarpBackend
     be = WarpBackend(threads=1)
     be.set_volume(pvol)
     be.set_tf(hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0)))

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import hyvol
-from hyvol.render import warp_backend
+from hyvol.rendering import warp_backend
 
 SCRIPT = """
 import pathlib, sys, numpy as np, hyvol
-from hyvol.render import warp_backend as wb
+from hyvol.rendering import warp_backend as wb
 if len(sys.argv) > 2:                      # stand-in shipped folder, and a cache of our own
     wb.SHIPPED = pathlib.Path(sys.argv[2])
     wb.set_kernel_cache_dir(sys.argv[3])

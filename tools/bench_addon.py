@@ -66,7 +66,7 @@ def child_render(method: str, device: str, res: int, out: pathlib.Path) -> dict:
     bpy.context.view_layer.update()
     hv.api.look_at(cam, vol, direction=(1.0, -0.8, 0.35), distance=560.0)
     t_import = time.perf_counter()
-    from hyvol.render import warp_backend
+    from hyvol.rendering import warp_backend
     bpy.ops.render.render(write_still=True)
     t_first = time.perf_counter()
     bpy.ops.render.render(write_still=True)
@@ -120,7 +120,7 @@ def fresh_copy(template: pathlib.Path, run: pathlib.Path, variant: str) -> pathl
     shutil.copytree(template, run / "user", symlinks=True)
     (run / "home").mkdir()
     if variant == "compiled":
-        for shipped in (run / "user").rglob("hyvol/render/warp_aot"):
+        for shipped in (run / "user").rglob("hyvol/rendering/warp_aot"):
             shutil.rmtree(shipped)
     return run / "user"
 

@@ -6,7 +6,7 @@ set -o pipefail
 cd "$(dirname "$0")/.."
 export PYTHONUNBUFFERED=1 HYVOL_DATA=${HYVOL_DATA:-$PWD/gpu-data}
 OUT=${OUT:-$PWD/gpu-out}; mkdir -p "$OUT/results"
-if ! (cd /tmp && python3 -c "import sys; from hyvol.render import cuda_status; sys.exit(not cuda_status()[0])") 2>/dev/null; then
+if ! (cd /tmp && python3 -c "import sys; from hyvol.rendering import cuda_status; sys.exit(not cuda_status()[0])") 2>/dev/null; then
   bash tools/gpu_build.sh "$OUT/build.log" || exit 1
 fi
 python3 -m hyvol bench gpu --data "$HYVOL_DATA" --results "$OUT/results" --budget "${BUDGET:-470}" ${ONLY:+--only "$ONLY"} 2>&1 \

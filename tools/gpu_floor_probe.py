@@ -11,7 +11,7 @@ import numpy as np
 
 import hyvol
 from hyvol.bench import _scenes
-from hyvol.render import Renderer
+from hyvol.rendering import Renderer
 
 p = argparse.ArgumentParser()
 p.add_argument("--data", default=None)

@@ -11,7 +11,7 @@ import numpy as np
 
 import hyvol
 from hyvol.bench import _scenes
-from hyvol.render.frame import sorted_leaf_boxes
+from hyvol.rendering.frame import sorted_leaf_boxes
 
 p = argparse.ArgumentParser()
 p.add_argument("--dataset", default="nbody-1024")

@@ -1,4 +1,4 @@
-// hyvol._cuda: the CUDA engine's Python surface (hyvol/render/cuda_backend.py is its one user).
+// hyvol._cuda: the CUDA engine's Python surface (hyvol/rendering/cuda_backend.py is its one user).
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/pair.h>

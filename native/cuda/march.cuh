@@ -1,5 +1,5 @@
 // The ray marcher's device code: one integral for every method (DESIGN.md §5).
-// Every function mirrors its namesake in hyvol/render/warp_kernels.py (march_interval here
+// Every function mirrors its namesake in hyvol/rendering/warp_kernels.py (march_interval here
 // fetches two samples at a time, and composites the same ones in the same order); a method only
 // chooses the lattice intervals [ta, tb) it marches. march_interval takes lattice indices
 // k >= cursor whose t_k lies in the interval widened by eps (the robustness rule of

@@ -1,5 +1,5 @@
 // Plain data shared by the host (engine.cu, bindings.cpp) and the kernels (march.cuh).
-// Layout mirrors the Warp kernel's Frame/Tf/Grid structs in hyvol/render/warp_kernels.py.
+// Layout mirrors the Warp kernel's Frame/Tf/Grid structs in hyvol/rendering/warp_kernels.py.
 #pragma once
 #include <cstdint>
 

@@ -24,9 +24,9 @@ def __getattr__(name):
     lazy = {
         "load": ("io", "load"), "io": ("io", None), "generate": ("generate", None),
         "build": ("index", "build"), "Index": ("index", "Index"),
-        "render": ("render", "render"), "Renderer": ("render", "Renderer"),
+        "render": ("rendering", "render"), "Renderer": ("rendering", "Renderer"), "rendering": ("rendering", None),
         "Camera": ("camera", "Camera"), "camera": ("camera", None),
-        "cpu_threads": ("render.warp_backend", "threads_at_most"),
+        "cpu_threads": ("rendering.warp_backend", "threads_at_most"),
     }
     if name not in lazy:
         raise AttributeError(f"module 'hyvol' has no attribute {name!r}")

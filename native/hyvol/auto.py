@@ -137,7 +137,7 @@ def pick(cost: dict) -> str:
 
 def _backend(backend):
     if backend in (None, "auto"):
-        from .render import cuda_status
+        from .rendering import cuda_status
         return "cuda" if cuda_status()[0] else "cpu"
     if backend not in PARAMS:
         raise MethodError(f"unknown backend {backend!r} for the cost model (choose cpu or cuda)")

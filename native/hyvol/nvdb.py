@@ -352,7 +352,7 @@ def _fill_kernels(wp):
 
 def _fill(buf, kind, lo, dims) -> np.ndarray:
     """The grid's values over the box ``dims`` from index ``lo``, as ``(nz, ny, nx)``."""
-    from .render.warp_backend import MAX_SLICE_BYTES, warp
+    from .rendering.warp_backend import MAX_SLICE_BYTES, warp
     wp = warp()
     if wp is None:
         raise VolumeError("reading .nvdb files needs Warp (pip install warp-lang)")

@@ -243,7 +243,7 @@ def render_frames(paths, camera, tf=None, method: str = "hybrid-pc", backend: st
     import time
     from . import io
     from .index import build
-    from .render import NEEDS, Renderer
+    from .rendering import NEEDS, Renderer
     from .tf import default_for
     load = load or io.load
     paths = list(paths)

@@ -39,5 +39,5 @@ def test_each_engine_wheel_ships_the_cpu_kernels_compiled(extension_zip):
     z = zipfile.ZipFile(extension_zip)
     for name in (n for n in z.namelist() if n.startswith("wheels/hyvol-")):
         inner = zipfile.ZipFile(io.BytesIO(z.read(name)))
-        shipped = [n for n in inner.namelist() if n.startswith("hyvol/render/warp_aot/")]
+        shipped = [n for n in inner.namelist() if n.startswith("hyvol/rendering/warp_aot/")]
         assert sorted(pathlib.PurePosixPath(n).suffix for n in shipped) == [".meta", ".o"], name

@@ -11,7 +11,7 @@ sys.path.insert(0, str(HERE.parent))
 
 
 def pytest_collection_modifyitems(config, items):
-    from hyvol.render import cuda_status
+    from hyvol.rendering import cuda_status
     ok, why = cuda_status()
     for item in items:
         if HERE in pathlib.Path(str(item.fspath)).resolve().parents:

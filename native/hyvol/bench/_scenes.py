@@ -161,7 +161,7 @@ def resolve_backend(args) -> str:
     """``auto`` becomes ``cuda`` or ``cpu`` once per run, so the fallback warns only once."""
     if getattr(args, "backend", "auto") != "auto":
         return args.backend
-    from ..render import cuda_status
+    from ..rendering import cuda_status
     ok, why = cuda_status()
     if not ok:
         print(f"no usable CUDA device ({why}): rendering on the CPU (Warp)", flush=True)

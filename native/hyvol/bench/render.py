@@ -44,7 +44,7 @@ def _row(vol, cam, method, filt, threads, ms, st, cst, build_ms):
 
 def run(args) -> int:
     import hyvol
-    from ..render import Renderer
+    from ..rendering import Renderer
     fields = _scenes.machine_fields()
     backend = _scenes.resolve_backend(args)
     filters = _scenes.names(args.filters) if args.filters else (["hw", "sw"] if backend == "cuda" else ["sw"])

@@ -62,8 +62,8 @@ def run(args) -> int:
         return _run_frames(args)
     from ..camera import Camera
     from ..files import check_outputs, write_json
-    from ..render import Renderer
-    from ..render.image_io import OutputError, check_out, save_image, save_npy
+    from ..rendering import Renderer
+    from ..rendering.image_io import OutputError, check_out, save_image, save_npy
     check_out(args.out)
     check_outputs({"--out": args.out, "--stats": args.stats, "--counts": args.counts},
                   [args.volume, args.tf, args.camera])
@@ -92,7 +92,7 @@ def run(args) -> int:
 
 def _write(args, out, stats_path, counts_path, rgba, stats, counts, background):
     from ..files import write_json
-    from ..render.image_io import save_image, save_npy
+    from ..rendering.image_io import save_image, save_npy
     if background is not None:
         # Premultiplied colour composites over an opaque background as C + (1 - A)·B.
         rgba = rgba.copy()
@@ -107,7 +107,7 @@ def _write(args, out, stats_path, counts_path, rgba, stats, counts, background):
 
 def _numbered(option, text):
     """The Sequence an output option names (``out_####.png``), or a one-line error."""
-    from ..render.image_io import OutputError
+    from ..rendering.image_io import OutputError
     from ..sequence import Sequence
     if text is None:
         return None
@@ -122,7 +122,7 @@ def _run_frames(args) -> int:
     from ..camera import Camera
     from ..errors import VolumeError
     from ..files import check_outputs
-    from ..render.image_io import OutputError, check_out
+    from ..rendering.image_io import OutputError, check_out
     from .common import load_settings
     seq = sequence.Sequence.parse(args.volume)
     if seq is None:

@@ -23,7 +23,7 @@ bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
 scene = bpy.context.scene
 scene.frame_start, scene.frame_end = 2, 3             # -s 2 -e 3
 bpy.ops.render.render(animation=True)                 # -a
-from hyvol.render import warp_backend  # noqa: E402  (the extension's engine, now imported)
+from hyvol.rendering import warp_backend  # noqa: E402  (the extension's engine, now imported)
 R["kernel_origin"] = warp_backend.kernel_origin
 R["kernel_cache"] = warp_backend.warp().config.kernel_cache_dir
 R["user_extensions"] = bpy.utils.user_resource("EXTENSIONS")

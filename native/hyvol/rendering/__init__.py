@@ -240,14 +240,3 @@ def render(source, tf, camera, method: str = "hybrid-pc", backend: str = "auto",
     """
     check_options("naive", filter, step, ert)
     return Renderer(source, tf, method, backend, filter).render(camera, step, ert, counters)
-
-
-class _CallableModule(type(sys)):
-    # `hyvol.render` names both this package and the function: once the package is
-    # imported, Python binds the package to the attribute, so the package itself calls
-    # the function and `hyvol.render(...)` works whatever was imported first.
-    def __call__(self, *args, **kwargs):
-        return render(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
