@@ -274,3 +274,12 @@ def test_a_mirrored_camera_sees_the_mirror_image(nbody):
         assert np.abs(got - want).max() <= 1e-4, method
     with pytest.raises(CameraError, match="mirror"):
         Camera.from_dict({**cam.to_dict(), "mirror": "yes"})
+
+
+def test_render_is_a_plain_function_beside_the_rendering_package():
+    import inspect
+    import types
+    import hyvol.rendering
+    assert inspect.isfunction(hyvol.render) and hyvol.render.__module__ == "hyvol.rendering"
+    assert isinstance(hyvol.rendering, types.ModuleType) and not callable(hyvol.rendering)
+    assert hyvol.Renderer is hyvol.rendering.Renderer

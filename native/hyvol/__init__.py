@@ -7,10 +7,20 @@ The public surface, plain on purpose::
     index = hyvol.build(vol, tf, "hybrid-pc")
     rgba, stats, counts = hyvol.render(index, tf, camera)
 """
+from typing import TYPE_CHECKING
+
 from . import errors, progress, tf
 from .errors import HyvolError
 from .tf import TransferFunction
 from .volume import Volume
+
+if TYPE_CHECKING:  # the names __getattr__ loads on first use, as type checkers should see them
+    from . import camera, generate, io, rendering
+    from .camera import Camera
+    from .index import Index, build
+    from .io import load
+    from .rendering import Renderer, render
+    from .rendering.warp_backend import threads_at_most as cpu_threads
 
 __version__ = "0.1.0"
 
