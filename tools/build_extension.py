@@ -24,6 +24,7 @@ import shutil
 import subprocess
 import sys
 import tomllib
+import zipfile
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 MANIFEST = ROOT / "blender_manifest.toml"
@@ -105,16 +106,38 @@ def python313(given: str | None) -> str:
     return str(py)
 
 
+#: What the extension's engine leaves out: the benchmark suites and their command (the engine
+#: installed from native/ keeps them; `hyvol bench` is a developer's tool, not Blender's).
+LEFT_OUT = ("hyvol/bench/", "hyvol/commands/bench.py")
+
+
+def without_benchmarks(wheel: pathlib.Path) -> pathlib.Path:
+    """``wheel`` rewritten in place without LEFT_OUT, its RECORD to match."""
+    tmp = wheel.with_name(wheel.name + ".part")
+    with zipfile.ZipFile(wheel) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            if info.filename.startswith(LEFT_OUT):
+                continue
+            data = src.read(info)
+            if info.filename.endswith(".dist-info/RECORD"):
+                data = "".join(line for line in data.decode().splitlines(True)
+                               if not line.startswith(LEFT_OUT)).encode()
+            dst.writestr(info, data)
+    tmp.replace(wheel)
+    return wheel
+
+
 def engine_wheels(args, dest: pathlib.Path) -> list[pathlib.Path]:
-    """One engine wheel per tag: those given with --engine-wheel, the others built here."""
+    """One engine wheel per tag: those given with --engine-wheel, the others built here,
+    without the benchmarks."""
     given = {engine_tag(w): w for w in (given_engine_wheel(p, dest) for p in args.engine_wheel)}
     builders = {"cp311-cp311": sys.executable, "cp313-cp313": None}
     out = []
     for tag in ENGINE_TAGS:
         if tag in given:
-            out.append(given[tag])
+            out.append(without_benchmarks(given[tag]))
         else:
-            out.append(build_engine_wheel(builders[tag] or python313(args.python313), tag, dest))
+            out.append(without_benchmarks(build_engine_wheel(builders[tag] or python313(args.python313), tag, dest)))
     return out
 
 

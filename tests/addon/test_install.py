@@ -41,3 +41,17 @@ def test_each_engine_wheel_ships_the_cpu_kernels_compiled(extension_zip):
         inner = zipfile.ZipFile(io.BytesIO(z.read(name)))
         shipped = [n for n in inner.namelist() if n.startswith("hyvol/rendering/warp_aot/")]
         assert sorted(pathlib.PurePosixPath(n).suffix for n in shipped) == [".meta", ".o"], name
+
+
+def test_the_engine_wheels_leave_the_benchmarks_out(extension_zip):
+    z = zipfile.ZipFile(extension_zip)
+    names = [n for n in z.namelist() if n.startswith("wheels/hyvol-")]
+    assert len(names) == 2
+    for name in names:
+        inner = zipfile.ZipFile(io.BytesIO(z.read(name)))
+        files = inner.namelist()
+        assert "hyvol/rendering/__init__.py" in files and "hyvol/cli.py" in files
+        assert not [n for n in files if n.startswith("hyvol/bench/") or n == "hyvol/commands/bench.py"], name
+        record = next(n for n in files if n.endswith(".dist-info/RECORD"))
+        listed = {line.split(",")[0] for line in inner.read(record).decode().splitlines() if line}
+        assert listed == set(files), name          # RECORD lists exactly what the wheel holds

@@ -128,7 +128,7 @@ def test_every_method_equals_naive_on_cuda(vols, case, filt):
 # The texture unit's trilinear weights have 8 fractional bits, so a hw sample is off the sw
 # one by up to 1/512 of a voxel's value step. Where values jump 0 -> 255 within a voxel under a
 # steep TF (aneurism's vessel walls) that alone moves a pixel by up to 2.0/255: a float64
-# emulation of 8-bit weights (tools/hw_weights_emulation.py) gives 1.46/255 rounding them and
+# emulation of 8-bit weights (bench/probes/hw_weights_emulation.py) gives 1.46/255 rounding them and
 # 1.98/255 truncating, against 0.26/255 on bonsai. Hence the wider bound there.
 HW_BOUND = {"bonsai": 2 / 255, "nbody": 2 / 255, "aneurism": 3 / 255}
 

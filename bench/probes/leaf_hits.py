@@ -3,7 +3,7 @@ ray meets the volume, the leaves its ray enters (float64 slab tests in numpy, th
 camera's rays). With the `steps` counter of `bench render` (leaf tests + cells) this splits a
 hybrid frame's walk into leaf tests and DDA cell steps.
 
-    python tools/leaf_hits.py [--dataset nbody-1024] [--res 2160] [--data DIR]
+    python bench/probes/leaf_hits.py [--dataset nbody-1024] [--res 2160] [--data DIR]
 """
 import argparse
 

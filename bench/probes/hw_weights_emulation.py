@@ -2,7 +2,7 @@
 Filtering") move an image: the float64 reference of a 128^2 orbit view, step 1, no early
 termination, with exact weights and with weights rounded or truncated to 1/256.
 
-Usage: .venv/bin/python tools/hw_weights_emulation.py [aneurism bonsai ...]  (the shared volumes)
+Usage: .venv/bin/python bench/probes/hw_weights_emulation.py [aneurism bonsai ...]  (the shared volumes)
 """
 import pathlib
 import sys
@@ -13,7 +13,7 @@ import hyvol
 from hyvol.bench import _reference as R
 from hyvol.camera import Camera
 
-DATA = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data"
+DATA = pathlib.Path(__file__).resolve().parents[3] / "shared" / "data"
 exact = R._trilinear
 
 

@@ -4,7 +4,7 @@ An all-transparent TF leaves no leaf, so every method's kernel sets up its rays 
 zeros; the time is the floor under any skipping method at that resolution. Also times the
 real TF's frame per method, so the floor reads as a share of it.
 
-    python tools/gpu_floor_probe.py --data DIR [--datasets nbody-1024] [--res 2160]
+    python bench/probes/gpu_floor_probe.py --data DIR [--datasets nbody-1024] [--res 2160]
 """
 import argparse
 import numpy as np
