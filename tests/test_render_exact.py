@@ -11,7 +11,7 @@ import pytest
 
 import hyvol
 from hyvol.camera import Camera
-from test_render_reference import reference
+from hyvol.reference import march as reference
 
 SKIPPING = ("grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
 

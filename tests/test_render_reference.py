@@ -1,92 +1,12 @@
-"""A float64 ray marcher written straight from DESIGN.md §5, and the CPU backend against it.
-
-``reference`` is also the oracle of the counter tests and of the GPU tests (tests/gpu), which
-import it from here.
-"""
+"""The CPU backend against the float64 ray marcher of DESIGN.md §5 (hyvol.reference, the one
+oracle of the tests and the benchmarks), and that marcher against closed forms."""
 import numpy as np
 import pytest
 
 import hyvol
 from hyvol.camera import Camera
+from hyvol.reference import march as reference
 from hyvol.volume import Volume
-
-
-def clip_rays(o, d, extent):
-    """t_enter = max(0, box entry), t_exit = box exit, per ray (float64)."""
-    ext = np.asarray(extent, dtype=np.float64)
-    t0 = np.zeros(o.shape[:-1])
-    t1 = np.full(o.shape[:-1], np.inf)
-    for ax in range(3):
-        oa, da = o[..., ax], d[..., ax]
-        par = da == 0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ta = np.where(par, -np.inf, (0.0 - oa) / da)
-            tb = np.where(par, np.inf, (ext[ax] - oa) / da)
-        outside = par & ((oa < 0) | (oa > ext[ax]))
-        t0 = np.maximum(t0, np.minimum(ta, tb))
-        t1 = np.minimum(t1, np.where(outside, -np.inf, np.maximum(ta, tb)))
-    return t0, t1
-
-
-def trilinear(data, spacing, p):
-    """Trilinear reconstruction, clamp to edge, float64; p is (..., 3) in volume space."""
-    nz, ny, nx = data.shape
-    q = p / np.asarray(spacing, dtype=np.float64) - 0.5
-    i0 = np.floor(q)
-    f = q - i0
-    i0 = i0.astype(np.int64)
-    lim = np.array([nx - 1, ny - 1, nz - 1])
-    a = np.clip(i0, 0, lim)
-    b = np.clip(i0 + 1, 0, lim)
-    out = 0.0
-    for cz in (0, 1):
-        for cy in (0, 1):
-            for cx in (0, 1):
-                x = (b if cx else a)[..., 0]
-                y = (b if cy else a)[..., 1]
-                z = (b if cz else a)[..., 2]
-                w = ((f[..., 0] if cx else 1 - f[..., 0]) * (f[..., 1] if cy else 1 - f[..., 1])
-                     * (f[..., 2] if cz else 1 - f[..., 2]))
-                out = out + w * data[z, y, x].astype(np.float64)
-    return out
-
-
-def reference(volume, tf, camera, step=1.0, ert=0.99):
-    """(rgba float64 (h, w, 4), lattice samples (h, w), oracle samples (h, w)).
-
-    Lattice samples: those naive takes (up to termination); oracle: those of them whose
-    classified alpha is > 0.
-    """
-    o, d = camera.rays(np.float64)
-    t_enter, t_exit = clip_rays(o, d, volume.extent)
-    dt = step * min(volume.spacing)
-    h, w = t_enter.shape
-    rgb = np.zeros((h, w, 3))
-    a = np.zeros((h, w))
-    lattice = np.zeros((h, w), np.int64)
-    oracle = np.zeros((h, w), np.int64)
-    alive = t_enter < t_exit
-    k = 0
-    while alive.any():
-        t = t_enter + (k + 0.5) * dt
-        alive &= t < t_exit
-        if not alive.any():
-            break
-        ys, xs = np.nonzero(alive)
-        p = o[ys, xs] + d[ys, xs] * t[ys, xs, None]
-        c = tf.lookup(trilinear(volume.data, volume.spacing, p))
-        lattice[ys, xs] += 1
-        nz = c[:, 3] > 0
-        oracle[ys, xs] += nz
-        alpha = 1.0 - (1.0 - c[:, 3]) ** step
-        wgt = (1.0 - a[ys, xs]) * alpha
-        rgb[ys, xs] += c[:, :3] * wgt[:, None]
-        a[ys, xs] += wgt
-        if ert < 1.0:
-            done = a[ys, xs] >= ert
-            alive[ys[done], xs[done]] = False
-        k += 1
-    return np.concatenate([rgb, a[..., None]], axis=-1), lattice, oracle
 
 
 def test_cpu_naive_matches_float64_reference_on_a_real_crop(data_dir):

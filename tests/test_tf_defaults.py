@@ -12,7 +12,7 @@ import hyvol.vdb
 from hyvol import generate, tf as tfmod
 from hyvol.camera import Camera
 from hyvol.volume import Volume
-from test_render_reference import clip_rays
+from hyvol.reference import clip_rays
 
 RES = 96
 LS_RADIUS, LS_HALF, LS_SIDE = 20.0, 3.0, 48

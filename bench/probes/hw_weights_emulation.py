@@ -10,17 +10,19 @@ import sys
 import numpy as np
 
 import hyvol
-from hyvol.bench import _reference as R
+from hyvol import reference as R
 from hyvol.camera import Camera
 
 DATA = pathlib.Path(__file__).resolve().parents[3] / "shared" / "data"
-exact = R._trilinear
+exact = R.trilinear
 
 
 def quantised(to_grid):
-    def trilinear(data, q, n):
+    def trilinear(data, spacing, p):
+        sp = np.asarray(spacing, dtype=np.float64)
+        q = p / sp - 0.5
         i0 = np.floor(q)
-        return exact(data, i0 + to_grid((q - i0) * 256) / 256, n)
+        return exact(data, spacing, (i0 + to_grid((q - i0) * 256) / 256 + 0.5) * sp)
     return trilinear
 
 
@@ -29,13 +31,13 @@ def main(names):
         vol = hyvol.load(DATA / f"{name}_256x256x256_uint8.raw")
         tf = hyvol.tf.default_for(vol)
         cam = Camera.orbit(vol, width=128, height=128)
-        R._trilinear = exact
-        ref = R._image(vol, tf, cam, 1.0, 1, 16384, 2.0)[0]
+        R.trilinear = exact
+        ref = R.march(vol, tf, cam, 1.0, 1.0)[0]
         for label, to_grid in (("rounded", np.round), ("truncated", np.floor)):
-            R._trilinear = quantised(to_grid)
-            img = R._image(vol, tf, cam, 1.0, 1, 16384, 2.0)[0]
+            R.trilinear = quantised(to_grid)
+            img = R.march(vol, tf, cam, 1.0, 1.0)[0]
             print(f"{name}: weights {label} to 8 bits: max |img - exact| = {255 * np.abs(img - ref).max():.2f}/255")
-    R._trilinear = exact
+    R.trilinear = exact
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ import hyvol
 from hyvol.camera import Camera
 from hyvol import limits
 from hyvol.errors import DeviceError
-from test_render_reference import reference
+from hyvol.reference import march as reference
 
 HERE = pathlib.Path(__file__).resolve().parent
 SKIPPING = ("grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
@@ -127,9 +127,10 @@ def test_every_method_equals_naive_on_cuda(vols, case, filt):
 
 # The texture unit's trilinear weights have 8 fractional bits, so a hw sample is off the sw
 # one by up to 1/512 of a voxel's value step. Where values jump 0 -> 255 within a voxel under a
-# steep TF (aneurism's vessel walls) that alone moves a pixel by up to 2.0/255: a float64
-# emulation of 8-bit weights (bench/probes/hw_weights_emulation.py) gives 1.46/255 rounding them and
-# 1.98/255 truncating, against 0.26/255 on bonsai. Hence the wider bound there.
+# steep TF (aneurism's vessel walls) that alone moves a pixel by up to about 2/255: a float64
+# emulation of 8-bit weights (bench/probes/hw_weights_emulation.py) gives 0.64/255 rounding them and
+# 1.74/255 truncating, against 0.31/0.44 on bonsai; the card measured 2.72/255. Hence the wider
+# bound there.
 HW_BOUND = {"bonsai": 2 / 255, "nbody": 2 / 255, "aneurism": 3 / 255}
 
 
