@@ -13,7 +13,7 @@ within 1.5x of a warm render. VARIANTS below say what each variant's user folder
 Usage: python tools/bench_addon.py [--zip dist/hyvol-0.1.0.zip] [--lines 4.5] [--repeats 3]
                                    [--methods hybrid-pc,naive] [--device CPU] [--res 512]
                                    [--variants shipped,compiled]
-Writes bench/results/addon_first_f12_<device>.csv (machine, card and date in every row).
+Writes bench/results/<device>-<cores>c/addon_first_f12_<device>-<cores>c.csv (machine, card and date in every row).
 """
 from __future__ import annotations
 
@@ -186,7 +186,8 @@ def main(argv=None) -> int:
                       f"(kernels {cold['kernel_origin']}); warm cache {warm['first_f12_s']:.3f} s "
                       f"({row['first_over_warm_cache']:.2f}x); re-render {cold['warm_f12_s']:.3f} s "
                       f"({row['first_over_rerender']:.2f}x)", flush=True)
-    path = write_csv(results_dir(ROOT / "bench" / "results") / f"addon_first_f12_{args.device.lower()}-{os.cpu_count()}c.csv",
+    machine = f"{args.device.lower()}-{os.cpu_count()}c"
+    path = write_csv(results_dir(ROOT / "bench" / "results" / machine) / f"addon_first_f12_{machine}.csv",
                      rows)
     print(path)
     return 0

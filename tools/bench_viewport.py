@@ -8,7 +8,7 @@ need a GPU context); every other line of both callbacks runs and is timed.
 
 Usage (a bpy environment with the extension installed, or the checkout's add-on):
     .venv/bin/python tools/bench_viewport.py [--size 256] [--regions 800x600,1920x1080]
-        [--scale 0.5] [--frames 90] [--device CPU] [--results bench/results] [--tag cpu-2c]
+        [--scale 0.5] [--frames 90] [--device CPU] [--results DIR] [--tag cpu-2c]
 Writes viewport_<tag>.csv: one row per callback call (region, phase, callback, ms, what was
 drawn), and prints the distribution.
 """
@@ -140,7 +140,7 @@ def main(argv=None):
     p.add_argument("--scale", type=float, default=0.5, help="the scene's viewport scale")
     p.add_argument("--frames", type=int, default=90, help="UI frames of orbiting per region")
     p.add_argument("--device", default="CPU")
-    p.add_argument("--results", default=str(ROOT / "bench" / "results"))
+    p.add_argument("--results", default=None, help="folder of the CSV (default: bench/results/<tag>)")
     p.add_argument("--tag", default="cpu-2c")
     args = p.parse_args([a for a in (argv or sys.argv[1:]) if a != "--"])
     import bpy
@@ -181,7 +181,7 @@ def main(argv=None):
         print(f"{region}: cold picture after {cold_s:.2f} s; worker frames {d.worker.frames}; reports {d.reports}")
         d.close()
     stamp = datetime.date.today().isoformat()
-    out = pathlib.Path(args.results) / f"viewport_{args.tag}.csv"
+    out = pathlib.Path(args.results or ROOT / "bench" / "results" / args.tag) / f"viewport_{args.tag}.csv"
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "w", newline="") as f:
         wr = csv.DictWriter(f, fieldnames=["date", "host", "blender", "size", "scale", *rows[0].keys()])

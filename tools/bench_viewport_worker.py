@@ -12,7 +12,7 @@ interpreter lock (a native call that does not release it) shows up as lateness.
 
 Usage (any environment with hyvol installed; the add-on is imported from this checkout):
     python3 tools/bench_viewport_worker.py [--size 1024] [--backend cuda] [--filter hw]
-        [--regions 1920x1080] [--scales 0.5,1] [--frames 120] [--results bench/results] [--tag h100-16c]
+        [--regions 1920x1080] [--scales 0.5,1] [--frames 120] [--results DIR] [--tag h100-16c]
 Writes viewport_worker_<tag>.csv (one row per UI frame) and prints the distribution.
 """
 from __future__ import annotations
@@ -66,7 +66,7 @@ def main(argv=None):
     p.add_argument("--regions", default="1920x1080")
     p.add_argument("--scales", default="0.5,1", help="viewport scales (render size / region size)")
     p.add_argument("--frames", type=int, default=120, help="UI frames of orbiting per region and scale")
-    p.add_argument("--results", default=str(ROOT / "bench" / "results"))
+    p.add_argument("--results", default=None, help="folder of the CSV (default: bench/results/<tag>)")
     p.add_argument("--tag", default="cpu-2c")
     args = p.parse_args(argv)
     import hyvol
@@ -135,7 +135,7 @@ def main(argv=None):
                   f"coarse pictures {len(ages)} (median age {np.median(ages) if ages else float('nan'):.0f} ms); "
                   f"worker {frames}; final factor {final.factor if final else None}", flush=True)
     stamp = datetime.date.today().isoformat()
-    out = pathlib.Path(args.results) / f"viewport_worker_{args.tag}.csv"
+    out = pathlib.Path(args.results or ROOT / "bench" / "results" / args.tag) / f"viewport_worker_{args.tag}.csv"
     out.parent.mkdir(parents=True, exist_ok=True)
     card = ""
     if args.backend == "cuda":

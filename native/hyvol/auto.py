@@ -39,7 +39,7 @@ SIMPLER_WITHIN = 0.05
 
 PARAMS = {
     # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (Warp backend), 20 scenes
-    # (bench/results/auto_fit_cpu-2c.json).
+    # (bench/results/cpu-2c/auto_fit_cpu-2c.json).
     "cpu": {
         "ns_per_sample": (21.0124, 0.1993),
         "frame": {"naive": (1.0, 0.0), "grid": (1.2289, 0.6236), "kd-shallow": (1.0, 0.6574),
@@ -50,7 +50,7 @@ PARAMS = {
     },
 }
 # Fitted by `hyvol bench auto --fit` on one H100 with 16 host cores (CUDA backend, hw filter,
-# 2160^2), 20 scenes (bench/results/auto_fit_h100-16c.json): the frame costs.
+# 2160^2), 20 scenes (bench/results/h100-16c/auto_fit_h100-16c.json): the frame costs.
 PARAMS["cuda"] = {
     "ns_per_sample": (0.0062, 0.0268),
     "frame": {"naive": (1.0, 0.0), "grid": (1.0074, 0.6095), "kd-shallow": (1.0, 0.8222),

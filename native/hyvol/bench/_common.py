@@ -9,14 +9,17 @@ import platform
 import subprocess
 
 
-def results_dir(path=None) -> pathlib.Path:
-    """bench/results/ of the checkout (or HYVOL_RESULTS, or an explicit path)."""
+def results_dir(path=None, machine: str | None = None) -> pathlib.Path:
+    """Where a suite writes: ``path`` as given, else HYVOL_RESULTS, else the checkout's
+    bench/results/<machine>/ (one folder per machine kind, e.g. cpu-2c or h100-16c)."""
     if path:
         d = pathlib.Path(path)
     elif os.environ.get("HYVOL_RESULTS"):
         d = pathlib.Path(os.environ["HYVOL_RESULTS"])
     else:
         d = pathlib.Path.cwd() / "bench" / "results"
+        if machine:
+            d = d / machine
     d.mkdir(parents=True, exist_ok=True)
     return d
 

@@ -196,7 +196,7 @@ def _round(v):
 def write(args, suite: str, rows: list[dict], fields=None, stem: str | None = None) -> pathlib.Path:
     """Write ``rows`` to ``<results>/<stem or suite>_<tag>.csv`` with the machine columns first."""
     fields = fields or machine_fields()
-    out = results_dir(args.results)
+    out = results_dir(args.results, tag(args, fields))
     full = [{**fields, "suite": suite, **{k: _round(v) for k, v in r.items()}} for r in rows]
     path = out / f"{stem or suite}_{tag(args, fields)}.csv"
     if path.exists() and not getattr(args, "append", False):
@@ -212,7 +212,7 @@ class Sink:
 
     def __init__(self, args, suite: str, fields, stem: str | None = None):
         self.suite, self.fields = suite, fields
-        self.path = results_dir(args.results) / f"{stem or suite}_{tag(args, fields)}.csv"
+        self.path = results_dir(args.results, tag(args, fields)) / f"{stem or suite}_{tag(args, fields)}.csv"
         if self.path.exists() and not getattr(args, "append", False):
             self.path.unlink()
         self.keys = None
@@ -254,5 +254,5 @@ def run_per_dataset(args, suite: str, rows_for, plot) -> int:
 
 
 def png_path(args, suite: str, fields, stem: str | None = None) -> pathlib.Path:
-    return results_dir(args.results) / f"{stem or suite}_{tag(args, fields)}.png"
+    return results_dir(args.results, tag(args, fields)) / f"{stem or suite}_{tag(args, fields)}.png"
 

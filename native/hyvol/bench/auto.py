@@ -143,7 +143,8 @@ def run(args) -> int:
     print(f"auto within {TARGET}x of the best: {ok} of {len(table)} scene workloads", flush=True)
     if args.fit:
         params = fit(rows)
-        path = results_dir(args.results) / f"auto_fit_{_scenes.tag(args, fields)}.json"
+        t = _scenes.tag(args, fields)
+        path = results_dir(args.results, t) / f"auto_fit_{t}.json"
         path.write_text(json.dumps({**fields, "backend": backend, "params": params}, indent=1))
         print(f"fitted: {json.dumps(params)}\nwrote {path}", flush=True)
     if not args.no_plot:

@@ -107,6 +107,7 @@ def run(args) -> int:
                           f"|sparse - dense| {diff:.3g}; TF edit {row['tf_edit_ms']} ms ({row['edit_uploads'] or 'nothing'} up)",
                           flush=True)
                 del rs
-    out = write_csv(results_dir(args.results) / f"bricks_{_scenes.tag(args, fields)}.csv", rows)
+    t = _scenes.tag(args, fields)
+    out = write_csv(results_dir(args.results, t) / f"bricks_{t}.csv", rows)
     print(f"-> {out}")
     return 0

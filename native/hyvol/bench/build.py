@@ -215,7 +215,7 @@ def run(args) -> int:
     from .. import tf as tfmod
     fields = machine_fields()
     tag = args.tag or _tag(fields)
-    out = results_dir(args.results)
+    out = results_dir(args.results, tag)
     max_threads = _core.omp_max_threads()
     threads = [max_threads if t.strip() == "max" else int(t) for t in args.threads.split(",")]
     base = {**fields, "suite": "build", "load_avg": round(os.getloadavg()[0], 2),

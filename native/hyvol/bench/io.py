@@ -233,7 +233,7 @@ def run(args) -> int:
     kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
     fields = machine_fields()
     tag = args.tag or _tag(fields)
-    out = results_dir(args.results)
+    out = results_dir(args.results, tag)
     rows = []
     data = _data_dir(args.data)
     if data is None:

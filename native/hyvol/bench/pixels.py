@@ -67,6 +67,7 @@ def run(args) -> int:
                       f"{row['call_ms']:.3f} ms, convert {row['convert_ms']:.3f} ms -> {row['end_to_end_ms']:.3f} ms "
                       f"({row['fps']:.0f} FPS)", flush=True)
                 del r
-    out = write_csv(results_dir(args.results) / f"pixels_{_scenes.tag(args, fields)}.csv", rows)
+    t = _scenes.tag(args, fields)
+    out = write_csv(results_dir(args.results, t) / f"pixels_{t}.csv", rows)
     print(f"-> {out}")
     return 0

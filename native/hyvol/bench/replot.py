@@ -1,5 +1,5 @@
 """Draw a suite's PNG from its CSV (and fig1's .npz), for results written on a host without
-matplotlib (the GPU machine): ``hyvol bench replot bench/results/fig3_h100-16c.csv ...``."""
+matplotlib (the GPU machine): ``hyvol bench replot bench/results/h100-16c/fig3_h100-16c.csv ...``."""
 from __future__ import annotations
 
 import csv

@@ -136,7 +136,7 @@ def run(args) -> int:
            "build_ms": round(statistics.median(s["build_ms"] for s in rows_frames), 2),
            "sequence_over_single": round(seq_ms / single_ms, 3), "sequence_over_render": round(seq_ms / render_ms, 3)}
     tag = args.tag or _tag(fields)
-    out = write_csv(results_dir(args.results) / f"sequence_{tag}.csv", [row])
+    out = write_csv(results_dir(args.results, tag) / f"sequence_{tag}.csv", [row])
     print(f"{backend}: {len(paths)} {fmt} frames of {row['dims']} at {row['image']}: sequence {seq_ms:.1f} ms per frame, "
           f"single file {single_ms:.1f} ms (read {row['load_ms']:.1f} + index {row['build_ms']:.1f} + render "
           f"{render_ms:.1f}): {row['sequence_over_single']:.2f}x a single file's frame, "

@@ -153,7 +153,7 @@ def run(args) -> int:
               f"bricks {sp.nbytes / 2**20:.2f} MiB ({row['resident_over_active']}x its active voxels); "
               f"index {row['build_dense_ms']} / {row['build_sparse_ms']} ms; {frames}", flush=True)
     tag = args.tag or _tag(fields)
-    out = write_csv(results_dir(args.results) / f"sparse_{tag}.csv", rows)
+    out = write_csv(results_dir(args.results, tag) / f"sparse_{tag}.csv", rows)
     print(f"-> {out}")
     if not args.no_plot:
         plot(rows, fields, str(out).replace(".csv", ".png"))

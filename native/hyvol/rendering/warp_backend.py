@@ -1,6 +1,6 @@
 """The CPU backend: the Warp kernel of warp_kernels.py, launched per band of rows from a
 thread pool, because Warp runs one CPU launch on one thread while a launch releases the
-GIL (bench/results/render_cpu-2c.csv, column threads, has the measurements).
+GIL (bench/results/cpu-2c/render_cpu-2c.csv, column threads, has the measurements).
 
 The kernel module ships compiled inside the package (``warp_aot/<Warp version>/``, built
 by native/warp_aot_build.py), so a fresh process renders its first frame without Warp's
