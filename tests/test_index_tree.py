@@ -192,3 +192,27 @@ def test_generated_box_is_one_leaf_with_the_trilinear_apron():
         ix = hyvol.build(vol, tfmod.default_for(vol), method)
         # samples in the voxel cells next to the box interpolate its voxels: one cell of apron
         assert ix.leaves.tolist() == [[15, 15, 15, 49, 49, 49]]
+
+
+def test_the_papers_shallow_rule_splits_nodes_down_to_a_tenth_of_the_root_and_stays_exact():
+    # The authors' halting rule: a node splits while its volume is >= 10 % of the root's, on its
+    # longest axis; hyvol's own rule asks both children to be >= 10 %, so it stops sooner.
+    vol = hyvol.load("gen:clusters-many:96:7")
+    tf = hyvol.tf.default_for(vol)
+    ours = hyvol.build(vol, tf, "kd-shallow")
+    paper = hyvol.build(vol, tf, "kd-shallow", kd=hyvol.index.KdOptions(shallow="paper"))
+    assert paper.stats["nodes"] > ours.stats["nodes"]
+    nodes = np.asarray(paper.nodes)
+    vol_of = lambda n: int(np.prod(nodes[n, 3:6].astype(np.int64) - nodes[n, :3]))
+    root = vol_of(0)
+    inner = np.flatnonzero(nodes[:, 7] >= 0)
+    assert all(vol_of(n) >= 0.1 * root for n in inner)
+    for n in inner:        # the split is on the node's longest axis
+        ext = nodes[n, 3:6] - nodes[n, :3]
+        assert ext[nodes[n, 7]] == ext.max()
+    cam = hyvol.Camera.orbit(vol, width=48, height=40)
+    a, _, ca = hyvol.Renderer(paper, tf, "kd-shallow", backend="cpu").render(cam, counters=True)
+    n, _, cn = hyvol.Renderer(vol, tf, "naive", backend="cpu").render(cam, counters=True)
+    assert np.abs(a - n).max() <= 1e-5 and np.array_equal(ca["nonempty"], cn["nonempty"])
+    with pytest.raises(hyvol.errors.MethodError, match="shallow-tree rule"):
+        hyvol.index.KdOptions(shallow="deeper")

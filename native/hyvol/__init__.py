@@ -35,7 +35,7 @@ def __getattr__(name):
         "load": ("io", "load"), "io": ("io", None), "generate": ("generate", None),
         "build": ("index", "build"), "Index": ("index", "Index"),
         "render": ("rendering", "render"), "Renderer": ("rendering", "Renderer"), "rendering": ("rendering", None),
-        "Camera": ("camera", "Camera"), "camera": ("camera", None),
+        "Camera": ("camera", "Camera"), "camera": ("camera", None), "index": ("index", None),
         "cpu_threads": ("rendering.warp_backend", "threads_at_most"),
     }
     if name not in lazy:

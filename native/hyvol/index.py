@@ -34,6 +34,7 @@ from .volume import Volume
 METHODS = tuple(m for m in _PUBLIC if m != "auto")
 SHALLOW_FRACTION = 0.10     # shallow leaves hold >= 10 % of the root's volume
 DEEP_MIN_VOLUME = 8 ** 3    # deep leaves hold >= 8^3 voxel cells
+SHALLOW_RULES = ("children", "paper")
 FLOAT_BINS = 1 << 16        # value bins of the float classification (conservative)
 
 _TREE = {"kd-shallow": "shallow", "kd-deep": "deep", "hybrid-mm": "shallow", "hybrid-pc": "shallow"}
@@ -47,6 +48,14 @@ class KdOptions:
     max_bins: int = 64      # top levels: coarser raster so no axis has more slabs than this (0: off)
     all_axes: bool = True   # sweep x, y and z (else the node's longest axis only)
     max_height: int = 0     # tree levels at most (0: the kernels' stack, contract.STACK; never more)
+    # The shallow tree's halting rule. "children": a plane must leave both children >= 10 % of the
+    # root (hyvol's); "paper": a node is split while it is >= 10 % of the root, on its longest axis,
+    # at every 4th voxel, however small the children (the authors' code, PAPER-NOTES.md).
+    shallow: str = "children"
+
+    def __post_init__(self):
+        if self.shallow not in SHALLOW_RULES:
+            raise MethodError(f"unknown shallow-tree rule {self.shallow!r} (choose from {', '.join(SHALLOW_RULES)})")
 
 
 def check_method(method: str) -> str:
@@ -213,14 +222,17 @@ class Index:
         self._occupancy = bricks.total / math.prod(self.volume.dims)
         self._svt = {"svt_bytes": int(bricks.table_bytes), "bricks": int(bricks.bricks),
                      "mixed_bricks": int(bricks.mixed_bricks), "full_bricks": int(bricks.full_bricks)}
-        if _TREE[self.method] == "shallow":
-            fraction, min_volume = SHALLOW_FRACTION, 1
-        else:
+        kd = self.kd
+        raster, bins, axes, split = kd.raster, kd.max_bins, kd.all_axes, 0.0
+        if _TREE[self.method] == "deep":
             fraction, min_volume = 0.0, DEEP_MIN_VOLUME
+        elif kd.shallow == "paper":
+            fraction, min_volume, split, raster, bins, axes = 0.0, 1, SHALLOW_FRACTION, 4, 0, False
+        else:
+            fraction, min_volume = SHALLOW_FRACTION, 1
         task.check()
-        nodes, height, sweep_ms = _core.build_kdtree(bricks, fraction, min_volume, self.kd.raster,
-                                                     self.kd.max_bins, self.kd.all_axes,
-                                                     self.kd.max_height or contract.STACK)
+        nodes, height, sweep_ms = _core.build_kdtree(bricks, fraction, min_volume, raster, bins, axes,
+                                                     kd.max_height or contract.STACK, split)
         times["sweep_ms"] = sweep_ms
         self.nodes, self._height = nodes, height
         rows = _core.leaf_rows(nodes)

@@ -91,6 +91,7 @@ KdTree build_kdtree(const BrickSet &bs, const KdParams &p) {
     if (root.is_empty()) return t;
     const int64_t min_volume =
         std::max<int64_t>(p.min_child_volume, int64_t(std::ceil(p.min_child_fraction * double(root.volume()))));
+    const int64_t min_split = int64_t(std::ceil(p.min_split_fraction * double(root.volume())));
     struct Node {
         Box box;
         int first_child = -1, axis = -1;
@@ -123,7 +124,8 @@ KdTree build_kdtree(const BrickSet &bs, const KdParams &p) {
         t.slab_queries += int64_t(total);
         std::vector<Split> splits(frontier.size());
         for (size_t i = 0; i < frontier.size(); ++i) splits[i].cost = boxes[i].volume();
-        for (const auto &s : sweeps) best_plane(s, slab, min_volume, splits[s.node]);
+        for (const auto &s : sweeps)
+            if (boxes[s.node].volume() >= min_split) best_plane(s, slab, min_volume, splits[s.node]);
         std::vector<int> next;
         for (size_t i = 0; i < frontier.size(); ++i) {
             if (splits[i].axis < 0) continue;
@@ -151,10 +153,11 @@ KdTree build_kdtree(const BrickSet &bs, const KdParams &p) {
 void export_kdtree(nb::module_ &m) {
     m.def("build_kdtree",
           [](const BrickSet &bs, double min_child_fraction, int64_t min_child_volume, int raster, int max_bins,
-             bool all_axes, int max_height) {
+             bool all_axes, int max_height, double min_split_fraction) {
               if (max_height < 1 || max_height > kStack)
                   throw nb::value_error(("max_height must be 1 to " + std::to_string(kStack)).c_str());
-              KdParams p{min_child_fraction, min_child_volume, raster, max_bins, all_axes, max_height};
+              KdParams p{min_child_fraction, min_split_fraction, min_child_volume, raster, max_bins, all_axes,
+                         max_height};
               KdTree t;
               {
                   nb::gil_scoped_release release;
@@ -167,6 +170,7 @@ void export_kdtree(nb::module_ &m) {
           },
           nb::arg("bricks"), nb::arg("min_child_fraction"), nb::arg("min_child_volume"), nb::arg("raster"),
           nb::arg("max_bins"), nb::arg("all_axes"), nb::arg("max_height") = kStack,
+          nb::arg("min_split_fraction") = 0.0,
           "Greedy plane-sweep k-d tree: (nodes int32 (M, 8), height, sweep_ms).");
 }
 

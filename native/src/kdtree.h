@@ -10,6 +10,7 @@ namespace hyvol {
 
 struct KdParams {
     double min_child_fraction = 0.0;  // a split must leave both children >= this * root volume
+    double min_split_fraction = 0.0;  // only a node >= this * root volume is split (the paper's halting)
     int64_t min_child_volume = 0;     // ... and >= this many voxel cells
     int raster = 4;                   // candidate planes at multiples of this many voxels
     int max_bins = 64;                // at most this many slabs per axis (coarser raster on top levels); 0 = off

@@ -76,14 +76,17 @@ def _median_stats(runs):
     return out
 
 
-def _table1(base, name, vol, tf):
+def _table1(base, name, vol, tf, shallow=("children",)):
+    """Table 1's rows: a shallow tree per halting rule in ``shallow`` (index.SHALLOW_RULES; the
+    "paper" one is named kd-shallow-paper), then the deep tree."""
     from .. import index
     rows = []
-    for method in ("kd-shallow", "kd-deep"):
-        ix = index.build(vol, tf, method)
+    trees = [("kd-shallow" if r == "children" else f"kd-shallow-{r}", "kd-shallow", r) for r in shallow]
+    for tree, method, rule in trees + [("kd-deep", "kd-deep", "children")]:
+        ix = index.build(vol, tf, method, kd=index.KdOptions(shallow=rule))
         s = ix.stats
         rows.append({**base, "dataset": name, "dims": "x".join(map(str, vol.dims)), "tf": tf.name,
-                     "tree": method, "height": s["height_tree"], "nodes": s["nodes"], "leaves": s["leaves"],
+                     "tree": tree, "height": s["height_tree"], "nodes": s["nodes"], "leaves": s["leaves"],
                      "kb": round(ix.nodes.nbytes / 1024, 2), "occupancy": s["occupancy"],
                      "leaf_fraction": s["leaf_fraction"], "build_ms": round(s["build_ms"], 2)})
     return rows

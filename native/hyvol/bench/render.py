@@ -28,6 +28,8 @@ def add_arguments(p):
     p.add_argument("--threads", default=None, help="CPU only: comma-separated pool sizes (default: all cores)")
     p.add_argument("--step", type=float, default=1.0)
     p.add_argument("--ert", type=float, default=0.99)
+    p.add_argument("--shallow", default="children", choices=("children", "paper"),
+                   help="the shallow tree's halting rule (index.KdOptions.shallow); paper writes render-paper-shallow_TAG.csv")
 
 
 def _row(vol, cam, method, filt, threads, ms, st, cst, build_ms):
@@ -44,6 +46,7 @@ def _row(vol, cam, method, filt, threads, ms, st, cst, build_ms):
 
 def run(args) -> int:
     import hyvol
+    from ..index import KdOptions
     from ..rendering import Renderer
     fields = _scenes.machine_fields()
     backend = _scenes.resolve_backend(args)
@@ -63,7 +66,8 @@ def run(args) -> int:
         cam = _scenes.camera(vol, args.res)
         for method in methods:
             t1 = time.perf_counter()
-            index = hyvol.build(vol, tf, method) if method != "naive" else vol
+            kd = KdOptions(shallow=args.shallow)
+            index = hyvol.build(vol, tf, method, kd=kd) if method != "naive" else vol
             build_ms = (time.perf_counter() - t1) * 1e3 if method != "naive" else 0.0
             for filt in filters:
                 for nt in threads:
@@ -80,7 +84,8 @@ def run(args) -> int:
         del vol
         _speedups(rows)
         if rows:   # after every dataset, so a run cut short keeps what it measured
-            path = _scenes.write(args, "render", rows, fields)
+            path = _scenes.write(args, "render", rows, fields,
+                                 stem="render-paper-shallow" if args.shallow == "paper" else None)
     if not rows:
         return 1
     if not args.no_plot:

@@ -9,18 +9,19 @@ from __future__ import annotations
 
 from . import _plots, _scenes
 
-TREES = ("kd-shallow", "kd-deep")
 
 
 def add_arguments(p):
     _scenes.add_common(p, "aneurism,bonsai,smoke,nbody-256,nbody-512", repeat=1)
+    p.add_argument("--shallow", default="children,paper",
+                   help="shallow-tree halting rules, comma-separated: children (hyvol's), paper (the authors' code)")
 
 
-def rows_for(name, vol, tf) -> list[dict]:
+def rows_for(name, vol, tf, shallow=("children", "paper")) -> list[dict]:
     """``hyvol bench build``'s Table 1 rows for one volume, plus the whole index's bytes."""
     from .. import _core
     from .build import _table1
-    rows = _table1({"threads": _core.omp_max_threads()}, name, vol, tf)
+    rows = _table1({"threads": _core.omp_max_threads()}, name, vol, tf, shallow)
     for r in rows:
         r["bytes"] = int(vol.nbytes)
         r["node_bytes_over_volume"] = r["kb"] * 1024 / vol.nbytes
@@ -30,7 +31,8 @@ def rows_for(name, vol, tf) -> list[dict]:
 
 
 def run(args) -> int:
-    return _scenes.run_per_dataset(args, "table1", rows_for, _plot)
+    rules = tuple(r.strip() for r in args.shallow.split(",") if r.strip())
+    return _scenes.run_per_dataset(args, "table1", lambda n, v, t: rows_for(n, v, t, rules), _plot)
 
 
 def _plot(rows, path, fields):
@@ -43,6 +45,6 @@ def _plot(rows, path, fields):
     for ax, key, label in zip(axes, ("height_tree", "nodes", "index_bytes"), ("tree height", "nodes", "tree KiB")):
         series = {m: [next((r[key_of[key]] for r in rows if r["dataset"] == d and r["tree"] == m), None)
                       for d in sets]
-                  for m in TREES}
+                  for m in dict.fromkeys(r["tree"] for r in rows)}
         _plots.grouped_bars(ax, sets, series, log=key != "height_tree", ylabel=label)
     _plots.save(fig, path, fields, "Table 1: k-d trees per dataset")
