@@ -19,7 +19,7 @@ file(GLOB HYVOL_CORE_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 # a cp311 one as "3.11 only" and refuses the extension on 3.13.
 nanobind_add_module(_core NB_STATIC ${HYVOL_CORE_SOURCES})
 target_include_directories(_core PRIVATE src)
-target_link_libraries(_core PRIVATE OpenMP::OpenMP_CXX)
+target_link_libraries(_core PRIVATE OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(_core PRIVATE -O3 -Wall -Wextra -Wno-unused-parameter)
 endif()

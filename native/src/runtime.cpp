@@ -2,7 +2,12 @@
 #include "bindings.h"
 #include "contract_export.h"
 #include "progress.h"
+#include <nanobind/stl/string.h>
 #include <omp.h>
+#include <string>
+#ifndef _WIN32
+#include <dlfcn.h>
+#endif
 
 namespace nb = nanobind;
 
@@ -14,6 +19,19 @@ void export_runtime(nb::module_ &m) {
     m.def("set_num_threads", [](int n) { omp_set_num_threads(n > 0 ? n : 1); },
           nb::arg("n"), "Set the number of OpenMP threads of the native core.");
 
+    // dlopen through ctypes holds the interpreter lock for as long as the loader reads and
+    // relocates the library (Warp's 260 MB core: 0.1-0.4 s, a frozen UI when the viewport's worker
+    // thread loads it). Opened here first, with the lock released, the later ctypes load finds it
+    // resident and returns at once. The handle is kept for the life of the process, as ctypes does.
+    m.def("preload_library", [](const std::string &path) -> bool {
+#ifdef _WIN32
+        (void)path;
+        return false;
+#else
+        nb::gil_scoped_release release;
+        return dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL) != nullptr;
+#endif
+    }, nb::arg("path"), "Load a shared library without holding the interpreter lock; False where it cannot.");
     nb::exception<Cancelled>(m, "Cancelled");
     nb::class_<Progress>(m, "Progress",
                          "Progress of long native calls that take it (units done of total) and their stop switch.")

@@ -81,24 +81,66 @@ def warp():
     global _wp
     with _lock:
         if _wp is None:
-            try:
-                import warp as wp
-            except ImportError:
-                return None
-            wp.config.quiet = True
-            if _cache_dir is not None:
-                wp.config.kernel_cache_dir = _cache_dir
-            elif "WARP_CACHE_PATH" not in os.environ and not _user_cache_writable():
-                wp.config.kernel_cache_dir = _private_cache()
-            with _without_cpu_only_notice():
+            _preload_warp_libraries()
+            with _no_full_collection_for_imports():
                 try:
-                    wp.init()
-                except OSError:   # a cache folder that could not be made after all
+                    import warp as wp
+                except ImportError:
+                    return None
+                wp.config.quiet = True
+                if _cache_dir is not None:
+                    wp.config.kernel_cache_dir = _cache_dir
+                elif "WARP_CACHE_PATH" not in os.environ and not _user_cache_writable():
                     wp.config.kernel_cache_dir = _private_cache()
-                    wp.init()
-            _load_shipped_kernels(wp)
+                with _without_cpu_only_notice():
+                    try:
+                        wp.init()
+                    except OSError:   # a cache folder that could not be made after all
+                        wp.config.kernel_cache_dir = _private_cache()
+                        wp.init()
+                _load_shipped_kernels(wp)
             _wp = wp
     return _wp
+
+
+@contextlib.contextmanager
+def _no_full_collection_for_imports():
+    """Importing Warp makes some 10^5 objects that live as long as the process; while they come
+    the collector runs a full pass over the whole heap, holding the interpreter lock (38 ms
+    here, longer in Blender's larger heap: a frozen UI when the viewport's worker loads Warp).
+    The collector waits for the block, and what the block made joins the permanent generation
+    (``gc.freeze``), which later full passes skip instead of walking it again and again."""
+    import gc
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        if was:
+            gc.enable()
+
+
+def _preload_warp_libraries() -> None:
+    """Open Warp's native libraries with the interpreter lock released, before Warp opens them
+    itself through ctypes, which holds the lock while the loader reads 320 MB (the viewport's
+    worker thread loading Warp froze Blender's UI for 0.1-0.4 s). Where it cannot (no Warp, no
+    native core, Windows) Warp loads them as it always does."""
+    import importlib.util
+    try:
+        spec = importlib.util.find_spec("warp")
+        from .. import _native
+        from ..errors import NativeError
+        core = _native.core()
+    except (ImportError, ValueError, NativeError):
+        return
+    if spec is None or not spec.submodule_search_locations or not hasattr(core, "preload_library"):
+        return
+    for home in spec.submodule_search_locations:
+        for name in ("warp.so", "warp-clang.so"):
+            lib = os.path.join(home, "bin", name)
+            if os.path.isfile(lib):
+                core.preload_library(lib)
 
 
 #: What Warp's native library prints, past `config.quiet`, on every machine without a CUDA
