@@ -32,17 +32,19 @@ print("WARP_IMPORTED", "warp" in sys.modules)
     assert "WARP_IMPORTED False" in out
 
 
-def test_warp_loads_with_no_full_collection_and_leaves_the_collector_on():
+def test_warp_loads_with_no_full_collection_and_leaves_the_collector_and_switch_interval_as_they_were():
     out = fresh("""
 import gc, sys
 from hyvol.rendering import warp_backend as wb
 full = []
 gc.callbacks.append(lambda phase, info: full.append(1) if phase == "start" and info["generation"] == 2 else None)
-frozen = gc.get_freeze_count()
+frozen, interval = gc.get_freeze_count(), sys.getswitchinterval()
 assert wb.warp() is not None and wb.kernel_origin in ("shipped", "compiled")
-print("FULL", len(full), "ENABLED", gc.isenabled(), "FROZE", gc.get_freeze_count() - frozen)
+print("FULL", len(full), "ENABLED", gc.isenabled(), "FROZE", gc.get_freeze_count() - frozen,
+      "INTERVAL", sys.getswitchinterval() == interval)
 """)
     fields = out.split()
     assert fields[fields.index("FULL") + 1] == "0", out
     assert fields[fields.index("ENABLED") + 1] == "True", out
     assert int(fields[fields.index("FROZE") + 1]) > 10000, out
+    assert fields[fields.index("INTERVAL") + 1] == "True", out

@@ -82,7 +82,7 @@ def warp():
     with _lock:
         if _wp is None:
             _preload_warp_libraries()
-            with _no_full_collection_for_imports():
+            with _loading_beside_the_ui():
                 try:
                     import warp as wp
                 except ImportError:
@@ -104,20 +104,26 @@ def warp():
 
 
 @contextlib.contextmanager
-def _no_full_collection_for_imports():
-    """Importing Warp makes some 10^5 objects that live as long as the process; while they come
-    the collector runs a full pass over the whole heap, holding the interpreter lock (38 ms
-    here, longer in Blender's larger heap: a frozen UI when the viewport's worker loads Warp).
-    The collector waits for the block, and what the block made joins the permanent generation
-    (``gc.freeze``), which later full passes skip instead of walking it again and again."""
+def _loading_beside_the_ui():
+    """Import and start Warp without starving the other threads of the interpreter lock.
+
+    Warp's import runs a second of pure Python (its builtins, then the codegen of hyvol's
+    kernels) and makes some 10^5 objects that live as long as the process. A UI thread that
+    wants the lock meanwhile waited 25-55 ms at a time (Python 3.13, 2 cores) with the default
+    5 ms switch interval, under 8 ms with 1 ms; and the collector ran a full pass over the
+    heap in the middle of it (38 ms, more in Blender's larger heap). So for the block the
+    interval is 1 ms and the collector waits; what the block made then joins the permanent
+    generation (``gc.freeze``), which later full passes skip instead of walking it again."""
     import gc
-    was = gc.isenabled()
+    was_enabled, interval = gc.isenabled(), sys.getswitchinterval()
     gc.disable()
+    sys.setswitchinterval(min(interval, 1e-3))
     try:
         yield
     finally:
+        sys.setswitchinterval(interval)
         gc.freeze()
-        if was:
+        if was_enabled:
             gc.enable()
 
 
