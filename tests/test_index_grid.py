@@ -64,6 +64,21 @@ def test_range_tree_equals_brute_force_max():
         assert index.range_tree_max(tree, 0, n - 1) == a.max()
 
 
+@pytest.mark.parametrize("n", [1, 7, 256, 1000])
+def test_the_native_range_query_is_the_brute_force_maximum_in_the_kernels_arithmetic(n):
+    # native/src/range_tree.h, as the host build of the index runs it (the CUDA kernels' build:
+    # tests/gpu/test_traversal_pieces_cuda.py)
+    from traversal_oracles import range_cases, range_max_brute
+
+    from hyvol import _core
+    for alpha, vmin, vmax, tree, lo, hi in range_cases(n):
+        mm = np.ascontiguousarray(np.stack([lo, hi], axis=1).reshape(len(lo), 1, 1, 2))
+        empty = _core.grid_cells_empty(mm, tree, vmin, vmax, n).ravel().astype(bool)
+        want = range_max_brute(alpha, vmin, vmax, lo, hi)
+        assert np.array_equal(empty, want == 0.0), np.flatnonzero(empty != (want == 0.0))[:10]
+        assert n == 1 or (empty.any() and not empty.all())
+
+
 def check_grids(vol, tf):
     mask = brute_mask(vol.data, tf)
     holds = cells_of(mask)

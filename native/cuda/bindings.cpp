@@ -7,6 +7,7 @@
 
 #include "../src/contract_export.h"
 #include "engine.h"
+#include "pieces.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -64,6 +65,30 @@ NB_MODULE(_cuda, m) {
         if (!ok) return nb::none();
         return nb::make_tuple(free_bytes, total_bytes);
     }, "(free, total) bytes of the current device, or None where it cannot say.");
+
+    using F32In = nb::ndarray<const float, nb::c_contig, nb::device::cpu>;
+    m.def("box_hits", [](F32In o, F32In d, nb::handle lo, nb::handle hi, FloatOut out) {
+        const size_t n = o.ndim() == 2 ? o.shape(0) : 0;
+        if (o.ndim() != 2 || o.shape(1) != 3 || d.ndim() != 2 || d.shape(0) != n || d.shape(1) != 3 ||
+            out.ndim() != 2 || out.shape(0) != n || out.shape(1) != 2)
+            throw nb::value_error("box_hits takes (n, 3) origins and directions and an (n, 2) output");
+        float l[3], h[3];
+        for (int a = 0; a < 3; ++a) { l[a] = nb::cast<float>(lo[a]); h[a] = nb::cast<float>(hi[a]); }
+        nb::gil_scoped_release release;
+        hyvol::box_hits(o.data(), d.data(), int(n), l, h, out.data());
+    }, "o"_a, "d"_a, "lo"_a, "hi"_a, "out"_a,
+       "Test hook: the kernels' ray-box clip (box_hit) of each ray in [0, 1e30], into out (n, 2).");
+    m.def("range_maxes", [](F32In tree, int entries, float vmin, float vmax, F32In lo, F32In hi, FloatOut out) {
+        const size_t n = lo.ndim() == 1 ? lo.shape(0) : 0;
+        const size_t P = (tree.shape(0) + 1) / 2;
+        if (tree.ndim() != 1 || (P & (P - 1)) != 0 || 2 * P - 1 != tree.shape(0) || entries < 1 || size_t(entries) > P)
+            throw nb::value_error("range_maxes takes a range tree of 2P - 1 floats over at most P entries");
+        if (lo.ndim() != 1 || hi.ndim() != 1 || hi.shape(0) != n || out.ndim() != 1 || out.shape(0) != n)
+            throw nb::value_error("range_maxes takes lo, hi and out of one length");
+        nb::gil_scoped_release release;
+        hyvol::range_maxes(tree.data(), int(P), entries, vmin, vmax, lo.data(), hi.data(), int(n), out.data());
+    }, "tree"_a, "entries"_a, "vmin"_a, "vmax"_a, "lo"_a, "hi"_a, "out"_a,
+       "Test hook: the kernels' range-tree query (range_max) for each value span [lo, hi], into out.");
 
     nb::class_<hyvol::Engine>(m, "Engine")
         .def("__init__", [](hyvol::Engine *e) {

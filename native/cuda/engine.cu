@@ -6,6 +6,7 @@
 #include <cstring>
 #include <string>
 
+#include "../src/range_tree.h"
 #include "engine.h"
 #include "kernels.cuh"
 
@@ -275,7 +276,7 @@ void Engine::set_tf(const float *rgba, int n, float vmin, float vmax) {
     release_tf();
     tf_.n = n;
     tf_.vmin = vmin;
-    tf_.scale = float(double(n) / (double(vmax) - double(vmin)));
+    tf_.scale = tf_scale(n, vmin, vmax);
     size_t bytes = size_t(n) * 4 * sizeof(float);
     tf_table_ = device_alloc(bytes, "cudaMalloc(tf)");
     check(cudaMemcpy(tf_table_, rgba, bytes, cudaMemcpyHostToDevice), "cudaMemcpy(tf)");

@@ -8,6 +8,7 @@
 #include <cuda_runtime.h>
 
 #include "params.h"
+#include "../src/range_tree.h"
 
 namespace hyvol {
 
@@ -365,24 +366,11 @@ __device__ inline void march_interval(Acc &acc, const Ray &r, float ta, float tb
     acc.k = k;
 }
 
-// Max TF alpha over the entries a value in [lo, hi] can interpolate (Wald's range tree).
+// Max TF alpha over the entries a value in [lo, hi] can interpolate (native/src/range_tree.h).
 __device__ inline float range_max(const TfDesc &tf, const float *tree, int P, float lo, float hi) {
-    // Clamp in float first: for values near the type's extremes the product overflows to
-    // inf, and converting inf to int is undefined.
-    const float top = float(tf.n - 1);
-    int a = int(floorf(fminf(fmaxf((lo - tf.vmin) * tf.scale - 0.5f, 0.0f), top)));
-    int b = int(ceilf(fminf(fmaxf((hi - tf.vmin) * tf.scale - 0.5f, 0.0f), top)));
-    float m = 0.0f;
-    int off = 0, size = P;
-    while (a <= b) {
-        if (a & 1) m = fmaxf(m, tree[off + a++]);
-        if (!(b & 1)) m = fmaxf(m, tree[off + b--]);
-        a >>= 1;
-        b >>= 1;
-        off += size;
-        size >>= 1;
-    }
-    return m;
+    int a, b;
+    tf_entry_span(lo, hi, tf.vmin, tf.scale, tf.n, a, b);
+    return range_tree_max(tree, P, a, b);
 }
 
 template <int M>

@@ -4,7 +4,7 @@
 #include <cstdint>
 
 #include "../src/contract.h"
-#include "hostdev.h"
+#include "../src/hostdev.h"
 
 namespace hyvol {
 

@@ -5,6 +5,7 @@
 #include "ndarray_out.h"
 #include "pool.h"
 #include "progress.h"
+#include "range_tree.h"
 #include "svt.h"
 #include "volume_view.h"
 #include <algorithm>
@@ -155,28 +156,14 @@ void export_grid(nb::module_ &m) {
               const float *mm = minmax.data(), *t = tree.data();
               {
                   nb::gil_scoped_release release;
-                  const double scale = double(entries) / (vmax - vmin);
+                  // The kernels' float arithmetic (range_tree.h), so this answers as the card does.
+                  const float lo_v = float(vmin), scale = tf_scale(entries, float(vmin), float(vmax));
+                  const int P = int(p);
 #pragma omp parallel for schedule(static)
                   for (long c = 0; c < long(cells); ++c) {
-                      // ARCHITECTURE.md: entries [clamp(floor(x(lo))), clamp(ceil(x(hi)))], x(v) = u(v) N - 0.5
-                      auto entry = [&](double v, bool up) {
-                          double x = (v - vmin) * scale - 0.5;
-                          x = up ? std::ceil(x) : std::floor(x);
-                          return long(std::clamp(x, 0.0, double(entries - 1)));
-                      };
-                      long lo = entry(mm[2 * c], false), hi = entry(mm[2 * c + 1], true);
-                      float best = 0.0f;
-                      size_t off = 0, width = p;
-                      // The iterative query; it stops before halving once lo > hi.
-                      while (lo <= hi) {
-                          if (lo & 1) best = std::max(best, t[off + lo++]);
-                          if (lo <= hi && !(hi & 1)) best = std::max(best, t[off + hi--]);
-                          if (lo > hi) break;
-                          off += width;
-                          width >>= 1;
-                          lo >>= 1;
-                          hi >>= 1;
-                      }
+                      int lo, hi;
+                      tf_entry_span(mm[2 * c], mm[2 * c + 1], lo_v, scale, entries, lo, hi);
+                      const float best = range_tree_max(t, P, lo, hi);
                       out[c] = best == 0.0f;
                   }
               }
