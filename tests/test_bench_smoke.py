@@ -59,9 +59,9 @@ def test_cells_cover_the_non_empty_volume_and_shrink_with_the_edge(tmp_path, dat
         # Halving the edge nests the grids: occupied cells never cover less than the non-empty
         # voxel cells, and never more than the coarser grid did.
         assert all(x >= 1.0 for x in ratios) and all(a >= b for a, b in zip(ratios, ratios[1:])), ratios
-    from hyvol.bench import _scenes
-    vol = _scenes.load("bonsai", data_dir)
-    index = hyvol.build(vol, _scenes.tf_for(vol), "hybrid-pc")
+    from hyvol import bench
+    vol = bench.load_scene("bonsai", data_dir)
+    index = hyvol.build(vol, bench.scene_tf(vol), "hybrid-pc")
     row16 = next(r for r in rows if r["dataset"] == "bonsai" and int(r["cell"]) == 16)
     assert int(row16["occupied_cells"]) == int(index.cell_occupied.sum())
     assert list(tmp_path.glob("cells_*.png"))

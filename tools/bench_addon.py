@@ -147,7 +147,7 @@ def main(argv=None) -> int:
     if not zip_path.is_file():
         print(f"bench_addon: {zip_path} is missing (make extension builds it)", file=sys.stderr)
         return 2
-    from hyvol.bench._common import machine_fields, results_dir, write_csv
+    from hyvol.bench import machine_fields, results_dir, write_csv
     rows = []
     opts = ["--device", args.device, "--res", args.res]
     for line in args.lines.split(","):

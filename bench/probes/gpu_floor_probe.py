@@ -10,7 +10,7 @@ import argparse
 import numpy as np
 
 import hyvol
-from hyvol.bench import _scenes
+from hyvol import bench
 from hyvol.rendering import Renderer
 
 p = argparse.ArgumentParser()
@@ -20,15 +20,15 @@ p.add_argument("--res", type=int, default=2160)
 p.add_argument("--repeat", type=int, default=10)
 p.add_argument("--methods", default="naive,kd-shallow,hybrid-pc")
 args = p.parse_args()
-for name in _scenes.names(args.datasets):
-    vol = _scenes.load(name, args.data)
-    cam = _scenes.camera(vol, args.res)
-    real = _scenes.tf_for(vol)
+for name in bench.names(args.datasets):
+    vol = bench.load_scene(name, args.data)
+    cam = bench.scene_camera(vol, args.res)
+    real = bench.scene_tf(vol)
     clear = hyvol.TransferFunction(np.zeros_like(real.rgba), real.range, name="clear")
-    for method in _scenes.names(args.methods):
+    for method in bench.names(args.methods):
         for tf in (clear, real):
             index = hyvol.build(vol, tf, method) if method != "naive" else vol
             r = Renderer(index, tf, method, backend="cuda", filter="hw")
-            ms, st, _ = _scenes.frame_ms(r, cam, args.repeat)
+            ms, st, _ = bench.frame_ms(r, cam, args.repeat)
             print(f"floor {name:11s} {method:10s} tf={tf.name:24s} {ms:8.3f} ms (min {st['ms_min']:.3f})", flush=True)
             del r, index

@@ -10,7 +10,7 @@ import argparse
 import numpy as np
 
 import hyvol
-from hyvol.bench import _scenes
+from hyvol import bench
 from hyvol.rendering.frame import sorted_leaf_boxes
 
 p = argparse.ArgumentParser()
@@ -18,9 +18,9 @@ p.add_argument("--dataset", default="nbody-1024")
 p.add_argument("--res", type=int, default=2160)
 p.add_argument("--data", default=None)
 args = p.parse_args()
-vol = _scenes.load(args.dataset, args.data)
-index = hyvol.build(vol, _scenes.tf_for(vol), "hybrid-pc")
-cam = _scenes.camera(vol, args.res)
+vol = bench.load_scene(args.dataset, args.data)
+index = hyvol.build(vol, bench.scene_tf(vol), "hybrid-pc")
+cam = bench.scene_camera(vol, args.res)
 boxes = sorted_leaf_boxes(index, cam, vol).astype(np.float64)
 o, d = (x.reshape(-1, 3) for x in cam.rays(np.float64))
 

@@ -98,6 +98,25 @@ def voxel_cell_mask(volume, tf) -> np.ndarray:
     return _core.voxel_cell_mask(volume.voxels, classifier(volume, tf)).view(bool)
 
 
+def cell_occupancy(volume, tf, edges=(contract.CELL,)) -> tuple[int, dict[int, np.ndarray]]:
+    """How many voxel cells of ``volume`` are non-empty under ``tf``, and per cell edge in
+    ``edges`` the uint8 ``(gz, gy, gx)`` grid of cells that hold one (``hybrid-pc``'s grid at
+    the index's edge, 16). One classification serves every edge."""
+    volume, tf = _as_volume(volume), _as_tf(tf)
+    bricks = _core.BrickSet(volume.voxels, classifier(volume, tf), None)
+    return int(bricks.total), {int(e): _core.cell_occupied(bricks, int(e)) for e in edges}
+
+
+def native_threads() -> int:
+    """The threads the native core builds indexes on (OpenMP's; all cores unless set)."""
+    return int(_core.omp_max_threads())
+
+
+def set_native_threads(n: int) -> None:
+    """Build indexes on ``n`` threads (at least 1) from now on."""
+    _core.set_num_threads(max(1, int(n)))
+
+
 # ----- range tree (docs/ARCHITECTURE.md) ------------------------------------------------------
 def range_tree(alpha) -> np.ndarray:
     """Wald's iterative range tree over TF alphas: float32 ``(2P - 1)``."""

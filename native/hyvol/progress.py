@@ -27,6 +27,17 @@ from .errors import Cancelled
 POLL_S = 0.05
 
 
+def bar(**kw):
+    """A tqdm bar on stderr for a terminal (``tqdm(**kw)``), or None where stderr is not a
+    terminal's or tqdm is not installed: the CLI's and the benchmarks' one kind of bar."""
+    import sys
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(file=sys.stderr, disable=None, leave=False, dynamic_ncols=True, **kw)
+
+
 class Task:
     """What long work reports to (see the module docstring); ``current()`` gives this
     thread's, a silent one outside any ``watch``."""

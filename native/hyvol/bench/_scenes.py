@@ -231,7 +231,7 @@ class Sink:
 def run_per_dataset(args, suite: str, rows_for, plot) -> int:
     """A suite whose rows come one dataset at a time from ``rows_for(name, volume, tf)``:
     written as they come, then ``plot(rows, png, fields)`` unless ``--no-plot``."""
-    from ..commands.common import bar
+    from ..progress import bar
     fields = machine_fields()
     rows, sink = [], Sink(args, suite, fields)
     datasets = names(args.datasets)

@@ -214,37 +214,37 @@ def _plot_study(rows, path):
 
 
 def run(args) -> int:
-    from .. import _core
     from .. import tf as tfmod
+    from ..index import native_threads, set_native_threads
     fields = machine_fields()
     tag = args.tag or _tag(fields)
     out = results_dir(args.results, tag)
-    max_threads = _core.omp_max_threads()
+    max_threads = native_threads()
     threads = [max_threads if t.strip() == "max" else int(t) for t in args.threads.split(",")]
     base = {**fields, "suite": "build", "load_avg": round(os.getloadavg()[0], 2),
             "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "")}
     table, times, study = [], [], []
     for name, vol in _volumes(args):
         tf = figure_tf(vol)
-        _core.set_num_threads(max_threads)
+        set_native_threads(max_threads)
         table += _table1({**base, "threads": max_threads}, name, vol, tf)
         print(f"{name}: " + "; ".join(f"{r['tree']} height {r['height']} nodes {r['nodes']} {r['kb']} KB"
                                        for r in table[-2:]) + f"; occupancy {100 * table[-1]['occupancy']:.3f} %",
               flush=True)
         for th in threads:
-            _core.set_num_threads(th)
+            set_native_threads(th)
             rows = _times({**base, "threads": th}, name, vol, tf, args.repeat)
             times += rows
             pc = next(r for r in rows if r["method"] == "hybrid-pc" and r["case"] == "update_tf")
             bd = next(r for r in rows if r["method"] == "hybrid-pc" and r["case"] == "build")
             print(f"  {th} threads: hybrid-pc build {bd['ms']:.1f} ms, update_tf {pc['ms']:.1f} ms", flush=True)
-        _core.set_num_threads(max_threads)
+        set_native_threads(max_threads)
         is_study = not args.no_study and (not name.startswith("nbody")
                                           or int(name.split("-")[1]) in _ints(args.study_sizes))
         if is_study:
             study += _study({**base, "threads": max_threads}, name, vol, tf)
         del vol
-    _core.set_num_threads(max_threads)
+    set_native_threads(max_threads)
     rt = _range_tree_rows({**base, "threads": 1})
     print("range tree: " + ", ".join(f"{r['entries']}: {1e3 * r['ms']:.1f} us" for r in rt))
     paths = [write_csv(out / f"build_table1_{tag}.csv", table), write_csv(out / f"build_times_{tag}.csv", times),

@@ -19,13 +19,11 @@ def add_arguments(p):
 
 
 def rows_for(name, vol, tf) -> list[dict]:
-    from .. import _core
-    from ..index import classifier
-    bricks = _core.BrickSet(vol.data, classifier(vol, tf), None)
-    nonempty = int(bricks.total)
+    from ..index import cell_occupancy
+    nonempty, grids = cell_occupancy(vol, tf, EDGES)
     rows = []
     for edge in EDGES:
-        occ = _core.cell_occupied(bricks, edge)
+        occ = grids[edge]
         occupied = int(occ.sum())
         # Cells at the far faces may be cut short: count only the voxels inside the volume.
         ext = [np.minimum(edge, n - edge * np.arange(g)) for n, g in zip(vol.dims, occ.shape[::-1])]

@@ -16,9 +16,9 @@ def add_arguments(p):
 
 def rows_for(name, vol, tf, repeat: int) -> list[dict]:
     """``hyvol bench build``'s build / update_tf rows (median of ``repeat``) for one volume."""
-    from .. import _core
+    from ..index import native_threads
     from .build import _times
-    rows = _times({"threads": _core.omp_max_threads()}, name, vol, tf, repeat)
+    rows = _times({"threads": native_threads()}, name, vol, tf, repeat)
     for r in rows:
         r["tf"] = tf.name
         print(f"  {name:22s} {r['method']:10s} {r['case']:19s} {r['ms']:10.2f} ms", flush=True)

@@ -143,7 +143,8 @@ def _vdb_cases(path, repeat):
 
 _GEN_ONE = """
 import json, sys, time
-from hyvol import _core, generate, tf
+from hyvol import generate, tf
+from hyvol.index import native_threads
 
 def hwm():
     # VmHWM is this process image's own peak (ru_maxrss would include the parent's, from before exec).
@@ -160,7 +161,7 @@ peak = max(hwm())
 t0 = time.perf_counter()
 occ = tf.default_for(vol).nonempty_fraction(vol.data)
 print(json.dumps({"ms": ms, "peak": peak, "base": base, "bytes": vol.nbytes, "occupancy": occ,
-                  "classify_ms": (time.perf_counter() - t0) * 1e3, "threads": _core.omp_max_threads()}))
+                  "classify_ms": (time.perf_counter() - t0) * 1e3, "threads": native_threads()}))
 """
 
 

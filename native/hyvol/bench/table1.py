@@ -19,9 +19,9 @@ def add_arguments(p):
 
 def rows_for(name, vol, tf, shallow=("children", "paper")) -> list[dict]:
     """``hyvol bench build``'s Table 1 rows for one volume, plus the whole index's bytes."""
-    from .. import _core
+    from ..index import native_threads
     from .build import _table1
-    rows = _table1({"threads": _core.omp_max_threads()}, name, vol, tf, shallow)
+    rows = _table1({"threads": native_threads()}, name, vol, tf, shallow)
     for r in rows:
         r["bytes"] = int(vol.nbytes)
         r["node_bytes_over_volume"] = r["kb"] * 1024 / vol.nbytes

@@ -2,19 +2,10 @@
 from __future__ import annotations
 
 import contextlib
-import sys
 
 from .. import progress
+from ..progress import bar
 from ..errors import VolumeError
-
-
-def bar(**kw):
-    """A tqdm bar on stderr, shown only on a terminal (and where tqdm is installed)."""
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return None
-    return tqdm(file=sys.stderr, disable=None, leave=False, dynamic_ncols=True, **kw)
 
 
 @contextlib.contextmanager
