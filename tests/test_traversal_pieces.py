@@ -40,7 +40,7 @@ def test_ray_box_against_the_float64_slabs():
     check_box_hits(out.numpy(), o, d)
 
 
-@pytest.mark.parametrize("kind", ["persp", "axis", "axis-walls"])
+@pytest.mark.parametrize("kind", ["persp", "axis", "axis-walls", "tiny", "tiny-walls"])
 def test_the_cell_dda_steps_through_every_cell_a_ray_crosses(kind):
     check_cell_dda("cpu", kind)
 

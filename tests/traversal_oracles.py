@@ -104,13 +104,21 @@ def cells_crossed(o, d, t0, t1, dims):
 
 def check_cell_dda(backend: str, kind: str):
     """The ``grid`` method's ``steps`` counter on ``backend`` counts every cell each ray crosses
-    (``kind``: a perspective orbit, rays along +y between cell walls, or on them)."""
+    (``kind``: a perspective orbit; rays along +y between cell walls, or on them; the same with
+    x and z components of about 2e-33, "tiny" and "tiny-walls")."""
     vol = hyvol.generate.nbody(64, seed=5)
     tf = hyvol.tf.default_for(vol)
     dims = [-(-n // contract.CELL) for n in vol.dims]
     ext = np.asarray(vol.extent, np.float64)
     if kind == "persp":
         cam = Camera.orbit(vol, width=24, height=20, azimuth_deg=23, elevation_deg=31)
+    elif kind.startswith("tiny"):
+        # along +y with x and z components of about +-2e-33 (below the kernels' 1e-30, so
+        # taken as parallel): the eye at x = z = 0 keeps them exact; 9 pixels 16 or 14.2
+        # voxels apart put ray origins on cell walls ("tiny-walls") or between them, half
+        # of them outside the volume
+        height = 144.0 if kind == "tiny-walls" else 128.0
+        cam = Camera.orthographic((0.0, -50.0, 0.0), (1e-31, 0.0, -1e-31), (0, 0, 1), 9, 9, ortho_height=height)
     else:
         # along +y exactly: x and z components are +0 / -0; "axis-walls" puts pixel centres
         # on cell walls and the volume's faces (5 pixels 16 voxels apart: x, z = 0, 16, ..., 64),
