@@ -48,8 +48,8 @@ def _run(tmp_path, *argv):
     from hyvol.bench import peers
     p = argparse.ArgumentParser()
     peers.add_arguments(p)
-    args = p.parse_args([*map(str, argv), "--results", str(tmp_path / "out"), "--work", str(tmp_path / "work"),
-                         "--backend", "cpu", "--filters", "sw", "--res", "24", "--repeat", "1", "--no-plot"])
+    args = p.parse_args(["--results", str(tmp_path / "out"), "--work", str(tmp_path / "work"), "--backend", "cpu",
+                         "--filters", "sw", "--res", "24", "--repeat", "1", "--no-plot", *map(str, argv)])
     assert peers.run(args) == 0
     with open(next((tmp_path / "out").rglob("peers_*.csv")), newline="") as f:
         return list(csv.DictReader(f))
@@ -92,3 +92,17 @@ def test_without_the_peer_program_it_says_so(tmp_path):
     args = p.parse_args(["--nvdb", str(tmp_path / "missing"), "--results", str(tmp_path)])
     with pytest.raises(HyvolError, match="nvdb_dvr"):
         peers.run(args)
+
+
+def test_vtk_rows_beside_hyvols_with_every_pictures_psnr(tmp_path, data_dir):
+    pytest.importorskip("vtkmodules.vtkRenderingVolume")
+    rows = _run(tmp_path, "--peers", "vtk", "--datasets", "bonsai", "--data", data_dir, "--res", "32",
+                "--methods", "naive,hybrid-pc", "--reference-stride", "2")
+    mine = {r["renderer"]: r for r in rows}
+    assert set(mine) == {"vtk-fixedpoint", "hyvol-naive", "hyvol-hybrid-pc"}
+    for r in mine.values():
+        assert float(r["ms_median"]) > 0 and float(r["psnr_db"]) > 20, r
+    # hyvol's methods are one picture, so one PSNR; VTK's is its own integral, further off
+    assert mine["hyvol-naive"]["psnr_db"] == mine["hyvol-hybrid-pc"]["psnr_db"]
+    assert float(mine["vtk-fixedpoint"]["max_abs_diff_vs_naive"]) > 1e-3
+    assert float(mine["vtk-fixedpoint"]["vs_best_peer"]) == 1.0
