@@ -113,7 +113,8 @@ def _loading_beside_the_ui():
     5 ms switch interval, under 8 ms with 1 ms; and the collector ran a full pass over the
     heap in the middle of it (38 ms, more in Blender's larger heap). So for the block the
     interval is 1 ms and the collector waits; what the block made then joins the permanent
-    generation (``gc.freeze``), which later full passes skip instead of walking it again."""
+    generation (``gc.freeze``, undone at exit), which later full passes skip instead of walking
+    it again."""
     import gc
     was_enabled, interval = gc.isenabled(), sys.getswitchinterval()
     gc.disable()
@@ -123,6 +124,9 @@ def _loading_beside_the_ui():
     finally:
         sys.setswitchinterval(interval)
         gc.freeze()
+        # Handed back before the interpreter shuts down: a bpy 4.5 process whose heap stays
+        # frozen through its final collection hangs at exit.
+        atexit.register(gc.unfreeze)
         if was_enabled:
             gc.enable()
 
