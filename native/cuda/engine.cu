@@ -126,17 +126,10 @@ Engine::Engine() {
     check(cudaEventCreate(&b), "cudaEventCreate");
     start_ = a;
     stop_ = b;
-    for (auto &e : band_done_) {
-        cudaEvent_t d;
-        check(cudaEventCreateWithFlags(&d, cudaEventDisableTiming), "cudaEventCreate");
-        e = d;
-    }
-    // Blocking streams: they wait for the uploads, which run on the default stream.
-    cudaStream_t m, c;
+    // A blocking stream: it waits for the uploads, which run on the default stream.
+    cudaStream_t m;
     check(cudaStreamCreate(&m), "cudaStreamCreate");
-    check(cudaStreamCreate(&c), "cudaStreamCreate");
     march_stream_ = m;
-    copy_stream_ = c;
 }
 
 Engine::~Engine() {
@@ -146,9 +139,7 @@ Engine::~Engine() {
     cudaFree(out_);
     cudaEventDestroy(static_cast<cudaEvent_t>(start_));
     cudaEventDestroy(static_cast<cudaEvent_t>(stop_));
-    for (void *e : band_done_) cudaEventDestroy(static_cast<cudaEvent_t>(e));
     cudaStreamDestroy(static_cast<cudaStream_t>(march_stream_));
-    cudaStreamDestroy(static_cast<cudaStream_t>(copy_stream_));
 }
 
 void Engine::release_volume() {
@@ -383,45 +374,26 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     if (smem > 48 * 1024)
         check(cudaFuncSetAttribute(k, cudaFuncAttributeMaxDynamicSharedMemorySize, int(smem)),
               "cudaFuncSetAttribute(range tree in shared memory)");
-    // A large frame marches in bands of rows, and each band's copy to the host (page-locked,
-    // see HostFrames) runs on a second stream while the next band marches: the copy, 0.6 ms at
-    // 1920x1080, hides behind the kernel instead of following it. The bands' pixels are the
-    // frame's pixels (a ray depends only on its own pixel), so the image is the same.
-    const int bands = px >= kBandedPixels ? kCopyBands : 1;
-    const int rows = (f.height + bands - 1) / bands;
-    auto march = static_cast<cudaStream_t>(march_stream_), copy = static_cast<cudaStream_t>(copy_stream_);
+    // One launch for the whole frame, then one copy into the page-locked frame (HostFrames).
+    // Marching in four bands of rows, each band's copy overlapping the next band's march, saved
+    // 0.12-0.34 ms of a call but made the march itself 14-37 % slower, measured side by side
+    // (one H200; 2160^2 and 1920x1080; nbody 1024^3, bonsai, aneurism).
+    auto march = static_cast<cudaStream_t>(march_stream_);
     std::string what = std::string("march_kernel<") + kMethodNames[method] + (hw ? ", hw" : ", sw") +
                        (pool_ ? ", pool" : "") + ">";
     dim3 block(16, 8);
+    dim3 grid((f.width + block.x - 1) / block.x, (f.height + block.y - 1) / block.y);
     auto start = static_cast<cudaEvent_t>(start_), stop = static_cast<cudaEvent_t>(stop_);
     check(cudaEventRecord(start, march), "cudaEventRecord");
-    for (int b = 0; b < bands; ++b) {
-        const int y = b * rows, h = std::min(rows, f.height - y);
-        if (h <= 0) break;
-        const size_t off = size_t(y) * f.width, n = size_t(h) * f.width;
-        LaunchArgs B = A;
-        B.f.y0 = f.y0 + y;
-        B.f.height = h;
-        B.image = A.image + off;
-        if (count) {
-            B.samples = A.samples + off;
-            B.steps = A.steps + off;
-            B.nonempty = A.nonempty + off;
-        }
-        dim3 grid((f.width + block.x - 1) / block.x, (h + block.y - 1) / block.y);
-        k<<<grid, block, smem, march>>>(B);
-        check(cudaGetLastError(), what.c_str());
-        auto done = static_cast<cudaEvent_t>(band_done_[b]);
-        check(cudaEventRecord(done, march), "cudaEventRecord");
-        check(cudaStreamWaitEvent(copy, done, 0), "cudaStreamWaitEvent");
-        check(cudaMemcpyAsync(image + 4 * off, B.image, n * sizeof(float4), cudaMemcpyDeviceToHost, copy),
-              "cudaMemcpyAsync(image)");
-    }
+    k<<<grid, block, smem, march>>>(A);
+    check(cudaGetLastError(), what.c_str());
     check(cudaEventRecord(stop, march), "cudaEventRecord");
+    check(cudaMemcpyAsync(image, A.image, px * sizeof(float4), cudaMemcpyDeviceToHost, march),
+          "cudaMemcpyAsync(image)");
     check(cudaEventSynchronize(stop), what.c_str());
     float ms = 0.0f;
     check(cudaEventElapsedTime(&ms, start, stop), "cudaEventElapsedTime");
-    check(cudaStreamSynchronize(copy), "cudaMemcpyAsync(image)");
+    check(cudaStreamSynchronize(march), "cudaMemcpyAsync(image)");
     if (count) {
         check(cudaMemcpy(samples, A.samples, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(samples)");
         check(cudaMemcpy(steps, A.steps, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(steps)");

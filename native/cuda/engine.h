@@ -128,10 +128,7 @@ private:
     size_t voxel_bytes_ = 0, array_bytes_ = 0;
     size_t bytes_uploaded_ = 0;
     void *start_ = nullptr, *stop_ = nullptr;  // cudaEvent_t
-    static constexpr size_t kBandedPixels = size_t(1) << 20;  // frames this large copy band by band
-    static constexpr int kCopyBands = 4;
-    void *band_done_[kCopyBands] = {};         // cudaEvent_t: a band has marched
-    void *march_stream_ = nullptr, *copy_stream_ = nullptr;  // cudaStream_t
+    void *march_stream_ = nullptr;  // cudaStream_t
     std::shared_ptr<HostFrames> frames_ = std::make_shared<HostFrames>();
 };
 
