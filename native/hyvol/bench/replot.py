@@ -29,7 +29,7 @@ def read_rows(path) -> list[dict]:
 
 
 def replot(path: pathlib.Path) -> pathlib.Path | None:
-    from . import accuracy, auto, build, fig1, fig3, fig4, fig5, interactive, render, stability, table1
+    from . import accuracy, auto, build, fig1, fig3, fig4, fig5, interactive, peers, render, stability, table1
     from ._common import machine_fields
     png = path.with_suffix(".png")
     if path.suffix == ".npz":
@@ -56,6 +56,8 @@ def replot(path: pathlib.Path) -> pathlib.Path | None:
         fig5._plot(rows, png, fields, methods)
     elif suite == "fig4":
         fig4._plot(rows, png, fields)
+    elif suite == "peers":
+        peers._plot(rows, png, fields)
     elif suite == "build" and "case" in rows[0]:
         build._plot_times(rows, png)
     elif suite == "accuracy":
