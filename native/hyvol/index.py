@@ -98,11 +98,12 @@ def voxel_cell_mask(volume, tf) -> np.ndarray:
     return _core.voxel_cell_mask(volume.voxels, classifier(volume, tf)).view(bool)
 
 
-def cell_occupancy(volume, tf, edges=(contract.CELL,)) -> tuple[int, dict[int, np.ndarray]]:
+def cell_occupancy(volume, tf, edges=None) -> tuple[int, dict[int, np.ndarray]]:
     """How many voxel cells of ``volume`` are non-empty under ``tf``, and per cell edge in
-    ``edges`` the uint8 ``(gz, gy, gx)`` grid of cells that hold one (``hybrid-pc``'s grid at
-    the index's edge, 16). One classification serves every edge."""
+    ``edges`` (default: the index's, 16) the uint8 ``(gz, gy, gx)`` grid of cells that hold one
+    (``hybrid-pc``'s grid at the index's edge). One classification serves every edge."""
     volume, tf = _as_volume(volume), _as_tf(tf)
+    edges = (contract.CELL,) if edges is None else edges
     bricks = _core.BrickSet(volume.voxels, classifier(volume, tf), None)
     return int(bricks.total), {int(e): _core.cell_occupied(bricks, int(e)) for e in edges}
 
