@@ -1,5 +1,5 @@
-"""k-d trees: leaves disjoint, inside, tight and covering; the 8^3 and 10 % rules; the flat
-node array; front-to-back order for random eyes."""
+"""k-d trees: leaves disjoint, inside, tight (or grown to the 8^3 minimum) and covering; the
+8^3 and 10 % rules; the flat node array; front-to-back order for random eyes."""
 import numpy as np
 import pytest
 
@@ -38,6 +38,18 @@ def cases(data_dir):
     return res
 
 
+def tight_or_grown(mask, box, method):
+    """A node is its cells' tight box; a kd-deep node whose tight box held fewer than 8^3 cells
+    may instead be that box grown, on its short axes only, to at most 8 cells."""
+    tight = numpy_tight(mask, box)
+    if tight == list(box):
+        return True
+    if method != "kd-deep" or np.prod(np.subtract(tight[3:], tight[:3]), dtype=np.int64) >= 8 ** 3:
+        return False
+    return all(b0 <= t0 and t1 <= b1 and (b0 == t0 and b1 == t1 or b1 - b0 <= 8)
+               for b0, b1, t0, t1 in zip(box[:3], box[3:], tight[:3], tight[3:]))
+
+
 def check_leaves(ix, mask):
     leaves = ix.leaves
     assert leaves.dtype == np.int32 and leaves.ndim == 2 and leaves.shape[1] == 6
@@ -50,7 +62,7 @@ def check_leaves(ix, mask):
     assert paint.max() <= 1, "leaves overlap"
     assert not np.any(mask & (paint == 0)), "a non-empty voxel cell lies outside every leaf"
     for leaf in leaves:
-        assert numpy_tight(mask, leaf) == list(leaf), f"leaf {leaf} is not tight"
+        assert tight_or_grown(mask, leaf, ix.method), f"leaf {leaf} is not tight"
 
 
 def check_nodes(ix, mask, rng):
@@ -76,7 +88,7 @@ def check_nodes(ix, mask, rng):
     assert sorted(map(tuple, nodes[leaf_rows, :6])) == sorted(map(tuple, ix.leaves))
     inner = np.nonzero(nodes[:, 7] >= 0)[0]
     for i in rng.choice(inner, min(len(inner), 60), replace=False) if len(inner) else []:
-        assert numpy_tight(mask, nodes[i, :6]) == list(nodes[i, :6]), "inner node not tight"
+        assert tight_or_grown(mask, nodes[i, :6], ix.method), "inner node not tight"
 
 
 def test_leaves_and_nodes(cases):

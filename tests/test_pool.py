@@ -354,11 +354,20 @@ def random_boxes(rng, dims, k):
 
 
 def same_brickset(a, b, dims, rng):
+    """a from the dense array, b from the pool: the same answers; b keeps at most a's records."""
     assert list(a.dims) == list(b.dims)
-    for k in ("total", "bricks", "mixed_bricks", "full_bricks", "table_bytes"):
+    for k in ("total", "bricks", "mixed_bricks", "full_bricks"):
         assert getattr(a, k) == getattr(b, k), k
     assert list(a.bounds()) == list(b.bounds())
-    assert np.array_equal(a.key_ranges(), b.key_ranges())
+    assert a.records == a.bricks and b.records <= a.records
+    ids = b.record_ids()
+    assert np.all(np.diff(ids) > 0)
+    assert np.array_equal(a.key_ranges()[ids], b.key_ranges())
+    # A brick the pool keeps no record of read background alone (one key) in the dense pass.
+    others = np.setdiff1d(np.arange(a.bricks), ids)
+    rest = a.key_ranges()[others]
+    rest = rest[rest[:, 0] >= 0]
+    assert np.all(rest[:, 0] == rest[:, 1]) and len(np.unique(rest[:, 0])) <= 1
     for box in random_boxes(rng, dims, 150):
         assert a.count(box) == b.count(box), box
         assert list(a.tight(box)) == list(b.tight(box)), box
@@ -390,11 +399,11 @@ def test_index_from_pool_equals_dense(data_dir, scene):
         assert np.array_equal(_core.voxel_cell_mask(pool, cls), _core.voxel_cell_mask(vol.data, cls)), name
         if previous is not None and cls.same_keys(previous[0]):
             # key_ranges of an earlier pass skip bricks unread, in either source.
-            kr = previous[1].key_ranges()
-            same_brickset(_core.BrickSet(vol.data, cls, kr), _core.BrickSet(pool, cls, kr), vol.dims, rng)
-            same_brickset(dense, _core.BrickSet(pool, cls, kr), vol.dims, rng)
-        previous = (cls, sparse)
-    assert previous[1].total >= 0
+            kd, kp = previous[1].key_ranges(), previous[2].key_ranges()
+            same_brickset(_core.BrickSet(vol.data, cls, kd), _core.BrickSet(pool, cls, kp), vol.dims, rng)
+            same_brickset(dense, _core.BrickSet(pool, cls, kp), vol.dims, rng)
+        previous = (cls, dense, sparse)
+    assert previous[2].total >= 0
 
 
 def test_classifier_type_must_match_pool():

@@ -33,7 +33,10 @@ def test_a_stopped_native_brick_pass_raises_and_does_no_work(scene, storage):
     p.stop()
     with pytest.raises(_core.Cancelled):
         _core.BrickSet(src, index.classifier(vol, tf), None, progress=p)
-    assert p.done == 0 and p.total == 8 ** 3
+    # One unit per record: every brick of the dense box, the pool's bricks near stored voxels.
+    records = _core.BrickSet(src, index.classifier(vol, tf)).records
+    assert p.done == 0 and p.total == records
+    assert records == 8 ** 3 if storage == "dense" else records < 8 ** 3
     with pytest.raises(_core.Cancelled):
         _core.cell_minmax(src, 16, progress=_stopped())
 

@@ -289,10 +289,42 @@ def test_two_voxels_1e5_apart_render_from_a_few_megabytes():
         assert st["storage"] == "sparse" and st["resident_bytes"] + st["index_bytes"] < 100e6
 
 
-def test_two_voxels_1e5_apart_on_every_axis_are_refused_in_one_line():
+def test_two_voxels_1e5_apart_on_every_axis_render_from_a_few_megabytes():
+    """6251³ cells of 16³ do not fit: auto indexes the box with kd-deep, whose two 8³ leaves
+    hold the voxels and whose bricks are the pool's neighbours only; the picture is naive's."""
+    vol = _two_voxels((100_001, 100_001, 100_001))
+    tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
+    for end in (0.5, 100_000.5):   # each voxel from a corner's diagonal
+        eye = (end - 4.0 if end < 1 else end + 4.0,) * 3
+        cam = Camera.look_at(eye, (end,) * 3, (0, 0, 1), 12, 12, fovy_deg=20)
+        img, st, ca = hyvol.render(vol, tf, cam, method="auto", backend="cpu", counters=True)
+        assert st["method"] == "kd-deep" and st["leaves"] == 2
+        assert img[..., 3].max() > 0.1
+        assert st["storage"] == "sparse" and st["resident_bytes"] + st["index_bytes"] < 100e6
+        ref, _, cn = hyvol.render(vol, tf, cam, method="naive", backend="cpu", counters=True)
+        assert np.array_equal(img, ref) and np.array_equal(ca["nonempty"], cn["nonempty"])
+        assert ca["samples"].sum() * 100 < cn["samples"].sum()
+
+
+@pytest.mark.parametrize("method", ["grid", "hybrid-mm", "hybrid-pc"])
+def test_cell_methods_on_a_box_of_6251_cubed_cells_are_refused_in_one_line(method):
     vol = _two_voxels((100_001, 100_001, 100_001))
     assert vol.nbytes < 100e6
     tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
-    with pytest.raises(hyvol.HyvolError, match="6251x6251x6251 cells") as e:
-        hyvol.render(vol, tf, Camera.orbit(vol, width=8, height=8), backend="cpu")
+    with pytest.raises(hyvol.HyvolError, match="6251x6251x6251 cells.*kd-deep") as e:
+        hyvol.render(vol, tf, Camera.orbit(vol, width=8, height=8), method=method, backend="cpu")
     assert "\n" not in str(e.value)
+
+
+def test_far_bricks_keep_only_the_records_near_their_voxels():
+    vol = _two_voxels((100_001, 100_001, 100_001))
+    tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
+    bricks = _core.BrickSet(vol.pool, hyvol.index.classifier(vol, tf))
+    assert bricks.bricks == 3126 ** 3 and bricks.records == 9 and bricks.table_bytes < 1e6
+    assert bricks.total == 16 and list(bricks.bounds()) == [0] * 3 + [100_001] * 3
+    assert list(bricks.tight([0, 0, 0, 50_000, 100_001, 100_001])) == [0, 0, 0, 2, 2, 2]
+    assert bricks.count([99_000, 0, 0, 100_001, 100_001, 100_001]) == 8
+    # A TF that shows the background would need every brick of the box: refused in one line.
+    shown = hyvol.tf.from_points([[0, 0.1, 0.1, 0.1, 0.5], [255, 1, 1, 1, 1]], (0.0, 255.0))
+    with pytest.raises(hyvol.HyvolError, match="bricks of 32\\^3 voxels.*background visible"):
+        hyvol.build(vol, shown, "kd-deep")

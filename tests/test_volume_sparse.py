@@ -67,7 +67,7 @@ def test_a_vdb_loads_sparse_brick_by_brick(data_dir):
     assert hyvol.load(data_dir / "smoke.vdb").storage == "dense"        # auto: dense where it fits
 
 
-def test_a_vdb_past_the_budget_loads_sparse_and_its_index_is_refused_in_one_line(tmp_path, ov):
+def test_a_vdb_past_the_budget_loads_sparse_and_renders_with_kd_deep(tmp_path, ov):
     g = ov.FloatGrid()
     g.name = "density"
     g.getAccessor().setValueOn((0, 0, 0), 1.0)
@@ -76,10 +76,23 @@ def test_a_vdb_past_the_budget_loads_sparse_and_its_index_is_refused_in_one_line
     with limits.overridden(max_host_bytes=256 << 20):
         vol = hyvol.load(tmp_path / "apart.vdb")          # auto: the dense box is far past the budget
         assert vol.storage == "sparse" and vol.dims == (100001,) * 3 and vol.nbytes < 100 << 20
-        with pytest.raises(BudgetError, match="the index of apart:density spans 6251x6251x6251 cells"):
-            hyvol.build(vol, hyvol.tf.default_for(vol), "hybrid-pc")
+        tf = hyvol.tf.default_for(vol)
+        with pytest.raises(BudgetError, match="the hybrid-pc index of apart:density spans 6251x6251x6251 cells.*"
+                                              "kd-deep indexes it"):
+            hyvol.build(vol, tf, "hybrid-pc")
+        cam = hyvol.Camera.look_at((100_004.0,) * 3, (100_000.5,) * 3, (0, 0, 1), 8, 8, fovy_deg=20)
+        img, st, _ = hyvol.render(vol, tf, cam, method="auto", backend="cpu")
+        assert st["method"] == "kd-deep" and img[..., 3].max() > 0.1
     rc, out, err = run_cli("info", tmp_path / "apart.vdb", "--max-memory", "256M")
     assert rc == 0 and "storage     sparse" in out, err
+    cam.save(tmp_path / "cam.json")
+    rc, out, err = run_cli("render", tmp_path / "apart.vdb", "--max-memory", "256M", "--camera", tmp_path / "cam.json",
+                           "--backend", "cpu", "--out", tmp_path / "apart.npy")
+    assert rc != 0 and "kd-deep" in err and len(err.strip().splitlines()) == 1
+    rc, out, err = run_cli("render", tmp_path / "apart.vdb", "--max-memory", "256M", "--camera", tmp_path / "cam.json",
+                           "--backend", "cpu", "--method", "auto", "--out", tmp_path / "apart.npy")
+    assert rc == 0, err
+    assert np.abs(np.load(tmp_path / "apart.npy") - img).max() <= 1e-6
 
 
 def test_storage_is_a_load_and_cli_option(data_dir, tmp_path):

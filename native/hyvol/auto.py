@@ -155,10 +155,15 @@ def _edits(edits_per_frame) -> float:
 
 
 def choose_with_probe(volume, tf, camera=None, edits_per_frame: float = 0.0, backend=None, step: float = 1.0):
-    """``(method, probe index, predicted costs)``; the probe is a ``hybrid-pc`` index."""
-    from .index import build
+    """``(method, probe index, predicted costs)``; the probe is a ``hybrid-pc`` index.
+
+    A box whose cells do not fit the budget (a few voxels far apart) has no probe: ``kd-deep``,
+    whose leaves hug the voxels, is the one structure that indexes it (costs empty)."""
+    from .index import build, cells_fit
     e = _edits(edits_per_frame)
     backend = _backend(backend)
+    if not cells_fit(volume):
+        return "kd-deep", None, {}
     probe = build(volume, tf, "hybrid-pc")
     # With edits, time one on the probe itself (a few ms to a few hundred at 2048^3): the
     # update is what an edited workload pays on top of its frames.
@@ -188,4 +193,4 @@ def build_auto(volume, tf, kd=None, camera=None, edits_per_frame: float = 0.0, b
     method, probe, _ = choose_with_probe(volume, tf, camera, edits_per_frame, backend)
     if method == "hybrid-pc" and kd is None:
         return probe
-    return build(probe.volume, tf, method, kd=kd)
+    return build(probe.volume if probe is not None else volume, tf, method, kd=kd)

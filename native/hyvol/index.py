@@ -163,16 +163,42 @@ def _ms(t0: float) -> float:
 #: Host bytes per 16³ cell and per 32³ SVT brick that an index holds whatever the volume's
 #: storage (min-max and occupancy cells; a brick's counts and keys), for the budget check.
 CELL_BYTES, BRICK_BYTES = 10, 64
+#: The methods that keep arrays over every 16³ cell of the box.
+CELL_METHODS = ("grid", "hybrid-mm", "hybrid-pc")
 
 
-def _check_index_budget(volume) -> None:
-    """Refuse an index whose per-cell structures would not fit (a sparse volume's box may be
-    far larger than its voxels: two voxels 10^5 apart span 6250³ cells)."""
+def _cells(volume) -> list[int]:
+    return [-(-n // contract.CELL) for n in volume.dims]
+
+
+def cells_fit(volume) -> bool:
+    """Whether the per-cell arrays of ``volume``'s box fit the host budget. A sparse volume's
+    box may be far larger than its voxels: two voxels 10^5 apart span 6251³ cells, which only
+    the k-d methods index (they keep no cells, and from a pool no bricks far from its voxels)."""
+    from .limits import box_fits
+    return box_fits(_cells(_as_volume(volume)), CELL_BYTES)
+
+
+def _check_index_budget(volume, method) -> None:
+    """Refuse, in one line, a cell method whose arrays over the box would not fit."""
+    if method not in CELL_METHODS:
+        return
     from .limits import check_box
-    cells = [-(-n // contract.CELL) for n in volume.dims]
-    bricks = [-(-n // 32) for n in volume.dims]
-    check_box(f"the index of {volume.name or 'the volume'}", cells,
-              CELL_BYTES + BRICK_BYTES * math.prod(bricks) // max(1, math.prod(cells)), unit="cells of 16^3 voxels")
+    check_box(f"the {method} index of {volume.name or 'the volume'}", _cells(volume), CELL_BYTES,
+              unit="cells of 16^3 voxels", hint="kd-deep indexes it without cells, and method auto picks it")
+
+
+def _check_brick_budget(volume, cls) -> None:
+    """The SVT bricks are kept for the whole box unless the volume is a pool whose background is
+    empty under the TF (then only those near its stored bricks are, native/src/svt.h)."""
+    pool = volume.pool
+    if pool is not None and not cls.range_nonempty(np.array([float(pool.background)]),
+                                                   np.array([float(pool.background)]))[0]:
+        return
+    from .limits import check_box
+    check_box(f"the index of {volume.name or 'the volume'}", [-(-n // 32) for n in volume.dims], BRICK_BYTES,
+              unit="bricks of 32^3 voxels",
+              hint="the TF makes the background visible: give it zero opacity there" if pool is not None else "")
 
 
 class Index:
@@ -185,7 +211,7 @@ class Index:
         self.volume = _as_volume(volume)
         self.kd = kd or KdOptions()
         self.tf = _as_tf(tf)
-        _check_index_budget(self.volume)
+        _check_index_budget(self.volume, self.method)
         self.leaves = np.zeros((0, 6), dtype=np.int32)
         self.nodes = np.zeros((0, 8), dtype=np.int32)
         self.cell_minmax = None
@@ -233,6 +259,7 @@ class Index:
         # the last pass, they let a TF change skip every brick it leaves empty without reading
         # its voxels. A float TF whose range moved maps values to other keys: read them again.
         key_ranges = self._key_ranges if self._classifier is not None and cls.same_keys(self._classifier) else None
+        _check_brick_budget(self.volume, cls)
         self._classifier = cls
         task = progress.current()
         with task.span(0.0, 0.9, "classifying bricks"):

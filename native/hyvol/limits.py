@@ -97,15 +97,21 @@ def parse_bytes(text: str) -> int:
     return int(value)
 
 
-def check_box(what: str, dims, itemsize: int, unit: str = "voxels") -> None:
+def box_fits(dims, itemsize: int) -> bool:
+    """Whether a dense box of ``dims`` items of ``itemsize`` bytes fits the host budget."""
+    return int(np.prod([int(d) for d in dims], dtype=object)) * int(itemsize) <= budget.host_bytes()
+
+
+def check_box(what: str, dims, itemsize: int, unit: str = "voxels", hint: str = "") -> None:
     """Refuse a dense box of ``dims`` voxels (or other ``unit``) of ``itemsize`` bytes past the
-    host budget; ``what`` names it ("VDB grid 'density' of smoke.vdb")."""
+    host budget; ``what`` names it ("VDB grid 'density' of smoke.vdb"), ``hint`` what else serves."""
     need = int(np.prod([int(d) for d in dims], dtype=object)) * int(itemsize)
     have = budget.host_bytes()
     if need > have:
         raise BudgetError(f"{what} spans {'x'.join(str(int(d)) for d in dims)} {unit}: as a dense box it needs "
                           f"{need / 2**30:.3g} GiB, more than the budget of {have / 2**30:.3g} GiB "
-                          "(raise it with --max-memory or hyvol.limits.budget.max_host_bytes)")
+                          f"({hint + '; or ' if hint else ''}raise it with --max-memory or "
+                          "hyvol.limits.budget.max_host_bytes)")
 
 
 def check_frame(fp, counters: bool) -> None:

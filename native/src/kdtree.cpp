@@ -58,19 +58,43 @@ std::vector<Sweep> plan(const std::vector<Box> &boxes, const KdParams &p, size_t
     return out;
 }
 
+// A child's tight box smaller than the leaf minimum grows about its centre to a cube of the
+// minimum's edge, kept inside its half of the node (so the children stay apart): a lone voxel
+// far from the rest becomes one small leaf, not a reason to keep the node whole.
+Box grown(Box b, const Box &half, int64_t min_volume) {
+    if (b.volume() >= min_volume) return b;
+    int e = 1;
+    while (int64_t(e) * e * e < min_volume) ++e;
+    for (int a = 0; a < 3; ++a) {
+        const int need = e - b.extent(a);
+        if (need <= 0) continue;
+        b.lo[a] -= need / 2;
+        b.hi[a] += need - need / 2;
+        const int shift = std::max(0, half.lo[a] - b.lo[a]) - std::max(0, b.hi[a] - half.hi[a]);
+        b.lo[a] = std::max(half.lo[a], b.lo[a] + shift);
+        b.hi[a] = std::min(half.hi[a], b.hi[a] + shift);
+    }
+    return b;
+}
+
 // Prefix and suffix unions of one sweep's slab boxes give both tight boxes of every plane in
 // O(slabs). Only a plane that lowers the cost below the node's own volume counts; ties keep
 // the lower axis and, within an axis, the lower plane.
-void best_plane(const Sweep &s, const std::vector<Box> &slab, int64_t min_volume, Split &best) {
+// grow_to: the leaf minimum (kd-deep's 8^3); min_volume: no child below it (that, or the
+// shallow tree's share of the root).
+void best_plane(const Sweep &s, const Box &node, const std::vector<Box> &slab, int64_t grow_to, int64_t min_volume,
+                Split &best) {
     const int m = int(s.bounds.size()) - 1;
     std::vector<Box> prefix(m);
     Box run = Box::empty();
     for (int i = 0; i < m; ++i) { run.unite(slab[s.first + i]); prefix[i] = run; }
-    Box right = Box::empty();
+    Box right0 = Box::empty();
     for (int j = m - 1; j >= 1; --j) {
-        right.unite(slab[s.first + j]);
-        const Box &left = prefix[j - 1];
-        if (left.is_empty() || right.is_empty()) continue;
+        right0.unite(slab[s.first + j]);
+        if (prefix[j - 1].is_empty() || right0.is_empty()) continue;
+        Box lhalf = node, rhalf = node;
+        lhalf.hi[s.axis] = rhalf.lo[s.axis] = s.bounds[j];
+        const Box left = grown(prefix[j - 1], lhalf, grow_to), right = grown(right0, rhalf, grow_to);
         const int64_t vl = left.volume(), vr = right.volume();
         if (vl < min_volume || vr < min_volume) continue;
         if (vl + vr < best.cost || (vl + vr == best.cost && best.axis == s.axis)) {
@@ -125,7 +149,7 @@ KdTree build_kdtree(const BrickSet &bs, const KdParams &p) {
         std::vector<Split> splits(frontier.size());
         for (size_t i = 0; i < frontier.size(); ++i) splits[i].cost = boxes[i].volume();
         for (const auto &s : sweeps)
-            if (boxes[s.node].volume() >= min_split) best_plane(s, slab, min_volume, splits[s.node]);
+            if (boxes[s.node].volume() >= min_split) best_plane(s, boxes[s.node], slab, p.min_child_volume, min_volume, splits[s.node]);
         std::vector<int> next;
         for (size_t i = 0; i < frontier.size(); ++i) {
             if (splits[i].axis < 0) continue;

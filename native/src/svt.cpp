@@ -11,6 +11,8 @@
 #include <cstring>
 #include <limits>
 #include <mutex>
+#include <stdexcept>
+#include <string>
 #include <omp.h>
 
 namespace nb = nanobind;
@@ -77,6 +79,8 @@ struct DenseSource {
     int n_[3];
     const int *n() const { return n_; }
     T background() const { return T(); }
+    // A dense volume keeps every brick as a record.
+    bool sparse_records(const int[3], std::vector<int64_t> &) const { return false; }
     bool load(const int[3], Window &) const { return true; }
     template <class F>
     void rows(const int b[3], const Window &, F &&f) const {
@@ -109,6 +113,27 @@ struct PoolSource {
     PoolWindows<T> pool;
     const int *n() const { return pool.table.n; }
     T background() const { return pool.background; }
+    // The SVT bricks whose apron (voxels 32 B - 1 .. 32 B + 32) meets a stored 8^3 brick b
+    // (voxels 8 b .. 8 b + 7): B from ceil(b / 4) - 1 to (b + 1) / 4 on each axis. Ascending ids.
+    bool sparse_records(const int bd[3], std::vector<int64_t> &ids) const {
+        static_assert(C == 4 * kPoolBrick, "an SVT brick spans four pool bricks per axis");
+        const std::vector<int32_t> &pc = pool.table.coords;
+        ids.clear();
+        ids.reserve(pc.size() / 3 * 8);
+        for (size_t s = 0; s + 2 < pc.size(); s += 3) {
+            int lo[3], hi[3];
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = std::max(0, (pc[s + a] + 3) / 4 - 1);
+                hi[a] = std::min(bd[a] - 1, (pc[s + a] + 1) / 4);
+            }
+            for (int z = lo[2]; z <= hi[2]; ++z)
+                for (int y = lo[1]; y <= hi[1]; ++y)
+                    for (int x = lo[0]; x <= hi[0]; ++x) ids.push_back((int64_t(z) * bd[1] + y) * bd[0] + x);
+        }
+        std::sort(ids.begin(), ids.end());
+        ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+        return true;
+    }
     bool load(const int b[3], Window &w) const {
         const int lo[3] = {b[0] * C - 1, b[1] * C - 1, b[2] * C - 1}, size[3] = {A, A, A};
         return pool.gather(lo, size, w.scratch, w.v.data());
@@ -355,14 +380,22 @@ void build_svt(const uint32_t *m, uint16_t *s) {
     }
 }
 
-// Runs f(brick index, brick coords, count, occ, tight) over every brick in parallel, with the
-// key function that suits the voxel type.
+// Calls f(key function, key tag) with the key function that suits the voxel type T.
+template <class T, class F>
+void with_key(const Classifier &c, F &&f) {
+    if constexpr (std::is_same_v<T, uint8_t>) f([](uint8_t v) { return v; }, uint8_t());
+    else if constexpr (std::is_same_v<T, uint16_t>) f([](uint16_t v) { return v; }, uint16_t());
+    else if constexpr (std::is_same_v<T, int16_t>) f([](int16_t v) { return uint16_t(int(v) + 32768); }, uint16_t());
+    else f([&c](T v) { return uint16_t(c.float_key(v)); }, uint16_t());
+}
+
+// Runs f(record, brick coords, count, occ, tight) over the records in parallel: record i is
+// brick ids[i], or brick i where ids is null.
 template <class Src, class F>
-void for_each_brick(const Src &src, const Classifier &c, const int bd[3], int32_t *ranges, F &&f,
-                    Progress *progress = nullptr) {
+void for_each_brick(const Src &src, const Classifier &c, const int bd[3], const int64_t *ids, int records,
+                    int32_t *ranges, F &&f, Progress *progress = nullptr) {
     using T = typename Src::Value;
-    const int nb_ = bd[0] * bd[1] * bd[2];
-    begin(progress, nb_);
+    begin(progress, records);
     auto run = [&](auto keyf, auto ktag) {
         using K = decltype(ktag);
 #pragma omp parallel
@@ -371,9 +404,10 @@ void for_each_brick(const Src &src, const Classifier &c, const int bd[3], int32_
             typename Src::Window win;
             std::vector<uint8_t> occ(C * C * C);
 #pragma omp for schedule(dynamic, 4)
-            for (int i = 0; i < nb_; ++i) {
+            for (int i = 0; i < records; ++i) {
                 if (!keep_going(progress)) continue;   // an OpenMP loop cannot break: the rest is skipped
-                int b[3] = {i % bd[0], (i / bd[0]) % bd[1], i / (bd[0] * bd[1])};
+                const int64_t id = ids ? ids[i] : int64_t(i);
+                int b[3] = {int(id % bd[0]), int((id / bd[0]) % bd[1]), int(id / (int64_t(bd[0]) * bd[1]))};
                 auto t0 = Clock::now();
                 Box tight;
                 int64_t count = classify_brick(src, win, b, keyf, c, s, occ.data(), tight, ranges + 2 * i);
@@ -382,10 +416,7 @@ void for_each_brick(const Src &src, const Classifier &c, const int bd[3], int32_
             }
         }
     };
-    if constexpr (std::is_same_v<T, uint8_t>) run([](uint8_t v) { return v; }, uint8_t());
-    else if constexpr (std::is_same_v<T, uint16_t>) run([](uint16_t v) { return v; }, uint16_t());
-    else if constexpr (std::is_same_v<T, int16_t>) run([](int16_t v) { return uint16_t(int(v) + 32768); }, uint16_t());
-    else run([&c](T v) { return uint16_t(c.float_key(v)); }, uint16_t());
+    with_key<T>(c, run);
 }
 
 template <class F>
@@ -405,21 +436,36 @@ void with_source(const BrickPool &pool, F &&f) {
 
 template <class Src>
 void BrickSet::build(const Src &src, const Classifier &c, std::vector<int32_t> key_ranges, Progress *progress) {
+    using T = typename Src::Value;
     for (int a = 0; a < 3; ++a) { n_[a] = src.n()[a]; bd_[a] = (n_[a] + C - 1) / C; }
-    const int nb_ = bd_[0] * bd_[1] * bd_[2];
-    if (key_ranges.size() == size_t(2 * nb_)) key_ranges_ = std::move(key_ranges);
-    else key_ranges_.assign(2 * size_t(nb_), -1);
-    state_.assign(nb_, kEmpty);
-    tight_.assign(nb_, Box::empty());
-    svt_.resize(nb_);
-    slices_.resize(nb_);
-    rows_.resize(nb_);
-    std::vector<int64_t> counts(nb_, 0);
+    nb_ = int64_t(bd_[0]) * bd_[1] * bd_[2];
+    // Only the bricks near stored ones can hold a non-empty cell when the background is empty.
+    bool bg_visible = false;
+    with_key<T>(c, [&](auto keyf, auto) { const int k = int(keyf(src.background())); bg_visible = c.range_nonempty(k, k); });
+    sparse_ = !bg_visible && src.sparse_records(bd_, ids_);
+    if (!sparse_) {
+        ids_.clear();
+        if (nb_ > int64_t(std::numeric_limits<int32_t>::max()))
+            throw std::length_error("the volume's box spans " + std::to_string(nb_) + " bricks of 32^3, too many to index");
+    }
+    const int nr = sparse_ ? int(ids_.size()) : int(nb_);
+    if (sparse_ && nb_ <= kWhereBricks) {
+        where_.assign(size_t(nb_), -1);
+        for (int r = 0; r < nr; ++r) where_[size_t(ids_[r])] = r;
+    }
+    if (key_ranges.size() == 2 * size_t(nr)) key_ranges_ = std::move(key_ranges);
+    else key_ranges_.assign(2 * size_t(nr), -1);
+    state_.assign(nr, kEmpty);
+    tight_.assign(nr, Box::empty());
+    svt_.resize(nr);
+    slices_.resize(nr);
+    rows_.resize(nr);
+    std::vector<int64_t> counts(nr, 0);
     const int threads = omp_get_max_threads();
     std::vector<double> t_class(threads, 0.0), t_svt(threads, 0.0);
     auto t0 = Clock::now();
     if (!c.all_empty()) {
-        for_each_brick(src, c, bd_, key_ranges_.data(), [&](int i, const int b[3], int64_t count, const uint8_t *occ,
+        for_each_brick(src, c, bd_, sparse_ ? ids_.data() : nullptr, nr, key_ranges_.data(), [&](int i, const int b[3], int64_t count, const uint8_t *occ,
                                                             const Box &tight, double ms) {
             const int tid = omp_get_thread_num();
             t_class[tid] += ms;
@@ -472,8 +518,9 @@ BuildTimes BrickSet::mask_of(const Src &src, const Classifier &c, uint8_t *out) 
     for (int a = 0; a < 3; ++a) bd[a] = (n[a] + C - 1) / C;
     auto t0 = Clock::now();
     const size_t nx = n[0], ny = n[1];
-    std::vector<int32_t> ranges(2 * size_t(bd[0]) * bd[1] * bd[2], -1);
-    for_each_brick(src, c, bd, ranges.data(), [&](int, const int b[3], int64_t count, const uint8_t *occ, const Box &,
+    const int nb = bd[0] * bd[1] * bd[2];   // the mask is dense: its caller sized nz*ny*nx bytes
+    std::vector<int32_t> ranges(2 * size_t(nb), -1);
+    for_each_brick(src, c, bd, nullptr, nb, ranges.data(), [&](int, const int b[3], int64_t count, const uint8_t *occ, const Box &,
                                                   double) {
         if (count == 0) return;
         for (int z = 0; z < C && b[2] * C + z < n[2]; ++z)
@@ -507,7 +554,8 @@ Box BrickSet::bounds() const {
 }
 
 size_t BrickSet::table_bytes() const {
-    size_t bytes = state_.size() * (sizeof(uint8_t) + sizeof(Box) + sizeof(void *));
+    size_t bytes = state_.size() * (sizeof(uint8_t) + sizeof(Box) + 3 * sizeof(void *) + 2 * sizeof(int32_t)) +
+                   ids_.size() * sizeof(int64_t) + where_.size() * sizeof(int32_t);
     for (const auto &s : svt_)
         if (s) bytes += sizeof(uint16_t) * C * C * C + sizeof(SliceBox) * 3 * C + sizeof(uint32_t) * C * C;
     return bytes;
@@ -515,6 +563,53 @@ size_t BrickSet::table_bytes() const {
 
 int BrickSet::mixed_bricks() const { return int(std::count(state_.begin(), state_.end(), uint8_t(kMixed))); }
 int BrickSet::full_bricks() const { return int(std::count(state_.begin(), state_.end(), uint8_t(kFull))); }
+
+std::vector<int64_t> BrickSet::record_ids() const {
+    if (sparse_) return ids_;
+    std::vector<int64_t> ids(static_cast<size_t>(nb_));
+    for (int64_t i = 0; i < nb_; ++i) ids[size_t(i)] = i;
+    return ids;
+}
+
+int BrickSet::record_of(int bx, int by, int bz) const {
+    const int64_t id = brick_id(bx, by, bz);
+    if (!sparse_) return int(id);
+    if (!where_.empty()) return where_[size_t(id)];
+    auto it = std::lower_bound(ids_.begin(), ids_.end(), id);
+    return it != ids_.end() && *it == id ? int(it - ids_.begin()) : -1;
+}
+
+void BrickSet::origin(int r, int o[3]) const {
+    const int64_t id = sparse_ ? ids_[size_t(r)] : int64_t(r);
+    o[0] = int(id % bd_[0]) * C;
+    o[1] = int((id / bd_[0]) % bd_[1]) * C;
+    o[2] = int(id / (int64_t(bd_[0]) * bd_[1])) * C;
+}
+
+template <class F>
+void BrickSet::for_each_overlap(const Box &q, F &&f) const {
+    int b0[3], b1[3];
+    for (int a = 0; a < 3; ++a) { b0[a] = q.lo[a] / C; b1[a] = (q.hi[a] - 1) / C; }
+    const int64_t span = int64_t(b1[0] - b0[0] + 1) * (b1[1] - b0[1] + 1) * (b1[2] - b0[2] + 1);
+    if (sparse_ && span > int64_t(ids_.size())) {
+        // A box wider than the records: visit the records (ascending ids keep the dense order).
+        for (int r = 0; r < int(ids_.size()); ++r) {
+            int o[3];
+            origin(r, o);
+            const int b[3] = {o[0] / C, o[1] / C, o[2] / C};
+            if (b[0] < b0[0] || b[0] > b1[0] || b[1] < b0[1] || b[1] > b1[1] || b[2] < b0[2] || b[2] > b1[2]) continue;
+            f(r, b);
+        }
+        return;
+    }
+    for (int bz = b0[2]; bz <= b1[2]; ++bz)
+        for (int by = b0[1]; by <= b1[1]; ++by)
+            for (int bx = b0[0]; bx <= b1[0]; ++bx) {
+                const int r = record_of(bx, by, bz);
+                const int b[3] = {bx, by, bz};
+                if (r >= 0) f(r, b);
+            }
+}
 
 int64_t BrickSet::count_in_brick(int b, const int lo[3], const int hi[3]) const {
     const uint16_t *s = svt_[b].get();
@@ -527,7 +622,8 @@ int64_t BrickSet::count_in_brick(int b, const int lo[3], const int hi[3]) const 
 }
 
 Box BrickSet::tight_from_slices(int b, const Box &r, int a) const {
-    const int o[3] = {(b % bd_[0]) * C, ((b / bd_[0]) % bd_[1]) * C, (b / (bd_[0] * bd_[1])) * C};
+    int o[3];
+    origin(b, o);
     const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;  // the other two axes, ascending
     const SliceBox *sl = slices_[b].get() + a * C;
     Box out = Box::empty();
@@ -544,7 +640,8 @@ Box BrickSet::tight_from_slices(int b, const Box &r, int a) const {
 }
 
 Box BrickSet::tight_from_rows(int b, const Box &r) const {
-    const int o[3] = {(b % bd_[0]) * C, ((b / bd_[0]) % bd_[1]) * C, (b / (bd_[0] * bd_[1])) * C};
+    int o[3];
+    origin(b, o);
     const int x0 = r.lo[0] - o[0], x1 = r.hi[0] - o[0];
     const uint32_t xm = (x1 - x0 == 32 ? 0xffffffffu : ((1u << (x1 - x0)) - 1u)) << x0;
     const uint32_t *m = rows_[b].get();
@@ -567,7 +664,8 @@ Box BrickSet::tight_from_rows(int b, const Box &r) const {
 }
 
 Box BrickSet::tight_in_brick(int b, const Box &r) const {
-    const int o[3] = {(b % bd_[0]) * C, ((b / bd_[0]) % bd_[1]) * C, (b / (bd_[0] * bd_[1])) * C};
+    int o[3];
+    origin(b, o);
     int lo[3], hi[3];
     for (int a = 0; a < 3; ++a) { lo[a] = r.lo[a] - o[a]; hi[a] = r.hi[a] - o[a]; }
     if (count_in_brick(b, lo, hi) == 0) return Box::empty();
@@ -597,10 +695,6 @@ Box BrickSet::tight_in_brick(int b, const Box &r) const {
 }
 
 namespace {
-// Brick index ranges a (clipped, non-empty) box overlaps.
-inline void brick_range(const Box &q, int b0[3], int b1[3]) {
-    for (int a = 0; a < 3; ++a) { b0[a] = q.lo[a] / C; b1[a] = (q.hi[a] - 1) / C; }
-}
 inline bool same(const Box &a, const Box &b) {
     for (int i = 0; i < 3; ++i)
         if (a.lo[i] != b.lo[i] || a.hi[i] != b.hi[i]) return false;
@@ -613,21 +707,15 @@ int64_t BrickSet::count(const Box &q0) const {
     for (int a = 0; a < 3; ++a) vol.hi[a] = n_[a];
     Box q = q0.intersect(vol);
     if (q.is_empty()) return 0;
-    int b0[3], b1[3];
-    brick_range(q, b0, b1);
     int64_t total = 0;
-    for (int bz = b0[2]; bz <= b1[2]; ++bz)
-        for (int by = b0[1]; by <= b1[1]; ++by)
-            for (int bx = b0[0]; bx <= b1[0]; ++bx) {
-                int b = brick_index(bx, by, bz);
-                Box r = q.intersect(tight_[b]);
-                if (r.is_empty()) continue;
-                if (state_[b] == kFull) { total += r.volume(); continue; }
-                const int o[3] = {bx * C, by * C, bz * C};
-                int lo[3], hi[3];
-                for (int a = 0; a < 3; ++a) { lo[a] = r.lo[a] - o[a]; hi[a] = r.hi[a] - o[a]; }
-                total += count_in_brick(b, lo, hi);
-            }
+    for_each_overlap(q, [&](int b, const int bc[3]) {
+        Box r = q.intersect(tight_[b]);
+        if (r.is_empty()) return;
+        if (state_[b] == kFull) { total += r.volume(); return; }
+        int lo[3], hi[3];
+        for (int a = 0; a < 3; ++a) { lo[a] = r.lo[a] - bc[a] * C; hi[a] = r.hi[a] - bc[a] * C; }
+        total += count_in_brick(b, lo, hi);
+    });
     return total;
 }
 
@@ -636,25 +724,20 @@ Box BrickSet::tight(const Box &q0) const {
     for (int a = 0; a < 3; ++a) vol.hi[a] = n_[a];
     Box q = q0.intersect(vol), out = Box::empty();
     if (q.is_empty()) return out;
-    int b0[3], b1[3];
-    brick_range(q, b0, b1);
-    for (int bz = b0[2]; bz <= b1[2]; ++bz)
-        for (int by = b0[1]; by <= b1[1]; ++by)
-            for (int bx = b0[0]; bx <= b1[0]; ++bx) {
-                int b = brick_index(bx, by, bz);
-                Box r = q.intersect(tight_[b]);
-                if (r.is_empty()) continue;
-                // A full brick's cells are all non-empty, and a box holding the brick's whole
-                // tight box needs no search.
-                if (state_[b] == kFull || same(r, tight_[b])) { out.unite(r); continue; }
-                const Box &t = tight_[b];
-                int cut = -1, cuts = 0;
-                for (int a = 0; a < 3; ++a)
-                    if (r.lo[a] != t.lo[a] || r.hi[a] != t.hi[a]) { cut = a; ++cuts; }
-                if (cuts == 1) out.unite(tight_from_slices(b, r, cut));
-                else if (r.extent(1) * r.extent(2) <= kRowScan) out.unite(tight_from_rows(b, r));
-                else out.unite(tight_in_brick(b, r));
-            }
+    for_each_overlap(q, [&](int b, const int *) {
+        Box r = q.intersect(tight_[b]);
+        if (r.is_empty()) return;
+        // A full brick's cells are all non-empty, and a box holding the brick's whole
+        // tight box needs no search.
+        if (state_[b] == kFull || same(r, tight_[b])) { out.unite(r); return; }
+        const Box &t = tight_[b];
+        int cut = -1, cuts = 0;
+        for (int a = 0; a < 3; ++a)
+            if (r.lo[a] != t.lo[a] || r.hi[a] != t.hi[a]) { cut = a; ++cuts; }
+        if (cuts == 1) out.unite(tight_from_slices(b, r, cut));
+        else if (r.extent(1) * r.extent(2) <= kRowScan) out.unite(tight_from_rows(b, r));
+        else out.unite(tight_in_brick(b, r));
+    });
     return out;
 }
 
@@ -706,10 +789,16 @@ void export_svt(nb::module_ &m) {
                          size_t k = r.size() / 2;
                          return to_numpy(std::move(r), {k, 2});
                      },
-                     "int32 (bricks, 2): min and max value key over each brick's apron (-1: not read)")
+                     "int32 (records, 2): min and max value key over each record's apron (-1: not read)")
         .def_prop_ro("dims", [](const BrickSet &b) { return std::array<int, 3>{b.dims()[0], b.dims()[1], b.dims()[2]}; })
         .def_prop_ro("total", &BrickSet::total, "non-empty voxel cells")
-        .def_prop_ro("bricks", &BrickSet::bricks)
+        .def_prop_ro("bricks", &BrickSet::bricks, "32^3 bricks of the box")
+        .def_prop_ro("records", &BrickSet::records, "bricks kept: all, or from a pool those near stored voxels")
+        .def("record_ids", [](const BrickSet &b) {
+                 std::vector<int64_t> ids = b.record_ids();
+                 size_t k = ids.size();
+                 return to_numpy(std::move(ids), {k});
+             }, "int64 (records,): the records' brick ids (x fastest), ascending; key_ranges' rows follow them")
         .def_prop_ro("mixed_bricks", &BrickSet::mixed_bricks)
         .def_prop_ro("full_bricks", &BrickSet::full_bricks)
         .def_prop_ro("table_bytes", &BrickSet::table_bytes)

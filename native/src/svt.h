@@ -2,6 +2,12 @@
 // (exact trilinear classification) as a 16-bit SVT, built in one fused pass that reads each
 // brick's voxels with a one-voxel apron. Empty and full bricks keep no table. Count and
 // tight-box queries over any box touch only the bricks the box overlaps.
+//
+// The bricks are kept as records. From a dense volume every brick is one. From a brick pool
+// whose background is empty under the TF, only the bricks whose apron meets a stored pool
+// brick are: every other brick reads background alone, so it is empty. A box far larger than
+// its voxels (two voxels 10^5 apart on every axis span 3125^3 bricks) then costs its records,
+// not its bricks, and a query over a box wider than the records visits the records.
 #pragma once
 #include "box.h"
 #include "contract.h"
@@ -43,7 +49,11 @@ public:
     size_t table_bytes() const;
     int mixed_bricks() const;
     int full_bricks() const;
-    int bricks() const { return int(state_.size()); }
+    int64_t bricks() const { return nb_; }               // bricks of the box
+    int records() const { return int(state_.size()); }   // bricks kept (see above)
+    // Linear ids (bx + bd_x (by + bd_y bz)) of the records, ascending.
+    std::vector<int64_t> record_ids() const;
+    // Per record, the min and max key over its apron.
     const std::vector<int32_t> &key_ranges() const { return key_ranges_; }
     BuildTimes times;
 
@@ -57,7 +67,13 @@ private:
     void build(const Src &src, const Classifier &c, std::vector<int32_t> key_ranges, Progress *progress);
     template <class Src>
     static BuildTimes mask_of(const Src &src, const Classifier &c, uint8_t *out);
-    int brick_index(int bx, int by, int bz) const { return (bz * bd_[1] + by) * bd_[0] + bx; }
+    int64_t brick_id(int bx, int by, int bz) const { return (int64_t(bz) * bd_[1] + by) * bd_[0] + bx; }
+    // The record of brick (bx, by, bz), or -1 when it has none (then it is empty).
+    int record_of(int bx, int by, int bz) const;
+    void origin(int r, int o[3]) const;  // voxel coords of record r's first cell
+    // f(record, brick coords) for every record whose brick overlaps q (q inside the box).
+    template <class F>
+    void for_each_overlap(const Box &q, F &&f) const;
     int64_t count_in_brick(int b, const int lo[3], const int hi[3]) const;  // local coords
     Box tight_in_brick(int b, const Box &r) const;                            // r global, inside brick
     // r cut from the brick's tight box along axis a only: the union of that axis's slice boxes.
@@ -66,7 +82,14 @@ private:
     Box tight_from_rows(int b, const Box &r) const;
 
     int n_[3], bd_[3];
+    int64_t nb_ = 0;
     int64_t total_ = 0;
+    // Sparse records: their brick ids (ascending) and, for boxes of up to kWhereBricks bricks,
+    // each brick's record (-1: none). Not sparse: every brick is a record, record = id.
+    static constexpr int64_t kWhereBricks = int64_t(1) << 24;
+    bool sparse_ = false;
+    std::vector<int64_t> ids_;
+    std::vector<int32_t> where_;
     std::vector<uint8_t> state_;
     std::vector<int32_t> key_ranges_;
     std::vector<Box> tight_;

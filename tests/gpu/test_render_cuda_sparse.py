@@ -118,3 +118,23 @@ def test_a_pool_of_no_bricks_reads_the_background_on_the_card():
         a, _, _ = hyvol.render(sp, tf, cam, method="naive", backend="cuda", filter=filt)
         b, _, _ = hyvol.render(hyvol.Volume(data), tf, cam, method="naive", backend="cuda", filter=filt)
         assert a[..., 3].max() > 0.1 and np.abs(a - b).max() <= 1e-5
+
+
+@pytest.mark.parametrize("filt", ["sw", "hw"])
+def test_two_voxels_1e5_apart_on_every_axis_render_on_the_card(filt):
+    """The pool's two bricks (and the atlas's halo slots), the table's two blocks and kd-deep's
+    two leaves on the card: the CPU's naive picture, in well under 100 MB."""
+    from test_render_sparse import _two_voxels
+    vol = _two_voxels((100_001, 100_001, 100_001))
+    tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
+    for end in (0.5, 100_000.5):
+        eye = (end - 4.0 if end < 1 else end + 4.0,) * 3
+        cam = hyvol.Camera.look_at(eye, (end,) * 3, (0, 0, 1), 24, 24, fovy_deg=20)
+        img, st, ca = hyvol.render(vol, tf, cam, method="auto", backend="cuda", filter=filt, counters=True)
+        assert st["method"] == "kd-deep" and st["resident_bytes"] + st["index_bytes"] < 100e6
+        ref, _, cn = hyvol.render(vol, tf, cam, method="naive", backend="cuda", filter=filt, counters=True)
+        assert img[..., 3].max() > 0.1 and np.array_equal(img, ref)
+        assert np.array_equal(ca["nonempty"], cn["nonempty"])
+        if filt == "sw":
+            cpu, _, _ = hyvol.render(vol, tf, cam, method="naive", backend="cpu")
+            assert np.abs(img - cpu).max() <= 1e-5
