@@ -43,8 +43,8 @@ def every_lower_corner(shape):
     return np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
 
 
-def check(data, bg):
-    atlas = _core.pool_atlas(_core.BrickPool.from_dense(data, bg))
+def check(data, bg, group=1):
+    atlas = _core.pool_atlas(_core.BrickPool.from_dense(data, bg), group)
     lower = every_lower_corner(data.shape)
     got, want = atlas_corners(atlas, lower), dense_corners(data, lower)
     bad = np.flatnonzero((got != want).reshape(len(lower), -1).any(axis=1))
@@ -52,16 +52,18 @@ def check(data, bg):
     return atlas
 
 
+@pytest.mark.parametrize("group", [1, 2, 3])
 @pytest.mark.parametrize("dtype", ["uint8", "uint16", "int16", "float32", "float64"])
 @pytest.mark.parametrize("shape", [(17, 9, 7), (24, 16, 40), (33, 8, 1), (1, 1, 1)])
-def test_every_corner_of_a_random_sparse_volume_reads_the_dense_voxels(dtype, shape):
+def test_every_corner_of_a_random_sparse_volume_reads_the_dense_voxels(dtype, shape, group):
     bg = BACKGROUND[dtype]
-    atlas = check(sparse_data(shape, dtype, bg, seed=hash((dtype, shape)) % 2**32, fill=0.01), bg)
+    atlas = check(sparse_data(shape, dtype, bg, seed=hash((dtype, shape)) % 2**32, fill=0.01), bg, group)
     assert atlas["voxels"].dtype == np.dtype(dtype)
 
 
 @pytest.mark.parametrize("offset", [(dx, dy, dz) for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
-def test_a_voxel_beside_each_face_edge_and_corner_of_a_brick_is_read_from_every_neighbour(offset):
+@pytest.mark.parametrize("group", [1, 2])
+def test_a_voxel_beside_each_face_edge_and_corner_of_a_brick_is_read_from_every_neighbour(offset, group):
     # One voxel at a brick's corner (7, 7, 7) of the middle brick of 3^3 and one just across
     # each face, edge or corner: samples straddling every kind of brick boundary, halo bricks
     # on the -x/-y/-z sides included.
@@ -70,7 +72,7 @@ def test_a_voxel_beside_each_face_edge_and_corner_of_a_brick_is_read_from_every_
     dx, dy, dz = offset
     data[15 + (dz > 0) - (dz < 0) * 8, 15 + (dy > 0) - (dy < 0) * 8, 15 + (dx > 0) - (dx < 0) * 8] = 2.0
     data[8, 8, 8] = 3.0   # the middle brick's own first voxel
-    atlas = check(data, 0.0)
+    atlas = check(data, 0.0, group)
     assert atlas["halo"] > 0
 
 
@@ -97,3 +99,23 @@ def test_the_atlas_holds_each_stored_brick_once_and_only_the_halo_beside_them():
     n = 1 + 2 + 7
     sx, sy, sz = atlas["slots"]
     assert sx * sy * sz >= n and atlas["voxels"].shape == (9 * sz, 9 * sy, 9 * sx)
+
+
+def test_grouped_slots_keep_the_bricks_of_a_group_side_by_side():
+    data = np.zeros((40, 40, 40), np.uint8)
+    data[16:32, 16:32, 16:32] = 9       # bricks (2..3)^3: one aligned group of 2^3
+    data[0, 39, 0] = 4
+    atlas = check(data, 0, 2)
+    top, shift, sub = atlas["top"], atlas["shift"], atlas["sub"]
+    m = (1 << shift) - 1
+
+    def slot(bx, by, bz):
+        blk = int(top[bz >> shift, by >> shift, bx >> shift])
+        e = int(sub[blk << (3 * shift) | (((bz & m) << shift | (by & m)) << shift) | (bx & m)])
+        return np.array([e & 2047, e >> 11 & 2047, e >> 22])
+    origin = slot(2, 2, 2)
+    assert np.all(origin % 2 == 0)
+    for d in np.ndindex(2, 2, 2):
+        assert np.array_equal(slot(2 + d[2], 2 + d[1], 2 + d[0]), origin + np.array(d[::-1]))
+    with pytest.raises(ValueError, match="group must be 1 to 8"):
+        _core.pool_atlas(_core.BrickPool.from_dense(data, 0), 0)

@@ -1,26 +1,44 @@
-"""Two frames of one scene from the dense volume and from its brick pool, per filter, for a
-kernel profiler to compare (``ncu -k regex:march_kernel python3 pool_profile.py``): the
-launches go dense hw, pool hw, dense sw, pool sw, two of each, in that order.
+"""Frames of one scene from the dense volume and from its brick pool, per filter, timed in
+turn (median kernel ms of REPEAT frames each), with the hw atlas placed in aligned blocks of
+1 and of 2^3 bricks (``cuda_backend.ATLAS_GROUP``). Under a kernel profiler
+(``ncu -k regex:march_kernel ...``) give REPEAT=1: the launches then go, per filter, in the
+order printed.
 
-Usage: python3 bench/probes/pool_profile.py [SCENE] [RES] [METHOD]  (nbody-1024 2160 hybrid-pc)
+Usage: python3 bench/probes/pool_profile.py [SCENE] [RES] [METHOD] [REPEAT]
+       (nbody-1024 2160 hybrid-pc 10)
 """
+import statistics
 import sys
 
 import hyvol
 from hyvol import io
 from hyvol.bench import load_scene, scene_tf
+from hyvol.rendering import cuda_backend
 
 scene = sys.argv[1] if len(sys.argv) > 1 else "nbody-1024"
 res = int(sys.argv[2]) if len(sys.argv) > 2 else 2160
 method = sys.argv[3] if len(sys.argv) > 3 else "hybrid-pc"
+repeat = int(sys.argv[4]) if len(sys.argv) > 4 else 10
 vol = load_scene(scene, None)
 sp = io.sparse(vol)
 tf = scene_tf(vol)
 cam = hyvol.Camera.orbit(vol, width=res, height=res)
 index = {"dense": hyvol.build(vol, tf, method), "pool": hyvol.build(sp, tf, method)}
 for filt in ("hw", "sw"):
-    for name in ("dense", "pool"):
-        r = hyvol.Renderer(index[name], tf, method, backend="cuda", filter=filt)
-        for _ in range(2):
-            _, st, _ = r.render(cam)
-        print(f"{scene} {method} {filt} {name}: {st['render_ms']:.3f} ms", flush=True)
+    runs = {}
+    for name, group in (("dense", 1), ("pool", 1), ("pool-g2", 2)):
+        if filt == "sw" and group != 1:
+            continue
+        cuda_backend.ATLAS_GROUP = group      # read when the pool goes up
+        r = hyvol.Renderer(index[name.split("-")[0]], tf, method, backend="cuda", filter=filt)
+        img, st, _ = r.render(cam)
+        runs[name] = (r, [], img, st["resident_bytes"])
+    for _ in range(repeat):
+        for name, (r, ms, _, _) in runs.items():
+            ms.append(r.render(cam)[1]["render_ms"])
+    dense = statistics.median(runs["dense"][1])
+    for name, (r, ms, img, held) in runs.items():
+        med = statistics.median(ms)
+        same = float(abs(img - runs["dense"][2]).max())
+        print(f"{scene} {method} {filt} {name}: {med:.3f} ms (min {min(ms):.3f}), {med / dense:.2f}x dense, "
+              f"held {held / 2**20:.1f} MiB, |img - dense| {same:.3g}", flush=True)

@@ -29,7 +29,7 @@ struct LaunchArgs {
     int n_leaves;
     const int *nodes;               // M x 8 flat k-d tree
     int n_nodes;
-    const unsigned char *occupied;  // gz x gy x gx pre-classified cells (hybrid-pc)
+    const unsigned long long *submask;  // gz x gy x gx pre-classified 4^3 sub-cells per cell (hybrid-pc)
     const float2 *minmax;           // gz x gy x gx value ranges (grid, hybrid-mm)
     const float *tree;              // range tree, 2P - 1 floats (copied to shared memory)
     float4 *image;                  // height x width premultiplied RGBA
@@ -187,42 +187,54 @@ __device__ inline int pool_entry(const LaunchArgs &A, int bx, int by, int bz) {
     return __ldg(A.pool_sub + ((size_t(blk) << (3 * sh)) | size_t((((bz & m) << sh) | (by & m)) << sh | (bx & m))));
 }
 
-// Voxel (x, y, z) of slot `slot`: its 4^3 sub-brick, if kept, is the slot's base plus the
-// kept sub-bricks before it in the mask (native/src/pool.h).
+// Voxel (x, y, z) of a stored slot with mask m and first kept sub-brick base: its 4^3
+// sub-brick, if kept, is the base plus the kept sub-bricks before it in the mask (native/src/pool.h).
 template <typename T>
-__device__ inline float pool_voxel(const LaunchArgs &A, int slot, int x, int y, int z) {
-    if (slot < 0) return A.pool.bg;
-    const unsigned m = __ldg(A.pool_mask + slot);
+__device__ inline float slot_voxel(const T *v, float bg, unsigned m, int base, int x, int y, int z) {
     const int b = (((z & 7) >> 2) << 2) | (((y & 7) >> 2) << 1) | ((x & 7) >> 2);
-    if (!(m >> b & 1u)) return A.pool.bg;
-    const size_t k = size_t(__ldg(A.pool_base + slot)) + size_t(__popc(m & ((1u << b) - 1u)));
-    const T *v = static_cast<const T *>(A.voxels);
+    if (!(m >> b & 1u)) return bg;
+    const size_t k = size_t(base) + size_t(__popc(m & ((1u << b) - 1u)));
     return float(__ldg(v + ((k << 6) | size_t(((z & 3) << 4) | ((y & 3) << 2) | (x & 3)))));
 }
 
+// Voxel (x, y, z) of slot `slot` (-1: background).
+template <typename T>
+__device__ inline float pool_voxel(const LaunchArgs &A, int slot, int x, int y, int z) {
+    if (slot < 0) return A.pool.bg;
+    return slot_voxel(static_cast<const T *>(A.voxels), A.pool.bg, __ldg(A.pool_mask + slot),
+                      __ldg(A.pool_base + slot), x, y, z);
+}
+
 // sample_sw reading the 8 voxels through the pool: the same footprint and blend, so the value
-// is bitwise the dense one. Most samples lie inside one brick: one table lookup.
+// is bitwise the dense one. Most samples lie inside one 8^3 brick (about 2 in 3): one table
+// lookup and one load of its mask and base, then the corners' sub-bricks by popcount.
 template <typename T>
 __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Bricks<T>) {
     Footprint f = footprint(A.vol, p);
-    if ((f.x0 >> 2) == (f.x1 >> 2) && (f.y0 >> 2) == (f.y1 >> 2) && (f.z0 >> 2) == (f.z1 >> 2)) {
-        // All 8 corners in one 4^3 sub-brick (about 4 samples in 10): one lookup, one mask test.
-        const float bg = A.pool.bg;
-        float c[8] = {bg, bg, bg, bg, bg, bg, bg, bg};
+    const float bg = A.pool.bg;
+    if ((f.x0 >> 3) == (f.x1 >> 3) && (f.y0 >> 3) == (f.y1 >> 3) && (f.z0 >> 3) == (f.z1 >> 3)) {
         const int slot = pool_entry(A, f.x0 >> 3, f.y0 >> 3, f.z0 >> 3);
-        if (slot >= 0) {
-            const unsigned m = __ldg(A.pool_mask + slot);
+        if (slot < 0) return bg;  // the blend of eight equal values is that value
+        const unsigned m = __ldg(A.pool_mask + slot);
+        const int base = __ldg(A.pool_base + slot);
+        const T *v = static_cast<const T *>(A.voxels);
+        if ((f.x0 >> 2) == (f.x1 >> 2) && (f.y0 >> 2) == (f.y1 >> 2) && (f.z0 >> 2) == (f.z1 >> 2)) {
+            // All 8 corners in one 4^3 sub-brick (about 4 samples in 10): one mask test.
+            float c[8] = {bg, bg, bg, bg, bg, bg, bg, bg};
             const int b = (((f.z0 & 7) >> 2) << 2) | (((f.y0 & 7) >> 2) << 1) | ((f.x0 & 7) >> 2);
             if (m >> b & 1u) {
-                const T *v = static_cast<const T *>(A.voxels) +
-                             ((size_t(__ldg(A.pool_base + slot)) + size_t(__popc(m & ((1u << b) - 1u)))) << 6);
+                const T *sb = v + ((size_t(base) + size_t(__popc(m & ((1u << b) - 1u)))) << 6);
                 const int zo[2] = {(f.z0 & 3) << 4, (f.z1 & 3) << 4}, yo[2] = {(f.y0 & 3) << 2, (f.y1 & 3) << 2};
                 const int xo[2] = {f.x0 & 3, f.x1 & 3};
 #pragma unroll
-                for (int i = 0; i < 8; ++i) c[i] = float(__ldg(v + (zo[i >> 2] | yo[i >> 1 & 1] | xo[i & 1])));
+                for (int i = 0; i < 8; ++i) c[i] = float(__ldg(sb + (zo[i >> 2] | yo[i >> 1 & 1] | xo[i & 1])));
             }
+            return trilinear(f, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
         }
-        return trilinear(f, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
+        return trilinear(f, slot_voxel(v, bg, m, base, f.x0, f.y0, f.z0), slot_voxel(v, bg, m, base, f.x1, f.y0, f.z0),
+                         slot_voxel(v, bg, m, base, f.x0, f.y1, f.z0), slot_voxel(v, bg, m, base, f.x1, f.y1, f.z0),
+                         slot_voxel(v, bg, m, base, f.x0, f.y0, f.z1), slot_voxel(v, bg, m, base, f.x1, f.y0, f.z1),
+                         slot_voxel(v, bg, m, base, f.x0, f.y1, f.z1), slot_voxel(v, bg, m, base, f.x1, f.y1, f.z1));
     }
     const int bx0 = f.x0 >> 3, by0 = f.y0 >> 3, bz0 = f.z0 >> 3;
     const bool sx = (f.x1 >> 3) != bx0, sy = (f.y1 >> 3) != by0, sz = (f.z1 >> 3) != bz0;
@@ -375,17 +387,60 @@ __device__ inline float range_max(const TfDesc &tf, const float *tree, int P, fl
 
 template <int M>
 __device__ inline bool cell_full(const LaunchArgs &A, const float *tree, int cell) {
-    if constexpr (M == HYBRID_PC) {
-        return __ldg(A.occupied + cell) != 0;
-    } else {
-        float2 mm = __ldg(A.minmax + cell);
-        return range_max(A.tf, tree, A.grid.tree_p, mm.x, mm.y) > 0.0f;
-    }
+    float2 mm = __ldg(A.minmax + cell);
+    return range_max(A.tf, tree, A.grid.tree_p, mm.x, mm.y) > 0.0f;
 }
 
 // The ray's t at the next wall of cell c on one axis, walking with sign s (cells of size e).
 __device__ inline float next_wall(int c, int s, float e, float o, float rinv) {
     return (float(s > 0 ? c + 1 : c) * e - o) * rinv;
+}
+
+// The same DDA over the 4^3 sub-cells of cell (cx, cy, cz) in [ta, tb), marching those whose
+// bit is set in m (bit sz * 16 + sy * 4 + sx). Walls are global sub-cell walls, so the last one
+// meets the cell's own within a few ulps, inside eps. Sub-cell indices are kept relative to the
+// cell (0..3), and the bit index moves by 1, 4 or 16 per step.
+template <bool HW, bool COUNT, typename T>
+__device__ inline void march_sub_cells(Acc &acc, const Ray &r, float ta, float tb, int cx, int cy, int cz,
+                                       unsigned long long m, const LaunchArgs &A) {
+    const GridDesc &g = A.grid;
+    const float ex = g.sub_cell.x, ey = g.sub_cell.y, ez = g.sub_cell.z;
+    const float3 o = r.o, d = r.d;
+    const int bx = 4 * cx, by = 4 * cy, bz = 4 * cz;
+    int sx = min(max(int(floorf((o.x + d.x * ta) / ex)) - bx, 0), 3);
+    int sy = min(max(int(floorf((o.y + d.y * ta) / ey)) - by, 0), 3);
+    int sz = min(max(int(floorf((o.z + d.z * ta) / ez)) - bz, 0), 3);
+    const float rx = r.inv.x, ry = r.inv.y, rz = r.inv.z;
+    const int kx = rx > 0.0f ? 1 : (rx < 0.0f ? -1 : 0);
+    const int ky = ry > 0.0f ? 1 : (ry < 0.0f ? -1 : 0);
+    const int kz = rz > 0.0f ? 1 : (rz < 0.0f ? -1 : 0);
+    float tnx = kx ? next_wall(bx + sx, kx, ex, o.x, rx) : 3.0e38f;
+    float tny = ky ? next_wall(by + sy, ky, ey, o.y, ry) : 3.0e38f;
+    float tnz = kz ? next_wall(bz + sz, kz, ez, o.z, rz) : 3.0e38f;
+    int bit = (sz * 4 + sy) * 4 + sx;
+    float t = ta;
+    while (t < tb && !acc.done) {
+        int ax = 0;
+        float tmin = tnx;
+        if (tny < tmin) { tmin = tny; ax = 1; }
+        if (tnz < tmin) { tmin = tnz; ax = 2; }
+        const float te = fminf(tmin, tb);
+        if (COUNT) acc.steps++;
+        if (m >> bit & 1ull) march_interval<HW, COUNT, T>(acc, r, t, te, A);
+        t = te;
+        const bool mx = ax == 0, my = ax == 1;
+        sx += mx ? kx : 0;
+        sy += my ? ky : 0;
+        sz += (mx || my) ? 0 : kz;
+        if (unsigned(sx) > 3u || unsigned(sy) > 3u || unsigned(sz) > 3u) break;
+        bit += mx ? kx : (my ? 4 * ky : 16 * kz);
+        const int c = mx ? bx + sx : (my ? by + sy : bz + sz), s = mx ? kx : (my ? ky : kz);
+        const float e = mx ? ex : (my ? ey : ez), oo = mx ? o.x : (my ? o.y : o.z), rr = mx ? rx : (my ? ry : rz);
+        const float tn = next_wall(c, s, e, oo, rr);
+        tnx = mx ? tn : tnx;
+        tny = my ? tn : tny;
+        tnz = (mx || my) ? tnz : tn;
+    }
 }
 
 // Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones.
@@ -421,7 +476,15 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
         if (tnz < tmin) { tmin = tnz; ax = 2; }
         float te = fminf(tmin, tb);
         if (COUNT) acc.steps++;
-        if (cell_full<M>(A, tree, cell)) march_interval<HW, COUNT, T>(acc, r, t, te, A);
+        if constexpr (M == HYBRID_PC) {
+            const unsigned long long m = __ldg(A.submask + cell);
+            if (m != 0ull) {
+                if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, cx, cy, cz, m, A);
+                else march_interval<HW, COUNT, T>(acc, r, t, te, A);
+            }
+        } else if (cell_full<M>(A, tree, cell)) {
+            march_interval<HW, COUNT, T>(acc, r, t, te, A);
+        }
         t = te;
         // One path for the three axes (selects, no divergent branch): the same walls and
         // cells as stepping each axis in its own branch.

@@ -23,6 +23,7 @@ struct FrameDesc {
     int x0, y0;             // pixel window origin in the full image
     int width, height;      // pixel window size (the output)
     float dt, step, ert, eps;
+    int sub;                // hybrid-pc: walk the 4^3 sub-cells of an occupied cell
 };
 
 struct VolumeDesc {
@@ -50,6 +51,7 @@ struct TfDesc {
 struct GridDesc {
     int gx, gy, gz;         // cells per axis
     Vec3 cell;              // cell size in volume space
+    Vec3 sub_cell;          // sub-cell size in volume space
     int tree_p;             // range tree: P leaves (2P - 1 floats)
 };
 

@@ -9,7 +9,8 @@ builds only what it renders with:
 ``kd-shallow`` k-d tree (leaves >= 10 % of the root's volume)
 ``kd-deep``    k-d tree (leaves >= 8^3 voxel cells)
 ``hybrid-mm``  shallow tree + ``cell_minmax`` + ``range_tree``
-``hybrid-pc``  shallow tree + ``cell_occupied`` (from the partial SVTs)
+``hybrid-pc``  shallow tree + ``cell_submask`` (from the partial SVTs: per 16³ cell a bit per
+               4³ sub-cell that holds a non-empty voxel cell) and its ``cell_occupied``
 =============  ==========================================================
 
 Fields a method does not build are ``None`` (the grids) or empty arrays (``leaves``,
@@ -217,6 +218,7 @@ class Index:
         self.cell_minmax = None
         self.range_tree = None
         self.cell_occupied = None
+        self.cell_submask = None
         self._classifier = None
         self._row_to_leaf = np.zeros(0, dtype=np.int32)
         self._times = dict.fromkeys(("classify_ms", "svt_ms", "sweep_ms", "grid_ms", "range_tree_ms"), 0.0)
@@ -288,7 +290,8 @@ class Index:
         self._row_to_leaf[rows] = np.arange(rows.size, dtype=np.int32)
         if self.method == "hybrid-pc":
             t = time.perf_counter()
-            self.cell_occupied = _core.cell_occupied(bricks, contract.CELL)
+            self.cell_submask = _core.cell_submask(bricks)
+            self.cell_occupied = (self.cell_submask != 0).astype(np.uint8)
             times["grid_ms"] = _ms(t)
 
     def update_tf(self, tf: TransferFunction, force: bool = False) -> "Index":
@@ -345,7 +348,7 @@ class Index:
 
     @property
     def index_bytes(self) -> int:
-        parts = (self.leaves, self.nodes, self.cell_minmax, self.range_tree, self.cell_occupied)
+        parts = (self.leaves, self.nodes, self.cell_minmax, self.range_tree, self.cell_occupied, self.cell_submask)
         return int(sum(p.nbytes for p in parts if p is not None and p.size))
 
     def _finish_stats(self) -> None:

@@ -24,6 +24,7 @@ inline nanobind::dict contract_dict() {
     d["buffers"] = nb::tuple(buffers);
     d["needs"] = needs;
     d["cell"] = kCell;
+    d["sub_cell"] = kSubCell;
     d["brick"] = kBrick;
     d["pool_brick"] = kPoolBrick;
     d["pool_sub"] = kPoolSub;

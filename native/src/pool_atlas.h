@@ -25,6 +25,6 @@ struct PoolAtlas {
 };
 
 // Throws std::invalid_argument where the slots do not fit one 3-D texture.
-PoolAtlas build_atlas(const BrickPool &pool);
+PoolAtlas build_atlas(const BrickPool &pool, int group = 1);
 
 }  // namespace hyvol

@@ -94,6 +94,9 @@ class Renderer:
         self.lock = threading.RLock()
         self.tf = tf
         self.filter = filter
+        #: hybrid-pc walks the 4³ sub-cells of each occupied 16³ cell (the index's
+        #: ``cell_submask``) and marches only the occupied ones; False marches whole cells.
+        self.sub_cells = True
         self.build_ms = 0.0
         self._threads = threads
         self._asked = backend
@@ -191,6 +194,7 @@ class Renderer:
         step, ert = check_options(self.method, self.filter, step, ert)
         t0 = time.perf_counter()
         fp = frame_params(camera, self.volume, step, ert)
+        fp.sub_cells = bool(self.sub_cells)
         from ..limits import check_frame
         check_frame(fp, counters)
         if NEEDS[self.method]:

@@ -11,8 +11,10 @@ from .frame import METHOD_IDS, NEEDS
 
 BUFFER_IDS = contract.BUFFER_IDS
 #: How each index structure goes up (the leaves come per frame, through set_leaves).
-_UPLOAD = {"nodes": (np.int32, (-1, 8)), "cell_occupied": (np.uint8, None), "cell_minmax": (np.float32, None),
+_UPLOAD = {"nodes": (np.int32, (-1, 8)), "cell_submask": (np.uint64, None), "cell_minmax": (np.float32, None),
            "range_tree": (np.float32, None)}
+#: The hw atlas places its slots in aligned blocks of ATLAS_GROUP^3 bricks (native/src/pool_atlas.h).
+ATLAS_GROUP = 1
 
 
 class CudaBackend:
@@ -91,7 +93,7 @@ class CudaBackend:
             need += sum(a.nbytes for a in sw)
         if "hw" in filters:
             try:
-                atlas = _core.pool_atlas(pool)
+                atlas = _core.pool_atlas(pool, ATLAS_GROUP)
             except ValueError as e:   # more bricks than one 3-D texture holds
                 raise DeviceError(f"the hw filter cannot hold this pool: {e} (use the sw filter)") from None
             voxels = atlas["voxels"].astype(np.float32) if f32 else atlas["voxels"]
@@ -150,7 +152,7 @@ class CudaBackend:
             "eye": fp.eye, "u": fp.u, "v": fp.v, "w": fp.w, "sx": fp.plane["sx"], "sy": fp.plane["sy"],
             "ox": fp.plane["ox"], "oy": fp.plane["oy"], "ortho": int(fp.ortho), "x0": fp.window[0],
             "y0": fp.window[1], "width": w, "height": h, "dt": fp.dt, "step": fp.step, "ert": fp.ert,
-            "eps": fp.eps,
+            "eps": fp.eps, "sub": int(fp.sub_cells),
         }
         need = w * h * (limits.IMAGE_BYTES_PER_PIXEL + (limits.COUNTER_BYTES_PER_PIXEL if counters else 0))
         self._check_device("frame", need, self._frame_bytes)

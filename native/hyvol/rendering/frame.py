@@ -37,6 +37,7 @@ class FrameParams:
     ert: float             # > 1 disables termination
     eps: float
     t_far: float           # farthest box corner from the eye
+    sub_cells: bool = True  # hybrid-pc walks the 4³ sub-cells of an occupied cell
 
     @property
     def shape(self):

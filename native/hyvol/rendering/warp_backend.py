@@ -315,7 +315,7 @@ class WarpBackend:
     def set_index(self, index, method):
         """Upload the structures the method reads (contract.NEEDS; only those that changed)."""
         wp = self.wp
-        upload = {"nodes": (np.int32, wp.int32, (-1, 8)), "cell_occupied": (np.uint8, wp.uint8, None),
+        upload = {"nodes": (np.int32, wp.int32, (-1, 8)), "cell_submask": (np.uint64, wp.uint64, None),
                   "cell_minmax": (np.float32, wp.vec2, None), "range_tree": (np.float32, wp.float32, None)}
         for name in NEEDS[method]:
             if name == "leaves":
@@ -334,9 +334,10 @@ class WarpBackend:
         gd = [-(-n // K.CELL) for n in (nx, ny, nz)]
         g.dims = wp.vec3i(*gd)
         g.cell = wp.vec3(*[K.CELL * s for s in volume.spacing])
-        empty3 = self._dummy("d_u8", np.zeros((1, 1, 1), np.uint8), wp.uint8)
+        g.sub_cell = wp.vec3(*[K.SUB_CELL * s for s in volume.spacing])
+        empty3 = self._dummy("d_u64", np.zeros((1, 1, 1), np.uint64), wp.uint64)
         reads = NEEDS[method]
-        g.occupied = self._arrays.get("cell_occupied", empty3) if "cell_occupied" in reads else empty3
+        g.submask = self._arrays.get("cell_submask", empty3) if "cell_submask" in reads else empty3
         mm = self._arrays.get("cell_minmax") if "cell_minmax" in reads else None
         g.minmax = mm if mm is not None else self._dummy("d_mm", np.zeros((1, 1, 1, 2), np.float32), wp.vec2)
         tree = self._arrays.get("range_tree") if "range_tree" in reads else None
@@ -362,6 +363,7 @@ class WarpBackend:
         f.dims = wp.vec3i(*map(int, fp.dims))
         f.dt, f.step, f.ert, f.eps = float(fp.dt), float(fp.step), float(fp.ert), float(fp.eps)
         f.counters = int(counters)
+        f.sub = int(fp.sub_cells)
         h, w = fp.shape
         image = wp.zeros((h, w, 4), dtype=wp.float32, device="cpu")
         if counters:

@@ -30,6 +30,7 @@ wp.set_module_options({"enable_backward": False, "block_dim": 1})
 NAIVE, GRID, KD_SHALLOW, KD_DEEP, HYBRID_MM, HYBRID_PC = (contract.METHOD_IDS[m] for m in contract.METHODS)
 STACK = contract.STACK  # k-d tree stack entries of a ray (the builder keeps trees this low)
 CELL = contract.CELL    # voxels per grid cell side
+SUB_CELL = contract.SUB_CELL    # voxels per sub-cell side (4^3 per cell)
 
 stack_t = wp.types.vector(length=STACK, dtype=wp.int32)
 
@@ -55,6 +56,7 @@ class Frame:
     ert: float        # > 1 when early ray termination is off
     eps: float        # interval widening of the robustness rule
     counters: int
+    sub: int          # hybrid-pc: walk the 4^3 sub-cells of an occupied cell (else march it whole)
 
 
 @wp.struct
@@ -449,7 +451,8 @@ def march_interval(acc: Acc, r: Ray, ta: float, tb: float, f: Frame,
 class Grid:
     dims: wp.vec3i        # cells per axis
     cell: wp.vec3         # cell size in volume space
-    occupied: wp.array3d(dtype=wp.uint8)   # hybrid-pc: pre-classified
+    sub_cell: wp.vec3     # sub-cell size in volume space
+    submask: wp.array3d(dtype=wp.uint64)   # hybrid-pc: pre-classified sub-cells per cell
     minmax: wp.array3d(dtype=wp.vec2)      # grid / hybrid-mm: value range per cell
     tree: wp.array(dtype=float)            # range tree over the TF alphas
     tree_p: int
@@ -482,11 +485,54 @@ def range_max(tf: Tf, g: Grid, lo: float, hi: float):
 
 
 @wp.func
-def cell_full(method: int, tf: Tf, g: Grid, cx: int, cy: int, cz: int):
-    if method == HYBRID_PC:
-        return int(g.occupied[cz, cy, cx]) != 0
+def cell_full(tf: Tf, g: Grid, cx: int, cy: int, cz: int):
     mm = g.minmax[cz, cy, cx]
     return range_max(tf, g, mm[0], mm[1]) > 0.0
+
+
+@wp.func
+def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.uint64, f: Frame, g: Grid,
+                    vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
+    """The same DDA over the 4³ sub-cells of cell ``c`` in [ta, tb), marching those whose bit
+    is set in ``m`` (bit sz * 16 + sy * 4 + sx). Walls are global sub-cell walls, so the last
+    one meets the cell's own within a few ulps, inside eps."""
+    out = acc
+    p = r.o + r.d * ta
+    s = wp.vec3i(0, 0, 0)
+    stp = wp.vec3i(0, 0, 0)
+    tn = wp.vec3(3.0e38, 3.0e38, 3.0e38)
+    for ax in range(3):
+        si = wp.clamp(int(wp.floor(p[ax] / g.sub_cell[ax])), 4 * c[ax], 4 * c[ax] + 3)
+        s[ax] = si
+        iv = r.inv[ax]
+        if iv > 0.0:
+            stp[ax] = 1
+            tn[ax] = (float(si + 1) * g.sub_cell[ax] - r.o[ax]) * iv
+        elif iv < 0.0:
+            stp[ax] = -1
+            tn[ax] = (float(si) * g.sub_cell[ax] - r.o[ax]) * iv
+    t = ta
+    while t < tb and out.done == 0:
+        ax = int(0)
+        if tn[1] < tn[ax]:
+            ax = 1
+        if tn[2] < tn[ax]:
+            ax = 2
+        te = wp.min(tn[ax], tb)
+        out.steps += 1
+        bit = ((s[2] - 4 * c[2]) * 4 + (s[1] - 4 * c[1])) * 4 + (s[0] - 4 * c[0])
+        if ((m >> wp.uint64(bit)) & wp.uint64(1)) != wp.uint64(0):
+            out = march_interval(out, r, t, te, f, vol, tf, table)
+        t = te
+        si = s[ax] + stp[ax]
+        if si < 4 * c[ax] or si > 4 * c[ax] + 3:
+            break
+        s[ax] = si
+        if stp[ax] > 0:
+            tn[ax] = (float(si + 1) * g.sub_cell[ax] - r.o[ax]) * r.inv[ax]
+        else:
+            tn[ax] = (float(si) * g.sub_cell[ax] - r.o[ax]) * r.inv[ax]
+    return out
 
 
 @wp.func
@@ -522,7 +568,14 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
             ax = 2
         te = wp.min(tn[ax], tb)
         out.steps += 1
-        if cell_full(method, tf, g, c[0], c[1], c[2]):
+        if method == HYBRID_PC:
+            m = g.submask[c[2], c[1], c[0]]
+            if m != wp.uint64(0):
+                if f.sub == 1:
+                    out = march_sub_cells(out, r, t, te, c, m, f, g, vol, tf, table)
+                else:
+                    out = march_interval(out, r, t, te, f, vol, tf, table)
+        elif cell_full(tf, g, c[0], c[1], c[2]):
             out = march_interval(out, r, t, te, f, vol, tf, table)
         t = te
         ci = c[ax] + stp[ax]
