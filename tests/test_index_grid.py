@@ -92,6 +92,15 @@ def check_grids(vol, tf):
     pc = hyvol.build(vol, tf, "hybrid-pc")
     assert pc.cell_occupied.dtype == np.uint8
     assert np.array_equal(pc.cell_occupied.astype(bool), holds)
+    # bit sz * 16 + sy * 4 + sx of a cell's mask: its 4^3 sub-cell holds a non-empty voxel cell
+    subs = cells_of(mask, 4)
+    g = holds.shape
+    pad = np.zeros([4 * n for n in g], bool)
+    pad[:subs.shape[0], :subs.shape[1], :subs.shape[2]] = subs
+    per_cell = pad.reshape(g[0], 4, g[1], 4, g[2], 4).transpose(0, 2, 4, 1, 3, 5).reshape(*g, 64)
+    want = (per_cell.astype(np.uint64) << np.arange(64, dtype=np.uint64)).sum(axis=-1, dtype=np.uint64)
+    assert pc.cell_submask.dtype == np.uint64 and np.array_equal(pc.cell_submask, want)
+    assert np.array_equal(pc.cell_submask != 0, holds)
     assert pc.stats["empty_cell_fraction"] == pytest.approx(1 - holds.mean())
     assert mm.stats["empty_cell_fraction"] == pytest.approx(empty.mean())
     return mm, pc

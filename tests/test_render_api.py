@@ -53,7 +53,7 @@ def test_renderer_uploads_the_volume_once_and_only_what_changed(bonsai):
     tf = hyvol.tf.default_for(bonsai)
     r = hyvol.Renderer(bonsai, tf, "hybrid-pc", backend="cpu")
     b = r.backend
-    assert b.uploads.count("volume") == 1 and "cell_occupied" in b.uploads
+    assert b.uploads.count("volume") == 1 and "cell_submask" in b.uploads
     cam_a = Camera.orbit(bonsai, width=16, height=16)
     cam_b = Camera.orbit(bonsai, width=16, height=16, azimuth_deg=200)
     img_a, _, _ = r.render(cam_a)
@@ -75,7 +75,7 @@ def test_renderer_uploads_the_volume_once_and_only_what_changed(bonsai):
     rgba2[: tf.n // 2, 3] = 0.0
     tf2 = hyvol.TransferFunction(rgba2, tf.range)
     r.set_tf(tf2)
-    assert "tf" in b.uploads and "cell_occupied" in b.uploads and "volume" not in b.uploads
+    assert "tf" in b.uploads and "cell_submask" in b.uploads and "volume" not in b.uploads
     img2, _, _ = r.render(cam_b)
     fresh, _, _ = hyvol.render(bonsai, tf2, cam_b, method="naive", backend="cpu")
     assert np.abs(img2 - fresh).max() <= 1e-5

@@ -133,6 +133,13 @@ def test_every_method_equals_naive_cpu(volumes, scene):
         assert st["method"] == method and st["backend"] == "cpu"
         if tf_kind == "clear":
             assert not c["samples"].any() and not img.any()
+        if method == "hybrid-pc":
+            # The same index marching whole 16^3 cells: exact too, and never fewer samples.
+            whole = hyvol.Renderer(vol, tf, method, backend="cpu")
+            whole.sub_cells = False
+            img2, _, c2 = whole.render(cam, step=step, ert=ert, counters=True)
+            assert np.abs(img2 - naive).max() <= 1e-5 and np.array_equal(c2["nonempty"], nc["nonempty"])
+            assert np.all(c2["samples"] >= c["samples"])
 
 
 def far_cameras(vol, res, half_width):

@@ -45,6 +45,11 @@ def test_the_cell_dda_steps_through_every_cell_a_ray_crosses(kind):
     check_cell_dda("cpu", kind)
 
 
+@pytest.mark.parametrize("kind", ["persp", "axis", "axis-walls", "tiny", "tiny-walls"])
+def test_the_sub_cell_dda_steps_through_every_sub_cell_a_ray_crosses(kind):
+    check_cell_dda("cpu", kind, "hybrid-pc")
+
+
 def test_k_d_tree_children_are_consecutive_low_side_first_and_within_the_stack():
     vol = hyvol.load("gen:clusters-many:96:3")
     tf = hyvol.tf.default_for(vol)

@@ -82,18 +82,19 @@ def check_box_hits(got, o, d):
     assert np.all(got[edge, 1] - got[edge, 0] <= 1e-3)
 
 
-def cells_crossed(o, d, t0, t1, dims):
-    """Cells of 16^3 voxels whose box the ray's [t0, t1] crosses for a positive length, brute
-    force. A coordinate the ray keeps (a zero direction component) belongs to the cell whose
-    [lo, hi) holds it, the last cell for one on the volume's far face (the box is closed)."""
+def cells_crossed(o, d, t0, t1, dims, edge=None):
+    """Cells of ``edge``^3 voxels (default 16) whose box the ray's [t0, t1] crosses for a positive
+    length, brute force. A coordinate the ray keeps (a zero direction component) belongs to the
+    cell whose [lo, hi) holds it, the last cell for one on the volume's far face (the box is closed)."""
+    edge = edge or contract.CELL
     n = 0
     for idx in itertools.product(*(range(g) for g in dims)):
-        lo = np.array(idx, np.float64) * contract.CELL
-        hi = lo + contract.CELL
+        lo = np.array(idx, np.float64) * edge
+        hi = lo + edge
         a, b = t0, t1
         for ax in range(3):
             if d[ax] == 0.0:
-                if min(int(o[ax] // contract.CELL), dims[ax] - 1) != idx[ax]:
+                if min(int(o[ax] // edge), dims[ax] - 1) != idx[ax]:
                     b = -1.0
             else:
                 ta, tb = (lo[ax] - o[ax]) / d[ax], (hi[ax] - o[ax]) / d[ax]
@@ -102,13 +103,20 @@ def cells_crossed(o, d, t0, t1, dims):
     return n
 
 
-def check_cell_dda(backend: str, kind: str):
+def check_cell_dda(backend: str, kind: str, method: str = "grid"):
     """The ``grid`` method's ``steps`` counter on ``backend`` counts every cell each ray crosses
     (``kind``: a perspective orbit; rays along +y between cell walls, or on them; the same with
-    x and z components of about 2e-33, "tiny" and "tiny-walls")."""
+    x and z components of about 2e-33, "tiny" and "tiny-walls"). ``hybrid-pc`` under a TF that
+    leaves nothing empty (one leaf, every cell and sub-cell occupied) counts its leaf, every cell
+    and every 4^3 sub-cell the ray crosses."""
     vol = hyvol.generate.nbody(64, seed=5)
     tf = hyvol.tf.default_for(vol)
+    if method == "hybrid-pc":
+        rgba = tf.rgba.astype(np.float64)
+        rgba[:, 3] = np.maximum(rgba[:, 3], 0.01)
+        tf = hyvol.TransferFunction(rgba, tf.range)
     dims = [-(-n // contract.CELL) for n in vol.dims]
+    sub_dims = [-(-n // contract.SUB_CELL) for n in vol.dims]
     ext = np.asarray(vol.extent, np.float64)
     if kind == "persp":
         cam = Camera.orbit(vol, width=24, height=20, azimuth_deg=23, elevation_deg=31)
@@ -126,7 +134,9 @@ def check_cell_dda(backend: str, kind: str):
         n, height = (5, 80.0) if kind == "axis-walls" else (6, 57.6)
         cam = Camera.orthographic((ext[0] / 2, -50.0, ext[2] / 2), (ext[0] / 2, ext[1] / 2, ext[2] / 2), (0, 0, 1),
                                   n, n, ortho_height=height)
-    r = hyvol.Renderer(hyvol.build(vol, tf, "grid"), tf, "grid", backend=backend)
+    index = hyvol.build(vol, tf, method)
+    assert method == "grid" or len(index.leaves) == 1 and np.all(index.cell_submask == np.uint64(2 ** 64 - 1))
+    r = hyvol.Renderer(index, tf, method, backend=backend)
     _, _, counts = r.render(cam, ert=1.0, counters=True)
     origins, dirs = cam.rays()
     mism = []
@@ -140,9 +150,13 @@ def check_cell_dda(backend: str, kind: str):
         t0 = max(0.0, np.max(np.minimum(ta, tb)))
         t1 = np.min(np.maximum(ta, tb))
         want = cells_crossed(o, d, t0, t1, dims) if inside and t1 > t0 else 0
+        slack = 2
+        if method == "hybrid-pc" and want:
+            subs = cells_crossed(o, d, t0, t1, sub_dims, contract.SUB_CELL)
+            want, slack = 1 + want + subs, 2 + 2 * want   # each cell's walk may pass an edge too
         # The DDA may also pass a cell for no length where the ray crosses an edge or a
         # corner between cells; it never skips one the ray crosses.
-        if not (want <= steps <= want + 2):
+        if not (want <= steps <= want + slack):
             mism.append((iy, ix, int(steps), want))
     assert counts["steps"].max() > 2
     assert not mism, mism[:10]

@@ -9,7 +9,7 @@ time of ``update_tf`` times the TF changes per frame::
   (pixels that see the volume times the mean chord in voxels / step) times a cost per
   sample that grows with the volume's size (caches): ``s0 * (voxels / 256^3) ** s1`` ns.
 - ``x_m`` is the fraction of naive's samples the structure leaves to take: the non-empty
-  16^3 cells for ``grid`` and the hybrids, the volume inside the shallow tree's leaves for
+  16^3 cells for ``grid`` and ``hybrid-mm``, their non-empty 4^3 sub-cells for ``hybrid-pc``, the volume inside the shallow tree's leaves for
   ``kd-shallow``, and for ``kd-deep`` the geometric mean of the occupancy and the non-empty
   cell fraction (bounded by the shallow leaves). ``c_m`` is the structure's cost when it can
   skip nothing (x = 1; at least naive's), ``p_m`` how its frame time follows x: below 1
@@ -67,7 +67,8 @@ def features(index) -> dict:
     occ = float(s["occupancy"] or 0.0)
     return {"voxels": int(math.prod(index.volume.dims)), "threads": int(s["threads"]), "occupancy": occ,
             "leaf_fraction": float(s["leaf_fraction"] if s["leaf_fraction"] is not None else 1.0),
-            "cell_fraction": 1.0 - float(s["empty_cell_fraction"] if s["empty_cell_fraction"] is not None else 0.0)}
+            "cell_fraction": 1.0 - float(s["empty_cell_fraction"] if s["empty_cell_fraction"] is not None else 0.0),
+            "sub_cell_fraction": float(s["sub_cell_fraction"] if s.get("sub_cell_fraction") is not None else 1.0)}
 
 
 def remaining_fraction(method: str, f: dict) -> float:
@@ -80,6 +81,8 @@ def remaining_fraction(method: str, f: dict) -> float:
         # Deep leaves hug the non-empty cells more tightly than 16^3 cells do: on the
         # benchmark scenes their volume is near the geometric mean of the two fractions.
         return min(math.sqrt(f["occupancy"] * f["cell_fraction"]), f["leaf_fraction"])
+    if method == "hybrid-pc":   # it marches only the occupied 4³ sub-cells of its cells
+        return min(f.get("sub_cell_fraction", f["cell_fraction"]), f["cell_fraction"], f["leaf_fraction"])
     return min(f["cell_fraction"], f["leaf_fraction"]) if method.startswith("hybrid") else f["cell_fraction"]
 
 

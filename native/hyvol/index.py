@@ -164,6 +164,7 @@ def _ms(t0: float) -> float:
 #: Host bytes per 16³ cell and per 32³ SVT brick that an index holds whatever the volume's
 #: storage (min-max and occupancy cells; a brick's counts and keys), for the budget check.
 CELL_BYTES, BRICK_BYTES = 10, 64
+_POPCOUNT8 = np.array([bin(i).count("1") for i in range(256)], np.uint8)
 #: The methods that keep arrays over every 16³ cell of the box.
 CELL_METHODS = ("grid", "hybrid-mm", "hybrid-pc")
 
@@ -365,6 +366,10 @@ class Index:
             **{k: float(v) for k, v in self._times.items()},
             "leaf_fraction": leaf_cells / n_cells if self.method in _TREE else None,
             "empty_cell_fraction": float(empty.mean()) if empty is not None else None,
+            # hybrid-pc: the share of the box's 4³ sub-cells it marches
+            "sub_cell_fraction": (float(_POPCOUNT8[self.cell_submask.view(np.uint8)].sum(dtype=np.int64))
+                                  / (64 * self.cell_submask.size)
+                                  if self.cell_submask is not None and self.cell_submask.size else None),
             "occupancy": self._occupancy,
             "volume_bytes": int(self.volume.nbytes),
             "threads": int(_core.omp_max_threads()),

@@ -123,6 +123,13 @@ def test_every_method_equals_naive_on_cuda(vols, case, filt):
         # exact: the same non-empty samples as naive, so never fewer samples than the oracle
         assert np.array_equal(c["nonempty"], nc["nonempty"]), method
         assert np.all(c["samples"] >= c["nonempty"]) and np.all(c["samples"] <= nc["samples"])
+        if method == "hybrid-pc":
+            # The same index marching whole 16^3 cells: exact too, and never fewer samples.
+            whole = hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt)
+            whole.sub_cells = False
+            img2, _, c2 = whole.render(cam, step=step, ert=ert, counters=True)
+            assert np.abs(img2 - naive).max() <= 1e-5 and np.array_equal(c2["nonempty"], nc["nonempty"])
+            assert np.all(c2["samples"] >= c["samples"])
 
 
 # The texture unit's trilinear weights have 8 fractional bits, so a hw sample is off the sw

@@ -25,6 +25,11 @@ def test_the_cell_dda_steps_through_every_cell_a_ray_crosses(kind):
     check_cell_dda("cuda", kind)
 
 
+@pytest.mark.parametrize("kind", ["persp", "axis", "axis-walls", "tiny", "tiny-walls"])
+def test_the_sub_cell_dda_steps_through_every_sub_cell_a_ray_crosses(kind):
+    check_cell_dda("cuda", kind, "hybrid-pc")
+
+
 @pytest.mark.parametrize("n", [1, 7, 256, 1000])
 def test_range_max_on_the_card_is_the_brute_force_maximum_and_the_hosts(n):
     from hyvol import _core
