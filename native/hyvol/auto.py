@@ -38,15 +38,15 @@ ORDER = ("naive", "grid", "kd-shallow", "hybrid-pc", "hybrid-mm", "kd-deep")
 SIMPLER_WITHIN = 0.05
 
 PARAMS = {
-    # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (Warp backend), 20 scenes
-    # (bench/results/cpu-2c/auto_fit_cpu-2c.json).
+    # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (Intel Xeon 2.0 GHz, Warp
+    # backend, hybrid-pc walking its 4^3 sub-cells), 20 scenes (bench/results/cpu-2c/auto_fit_cpu-2c.json).
     "cpu": {
-        "ns_per_sample": (21.0124, 0.1993),
-        "frame": {"naive": (1.0, 0.0), "grid": (1.2289, 0.6236), "kd-shallow": (1.0, 0.6574),
-                  "kd-deep": (1.0073, 0.502), "hybrid-mm": (1.1836, 0.6746), "hybrid-pc": (1.1345, 0.6629)},
-        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.039, "kd-shallow": 3.703,
-                                       "kd-deep": 7.316, "hybrid-mm": 4.732,
-                                       "hybrid-pc": 4.327},
+        "ns_per_sample": (61.0803, 0.1412),
+        "frame": {"naive": (1.0, 0.0), "grid": (1.1082, 0.5865), "kd-shallow": (1.0, 0.6477),
+                  "kd-deep": (1.0, 0.4742), "hybrid-mm": (1.1303, 0.6464), "hybrid-pc": (1.3031, 0.4766)},
+        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.694, "kd-shallow": 13.631,
+                                       "kd-deep": 27.954, "hybrid-mm": 13.6,
+                                       "hybrid-pc": 15.234},
     },
 }
 # Fitted by `hyvol bench auto --fit` on one H100 with 16 host cores (CUDA backend, hw filter,

@@ -71,7 +71,8 @@ def measure(vol, tf, cam, args) -> list[dict]:
 def evaluate(scene_rows: list[dict], backend: str) -> list[dict]:
     """Adds auto's pick and its time over the best's, per workload, to one scene's rows."""
     from .. import auto
-    f = {k: scene_rows[0][k] for k in ("voxels", "threads", "occupancy", "leaf_fraction", "cell_fraction")}
+    f = {k: scene_rows[0][k] for k in ("voxels", "threads", "occupancy", "leaf_fraction", "cell_fraction",
+                                       "sub_cell_fraction")}
     out = []
     # Minima of the repeats: this host's cores are shared, and the minimum is what a frame
     # costs when nothing else runs.
