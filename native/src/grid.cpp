@@ -91,6 +91,30 @@ void minmax_cells(const PoolWindows<T> &pool, int cell, const int g[3], float *o
 
 }  // namespace
 
+// f(cell box) for every cell of edge `cell` over the brick set's volume, in parallel, as a
+// (gz, gy, gx) array; zeros without a call where the volume holds no non-empty cell.
+template <class V, class F>
+nb::ndarray<nb::numpy, V> per_cell(const BrickSet &bs, int cell, F &&f) {
+    const int *n = bs.dims();
+    int g[3];
+    for (int a = 0; a < 3; ++a) g[a] = (n[a] + cell - 1) / cell;
+    std::vector<V> out(size_t(g[0]) * g[1] * g[2], V(0));
+    {
+        nb::gil_scoped_release release;
+        if (bs.total() > 0) {
+#pragma omp parallel for schedule(dynamic, 16)
+            for (int r = 0; r < g[1] * g[2]; ++r)
+                for (int cx = 0; cx < g[0]; ++cx) {
+                    Box b;
+                    b.lo[0] = cx * cell; b.lo[1] = (r % g[1]) * cell; b.lo[2] = (r / g[1]) * cell;
+                    for (int a = 0; a < 3; ++a) b.hi[a] = b.lo[a] + cell;
+                    out[size_t(r) * g[0] + cx] = f(b);
+                }
+        }
+    }
+    return to_numpy(std::move(out), {size_t(g[2]), size_t(g[1]), size_t(g[0])});
+}
+
 void export_grid(nb::module_ &m) {
     m.def("cell_minmax",
           [](const BrickPool &pool, int cell, Progress *progress) {
@@ -175,60 +199,28 @@ void export_grid(nb::module_ &m) {
     m.def("cell_occupied",
           [](const BrickSet &bs, int cell) {
               if (cell < 1) throw std::invalid_argument("cell size must be positive");
-              const int *n = bs.dims();
-              int g[3];
-              for (int a = 0; a < 3; ++a) g[a] = (n[a] + cell - 1) / cell;
-              std::vector<uint8_t> out(size_t(g[0]) * g[1] * g[2], 0);
-              {
-                  nb::gil_scoped_release release;
-                  if (bs.total() > 0) {
-#pragma omp parallel for schedule(dynamic, 16)
-                      for (int r = 0; r < g[1] * g[2]; ++r)
-                          for (int cx = 0; cx < g[0]; ++cx) {
-                              Box b;
-                              b.lo[0] = cx * cell; b.lo[1] = (r % g[1]) * cell; b.lo[2] = (r / g[1]) * cell;
-                              for (int a = 0; a < 3; ++a) b.hi[a] = b.lo[a] + cell;
-                              out[size_t(r) * g[0] + cx] = bs.count(b) > 0;
-                          }
-                  }
-              }
-              return to_numpy(std::move(out), {size_t(g[2]), size_t(g[1]), size_t(g[0])});
+              return per_cell<uint8_t>(bs, cell, [&](const Box &b) { return uint8_t(bs.count(b) > 0); });
           },
           nb::arg("bricks"), nb::arg("cell") = 16,
           "uint8 (gz, gy, gx): 1 where the cell holds a non-empty voxel cell (from the SVTs).");
 
     m.def("cell_submask",
           [](const BrickSet &bs) {
-              constexpr int cell = kCell, sub = kSubCell, per = kCell / kSubCell;
+              constexpr int sub = kSubCell, per = kCell / kSubCell;
               static_assert(per * per * per == 64, "one bit per sub-cell of a cell");
-              const int *n = bs.dims();
-              int g[3];
-              for (int a = 0; a < 3; ++a) g[a] = (n[a] + cell - 1) / cell;
-              std::vector<uint64_t> out(size_t(g[0]) * g[1] * g[2], 0);
-              {
-                  nb::gil_scoped_release release;
-                  if (bs.total() > 0) {
-#pragma omp parallel for schedule(dynamic, 16)
-                      for (int r = 0; r < g[1] * g[2]; ++r)
-                          for (int cx = 0; cx < g[0]; ++cx) {
-                              Box b;
-                              b.lo[0] = cx * cell; b.lo[1] = (r % g[1]) * cell; b.lo[2] = (r / g[1]) * cell;
-                              for (int a = 0; a < 3; ++a) b.hi[a] = b.lo[a] + cell;
-                              if (bs.count(b) == 0) continue;   // most cells of a sparse volume
-                              uint64_t m = 0;
-                              for (int i = 0; i < 64; ++i) {
-                                  Box s;
-                                  s.lo[0] = b.lo[0] + (i % per) * sub;
-                                  s.lo[1] = b.lo[1] + (i / per % per) * sub;
-                                  s.lo[2] = b.lo[2] + (i / (per * per)) * sub;
-                                  for (int a = 0; a < 3; ++a) s.hi[a] = s.lo[a] + sub;
-                                  if (bs.count(s) > 0) m |= uint64_t(1) << i;
-                              }
-                              out[size_t(r) * g[0] + cx] = m;
-                          }
+              return per_cell<uint64_t>(bs, kCell, [&](const Box &b) {
+                  uint64_t m = 0;
+                  if (bs.count(b) == 0) return m;   // most cells of a sparse volume
+                  for (int i = 0; i < 64; ++i) {
+                      Box s;
+                      s.lo[0] = b.lo[0] + (i % per) * sub;
+                      s.lo[1] = b.lo[1] + (i / per % per) * sub;
+                      s.lo[2] = b.lo[2] + (i / (per * per)) * sub;
+                      for (int a = 0; a < 3; ++a) s.hi[a] = s.lo[a] + sub;
+                      if (bs.count(s) > 0) m |= uint64_t(1) << i;
                   }
-              }
-              return to_numpy(std::move(out), {size_t(g[2]), size_t(g[1]), size_t(g[0])});
+                  return m;
+              });
           },
           nb::arg("bricks"),
           "uint64 (gz, gy, gx): per 16^3 cell, bit sz * 16 + sy * 4 + sx set where its 4^3 sub-cell "
