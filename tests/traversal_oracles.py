@@ -137,6 +137,7 @@ def check_cell_dda(backend: str, kind: str, method: str = "grid"):
     index = hyvol.build(vol, tf, method)
     assert method == "grid" or len(index.leaves) == 1 and np.all(index.cell_submask == np.uint64(2 ** 64 - 1))
     r = hyvol.Renderer(index, tf, method, backend=backend)
+    r.sub_cells = method == "hybrid-pc" or None
     _, _, counts = r.render(cam, ert=1.0, counters=True)
     origins, dirs = cam.rays()
     mism = []

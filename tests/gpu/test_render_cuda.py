@@ -124,12 +124,16 @@ def test_every_method_equals_naive_on_cuda(vols, case, filt):
         assert np.array_equal(c["nonempty"], nc["nonempty"]), method
         assert np.all(c["samples"] >= c["nonempty"]) and np.all(c["samples"] <= nc["samples"])
         if method == "hybrid-pc":
-            # The same index marching whole 16^3 cells: exact too, and never fewer samples.
-            whole = hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt)
-            whole.sub_cells = False
-            img2, _, c2 = whole.render(cam, step=step, ert=ert, counters=True)
-            assert np.abs(img2 - naive).max() <= 1e-5 and np.array_equal(c2["nonempty"], nc["nonempty"])
-            assert np.all(c2["samples"] >= c["samples"])
+            # The same index with and without its sub-cell walk: exact both ways, and the walk
+            # never takes more samples than whole cells.
+            got = {}
+            for sub in (False, True):
+                r = hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt)
+                r.sub_cells = sub
+                img2, _, got[sub] = r.render(cam, step=step, ert=ert, counters=True)
+                assert np.abs(img2 - naive).max() <= 1e-5, f"sub_cells={sub}"
+                assert np.array_equal(got[sub]["nonempty"], nc["nonempty"]), f"sub_cells={sub}"
+            assert np.all(got[True]["samples"] <= got[False]["samples"])
 
 
 # The texture unit's trilinear weights have 8 fractional bits, so a hw sample is off the sw

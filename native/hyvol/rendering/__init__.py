@@ -95,8 +95,10 @@ class Renderer:
         self.tf = tf
         self.filter = filter
         #: hybrid-pc walks the 4³ sub-cells of each occupied 16³ cell (the index's
-        #: ``cell_submask``) and marches only the occupied ones; False marches whole cells.
-        self.sub_cells = True
+        #: ``cell_submask``) and marches only the occupied ones (True), or marches whole cells
+        #: (False). None: where it is measured to pay, which is the CPU backend
+        #: (docs/RESULTS.md, "Sub-cells"); the CUDA walk is built and tested but not yet timed.
+        self.sub_cells = None
         self.build_ms = 0.0
         self._threads = threads
         self._asked = backend
@@ -194,7 +196,7 @@ class Renderer:
         step, ert = check_options(self.method, self.filter, step, ert)
         t0 = time.perf_counter()
         fp = frame_params(camera, self.volume, step, ert)
-        fp.sub_cells = bool(self.sub_cells)
+        fp.sub_cells = self.backend.name == "cpu" if self.sub_cells is None else bool(self.sub_cells)
         from ..limits import check_frame
         check_frame(fp, counters)
         if NEEDS[self.method]:
