@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 src=${1:-../shared/data}
 mkdir -p gpu-data
 cp -f "$src"/aneurism_256x256x256_uint8.raw "$src"/bonsai_256x256x256_uint8.raw gpu-data/
-.venv/bin/python -c "import sys, numpy as np, hyvol; np.save('gpu-data/smoke.npy', np.asarray(hyvol.load(sys.argv[1]).data))" "$src/smoke.vdb"
+${STAGE_PY:-.venv/bin/python} -c "import sys, numpy as np, hyvol; np.save('gpu-data/smoke.npy', np.asarray(hyvol.load(sys.argv[1]).data))" "$src/smoke.vdb"
 peer=${2:-$src/../peers/nanovdb}
 [ -d "$peer" ] && { rm -rf gpu-data/nanovdb-peer; cp -r "$peer" gpu-data/nanovdb-peer; }
 du -sh gpu-data
