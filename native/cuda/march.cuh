@@ -396,110 +396,111 @@ __device__ inline float next_wall(int c, int s, float e, float o, float rinv) {
     return (float(s > 0 ? c + 1 : c) * e - o) * rinv;
 }
 
-// The same DDA over the 4^3 sub-cells of cell (cx, cy, cz) in [ta, tb), marching those whose
-// bit is set in m (bit sz * 16 + sy * 4 + sx). Walls are global sub-cell walls, so the last one
-// meets the cell's own within a few ulps, inside eps. Sub-cell indices are kept relative to the
-// cell (0..3), and the bit index moves by 1, 4 or 16 per step.
+// One Amanatides–Woo walk over cells of size e, confined to the n cells from b on per axis:
+// the 16^3 cells (b = 0, n = the grid's) and one cell's 4^3 sub-cells (b = 4 * cell, n = 4)
+// take the same one. Scalars per axis, not arrays, so the state stays in registers. A step
+// costs a multiply by the ray's reciprocal direction (no division) and an add to the flat
+// index: the DDA is most of a sparse frame's time. Its walls are off the exact ones by a few
+// ulps of t, far inside eps, which march_interval widens every interval by.
+struct Dda {
+    int ix, iy, iz;        // the cell, relative to b
+    int kx, ky, kz;        // step per axis: -1, 0 or 1
+    int bx, by, bz, nx, ny, nz;
+    float tnx, tny, tnz;   // t of the next wall per axis
+    int flat, dy, dz;      // (iz * ny + iy) * nx + ix and its steps in y and z
+};
+
+__device__ inline Dda dda_begin(const Ray &r, float ta, Vec3 e, int3 b, int3 n) {
+    Dda w;
+    w.bx = b.x; w.by = b.y; w.bz = b.z;
+    w.nx = n.x; w.ny = n.y; w.nz = n.z;
+    w.ix = min(max(int(floorf((r.o.x + r.d.x * ta) / e.x)) - b.x, 0), n.x - 1);
+    w.iy = min(max(int(floorf((r.o.y + r.d.y * ta) / e.y)) - b.y, 0), n.y - 1);
+    w.iz = min(max(int(floorf((r.o.z + r.d.z * ta) / e.z)) - b.z, 0), n.z - 1);
+    w.kx = r.inv.x > 0.0f ? 1 : (r.inv.x < 0.0f ? -1 : 0);
+    w.ky = r.inv.y > 0.0f ? 1 : (r.inv.y < 0.0f ? -1 : 0);
+    w.kz = r.inv.z > 0.0f ? 1 : (r.inv.z < 0.0f ? -1 : 0);
+    w.tnx = w.kx ? next_wall(b.x + w.ix, w.kx, e.x, r.o.x, r.inv.x) : 3.0e38f;
+    w.tny = w.ky ? next_wall(b.y + w.iy, w.ky, e.y, r.o.y, r.inv.y) : 3.0e38f;
+    w.tnz = w.kz ? next_wall(b.z + w.iz, w.kz, e.z, r.o.z, r.inv.z) : 3.0e38f;
+    // A cell count past 2^31 would need a volume of 2^43 voxels.
+    w.flat = (w.iz * n.y + w.iy) * n.x + w.ix;
+    w.dy = w.ky * n.x;
+    w.dz = w.kz * n.x * n.y;
+    return w;
+}
+
+// The t where the ray leaves the walk's cell, and across which axis.
+__device__ inline float dda_exit(const Dda &w, int &ax) {
+    ax = 0;
+    float t = w.tnx;
+    if (w.tny < t) { t = w.tny; ax = 1; }
+    if (w.tnz < t) { t = w.tnz; ax = 2; }
+    return t;
+}
+
+// Crosses the wall on ax; false once the ray has left the n cells.
+__device__ inline bool dda_advance(Dda &w, int ax, const Ray &r, Vec3 e) {
+    // One path for the three axes (selects, no divergent branch): the same walls and
+    // cells as stepping each axis in its own branch.
+    const bool mx = ax == 0, my = ax == 1;
+    w.ix += mx ? w.kx : 0;
+    w.iy += my ? w.ky : 0;
+    w.iz += (mx || my) ? 0 : w.kz;
+    if (unsigned(w.ix) >= unsigned(w.nx) || unsigned(w.iy) >= unsigned(w.ny) || unsigned(w.iz) >= unsigned(w.nz))
+        return false;
+    w.flat += mx ? w.kx : (my ? w.dy : w.dz);
+    const int c = mx ? w.bx + w.ix : (my ? w.by + w.iy : w.bz + w.iz), s = mx ? w.kx : (my ? w.ky : w.kz);
+    const float ee = mx ? e.x : (my ? e.y : e.z), o = mx ? r.o.x : (my ? r.o.y : r.o.z);
+    const float tn = next_wall(c, s, ee, o, mx ? r.inv.x : (my ? r.inv.y : r.inv.z));
+    w.tnx = mx ? tn : w.tnx;
+    w.tny = my ? tn : w.tny;
+    w.tnz = (mx || my) ? w.tnz : tn;
+    return true;
+}
+
+// The cell DDA over the 4^3 sub-cells of cell (cx, cy, cz) in [ta, tb), marching those whose
+// bit is set in m (bit sz * 16 + sy * 4 + sx, the walk's flat index). Walls are global
+// sub-cell walls, so the last one meets the cell's own within a few ulps, inside eps.
 template <bool HW, bool COUNT, typename T>
 __device__ inline void march_sub_cells(Acc &acc, const Ray &r, float ta, float tb, int cx, int cy, int cz,
                                        unsigned long long m, const LaunchArgs &A) {
-    const GridDesc &g = A.grid;
-    const float ex = g.sub_cell.x, ey = g.sub_cell.y, ez = g.sub_cell.z;
-    const float3 o = r.o, d = r.d;
-    const int bx = 4 * cx, by = 4 * cy, bz = 4 * cz;
-    int sx = min(max(int(floorf((o.x + d.x * ta) / ex)) - bx, 0), 3);
-    int sy = min(max(int(floorf((o.y + d.y * ta) / ey)) - by, 0), 3);
-    int sz = min(max(int(floorf((o.z + d.z * ta) / ez)) - bz, 0), 3);
-    const float rx = r.inv.x, ry = r.inv.y, rz = r.inv.z;
-    const int kx = rx > 0.0f ? 1 : (rx < 0.0f ? -1 : 0);
-    const int ky = ry > 0.0f ? 1 : (ry < 0.0f ? -1 : 0);
-    const int kz = rz > 0.0f ? 1 : (rz < 0.0f ? -1 : 0);
-    float tnx = kx ? next_wall(bx + sx, kx, ex, o.x, rx) : 3.0e38f;
-    float tny = ky ? next_wall(by + sy, ky, ey, o.y, ry) : 3.0e38f;
-    float tnz = kz ? next_wall(bz + sz, kz, ez, o.z, rz) : 3.0e38f;
-    int bit = (sz * 4 + sy) * 4 + sx;
+    const Vec3 e = A.grid.sub_cell;
+    Dda w = dda_begin(r, ta, e, make_int3(4 * cx, 4 * cy, 4 * cz), make_int3(4, 4, 4));
     float t = ta;
     while (t < tb && !acc.done) {
-        int ax = 0;
-        float tmin = tnx;
-        if (tny < tmin) { tmin = tny; ax = 1; }
-        if (tnz < tmin) { tmin = tnz; ax = 2; }
-        const float te = fminf(tmin, tb);
+        int ax;
+        const float te = fminf(dda_exit(w, ax), tb);
         if (COUNT) acc.steps++;
-        if (m >> bit & 1ull) march_interval<HW, COUNT, T>(acc, r, t, te, A);
+        if (m >> w.flat & 1ull) march_interval<HW, COUNT, T>(acc, r, t, te, A);
         t = te;
-        const bool mx = ax == 0, my = ax == 1;
-        sx += mx ? kx : 0;
-        sy += my ? ky : 0;
-        sz += (mx || my) ? 0 : kz;
-        if (unsigned(sx) > 3u || unsigned(sy) > 3u || unsigned(sz) > 3u) break;
-        bit += mx ? kx : (my ? 4 * ky : 16 * kz);
-        const int c = mx ? bx + sx : (my ? by + sy : bz + sz), s = mx ? kx : (my ? ky : kz);
-        const float e = mx ? ex : (my ? ey : ez), oo = mx ? o.x : (my ? o.y : o.z), rr = mx ? rx : (my ? ry : rz);
-        const float tn = next_wall(c, s, e, oo, rr);
-        tnx = mx ? tn : tnx;
-        tny = my ? tn : tny;
-        tnz = (mx || my) ? tnz : tn;
+        if (!dda_advance(w, ax, r, e)) break;
     }
 }
 
-// Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones.
-// Scalars per axis, not arrays, so the state stays in registers. A step costs a multiply by
-// the ray's reciprocal direction (no division) and an add to the cell's flat index: the DDA
-// is most of a sparse frame's time. Its boundaries are off the exact ones by a few ulps of t,
-// far inside eps, which march_interval widens every interval by.
+// The DDA over the 16^3 cells in [ta, tb); marches only the non-empty ones.
 template <int M, bool HW, bool COUNT, typename T>
 __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, const LaunchArgs &A,
                                    const float *tree) {
     if (ta >= tb || acc.done) return;
     const GridDesc &g = A.grid;
-    const float ex = g.cell.x, ey = g.cell.y, ez = g.cell.z;
-    const float3 o = r.o, d = r.d;
-    int cx = min(max(int(floorf((o.x + d.x * ta) / ex)), 0), g.gx - 1);
-    int cy = min(max(int(floorf((o.y + d.y * ta) / ey)), 0), g.gy - 1);
-    int cz = min(max(int(floorf((o.z + d.z * ta) / ez)), 0), g.gz - 1);
-    const float rx = r.inv.x, ry = r.inv.y, rz = r.inv.z;
-    const int sx = rx > 0.0f ? 1 : (rx < 0.0f ? -1 : 0);
-    const int sy = ry > 0.0f ? 1 : (ry < 0.0f ? -1 : 0);
-    const int sz = rz > 0.0f ? 1 : (rz < 0.0f ? -1 : 0);
-    float tnx = sx ? next_wall(cx, sx, ex, o.x, rx) : 3.0e38f;
-    float tny = sy ? next_wall(cy, sy, ey, o.y, ry) : 3.0e38f;
-    float tnz = sz ? next_wall(cz, sz, ez, o.z, rz) : 3.0e38f;
-    // A cell count past 2^31 would need a volume of 2^43 voxels.
-    int cell = (cz * g.gy + cy) * g.gx + cx;
-    const int dy = sy * g.gx, dz = sz * g.gx * g.gy;
+    Dda w = dda_begin(r, ta, g.cell, make_int3(0, 0, 0), make_int3(g.gx, g.gy, g.gz));
     float t = ta;
     while (t < tb && !acc.done) {
-        int ax = 0;
-        float tmin = tnx;
-        if (tny < tmin) { tmin = tny; ax = 1; }
-        if (tnz < tmin) { tmin = tnz; ax = 2; }
-        float te = fminf(tmin, tb);
+        int ax;
+        const float te = fminf(dda_exit(w, ax), tb);
         if (COUNT) acc.steps++;
         if constexpr (M == HYBRID_PC) {
-            const unsigned long long m = __ldg(A.submask + cell);
+            const unsigned long long m = __ldg(A.submask + w.flat);
             if (m != 0ull) {
-                if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, cx, cy, cz, m, A);
+                if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
                 else march_interval<HW, COUNT, T>(acc, r, t, te, A);
             }
-        } else if (cell_full<M>(A, tree, cell)) {
+        } else if (cell_full<M>(A, tree, w.flat)) {
             march_interval<HW, COUNT, T>(acc, r, t, te, A);
         }
         t = te;
-        // One path for the three axes (selects, no divergent branch): the same walls and
-        // cells as stepping each axis in its own branch.
-        const bool mx = ax == 0, my = ax == 1;
-        cx += mx ? sx : 0;
-        cy += my ? sy : 0;
-        cz += (mx || my) ? 0 : sz;
-        if (unsigned(cx) >= unsigned(g.gx) || unsigned(cy) >= unsigned(g.gy) || unsigned(cz) >= unsigned(g.gz)) break;
-        cell += mx ? sx : (my ? dy : dz);
-        const int c = mx ? cx : (my ? cy : cz), s = mx ? sx : (my ? sy : sz);
-        const float e = mx ? ex : (my ? ey : ez), oo = mx ? o.x : (my ? o.y : o.z), rr = mx ? rx : (my ? ry : rz);
-        const float tn = next_wall(c, s, e, oo, rr);
-        tnx = mx ? tn : tnx;
-        tny = my ? tn : tny;
-        tnz = (mx || my) ? tnz : tn;
+        if (!dda_advance(w, ax, r, g.cell)) break;
     }
 }
 

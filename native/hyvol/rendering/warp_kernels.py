@@ -491,81 +491,91 @@ def cell_full(tf: Tf, g: Grid, cx: int, cy: int, cz: int):
 
 
 @wp.func
-def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.uint64, f: Frame, g: Grid,
-                    vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
-    """The same DDA over the 4³ sub-cells of cell ``c`` in [ta, tb), marching those whose bit
-    is set in ``m`` (bit sz * 16 + sy * 4 + sx). Walls are global sub-cell walls, so the last
-    one meets the cell's own within a few ulps, inside eps."""
-    out = acc
+def dda_start(r: Ray, ta: float, size: wp.vec3, lo: wp.vec3i, hi: wp.vec3i):
+    """Amanatides–Woo set-up at t = ta on a lattice of cells of ``size``, clamped to cells
+    [lo, hi]: the cell, the step per axis and the t of the next wall per axis."""
     p = r.o + r.d * ta
-    s = wp.vec3i(0, 0, 0)
+    c = wp.vec3i(0, 0, 0)
     stp = wp.vec3i(0, 0, 0)
     tn = wp.vec3(3.0e38, 3.0e38, 3.0e38)
     for ax in range(3):
-        si = wp.clamp(int(wp.floor(p[ax] / g.sub_cell[ax])), 4 * c[ax], 4 * c[ax] + 3)
-        s[ax] = si
+        ci = wp.clamp(int(wp.floor(p[ax] / size[ax])), lo[ax], hi[ax])
+        c[ax] = ci
         iv = r.inv[ax]
         if iv > 0.0:
             stp[ax] = 1
-            tn[ax] = (float(si + 1) * g.sub_cell[ax] - r.o[ax]) * iv
+            tn[ax] = (float(ci + 1) * size[ax] - r.o[ax]) * iv
         elif iv < 0.0:
             stp[ax] = -1
-            tn[ax] = (float(si) * g.sub_cell[ax] - r.o[ax]) * iv
+            tn[ax] = (float(ci) * size[ax] - r.o[ax]) * iv
+    return c, stp, tn
+
+
+@wp.func
+def dda_axis(tn: wp.vec3):
+    """The axis whose wall the ray meets next."""
+    ax = int(0)
+    if tn[1] < tn[ax]:
+        ax = 1
+    if tn[2] < tn[ax]:
+        ax = 2
+    return ax
+
+
+@wp.func
+def dda_step(c: wp.vec3i, stp: wp.vec3i, tn: wp.vec3, ax: int, r: Ray, size: wp.vec3):
+    """The cell past the next wall on axis ``ax`` and the walls' t after it.
+
+    A step multiplies by the ray's reciprocal direction instead of dividing, as the CUDA
+    kernel does: the walls are off the exact ones by a few ulps of t, far inside eps."""
+    nc = wp.vec3i(c[0], c[1], c[2])
+    nt = wp.vec3(tn[0], tn[1], tn[2])
+    ci = c[ax] + stp[ax]
+    nc[ax] = ci
+    if stp[ax] > 0:
+        nt[ax] = (float(ci + 1) * size[ax] - r.o[ax]) * r.inv[ax]
+    else:
+        nt[ax] = (float(ci) * size[ax] - r.o[ax]) * r.inv[ax]
+    return nc, nt
+
+
+@wp.func
+def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.uint64, f: Frame, g: Grid,
+                    vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
+    """The cell DDA over the 4³ sub-cells of cell ``c`` in [ta, tb), marching those whose bit
+    is set in ``m`` (bit sz * 16 + sy * 4 + sx). Walls are global sub-cell walls, so the last
+    one meets the cell's own within a few ulps, inside eps."""
+    out = acc
+    lo = c * 4
+    hi = lo + wp.vec3i(3, 3, 3)
+    s, stp, tn = dda_start(r, ta, g.sub_cell, lo, hi)
     t = ta
     while t < tb and out.done == 0:
-        ax = int(0)
-        if tn[1] < tn[ax]:
-            ax = 1
-        if tn[2] < tn[ax]:
-            ax = 2
+        ax = dda_axis(tn)
         te = wp.min(tn[ax], tb)
         out.steps += 1
-        bit = ((s[2] - 4 * c[2]) * 4 + (s[1] - 4 * c[1])) * 4 + (s[0] - 4 * c[0])
+        bit = ((s[2] - lo[2]) * 4 + (s[1] - lo[1])) * 4 + (s[0] - lo[0])
         if ((m >> wp.uint64(bit)) & wp.uint64(1)) != wp.uint64(0):
             out = march_interval(out, r, t, te, f, vol, tf, table)
         t = te
-        si = s[ax] + stp[ax]
-        if si < 4 * c[ax] or si > 4 * c[ax] + 3:
+        s, tn = dda_step(s, stp, tn, ax, r, g.sub_cell)
+        if s[ax] < lo[ax] or s[ax] > hi[ax]:
             break
-        s[ax] = si
-        if stp[ax] > 0:
-            tn[ax] = (float(si + 1) * g.sub_cell[ax] - r.o[ax]) * r.inv[ax]
-        else:
-            tn[ax] = (float(si) * g.sub_cell[ax] - r.o[ax]) * r.inv[ax]
     return out
 
 
 @wp.func
 def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g: Grid,
                 vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
-    """Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones.
-
-    A step multiplies by the ray's reciprocal direction instead of dividing, as the CUDA
-    kernel does: the boundaries are off the exact ones by a few ulps of t, far inside eps."""
+    """Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones."""
     out = acc
     if ta >= tb or out.done == 1:
         return out
-    p = r.o + r.d * ta
-    c = wp.vec3i(0, 0, 0)
-    stp = wp.vec3i(0, 0, 0)
-    tn = wp.vec3(3.0e38, 3.0e38, 3.0e38)
-    for ax in range(3):
-        ci = wp.clamp(int(wp.floor(p[ax] / g.cell[ax])), 0, g.dims[ax] - 1)
-        c[ax] = ci
-        iv = r.inv[ax]
-        if iv > 0.0:
-            stp[ax] = 1
-            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) * iv
-        elif iv < 0.0:
-            stp[ax] = -1
-            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) * iv
+    hi = g.dims - wp.vec3i(1, 1, 1)
+    c, stp, tn = dda_start(r, ta, g.cell, wp.vec3i(0, 0, 0), hi)
     t = ta
     while t < tb and out.done == 0:
-        ax = int(0)
-        if tn[1] < tn[ax]:
-            ax = 1
-        if tn[2] < tn[ax]:
-            ax = 2
+        ax = dda_axis(tn)
         te = wp.min(tn[ax], tb)
         out.steps += 1
         if method == HYBRID_PC:
@@ -578,14 +588,9 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
         elif cell_full(tf, g, c[0], c[1], c[2]):
             out = march_interval(out, r, t, te, f, vol, tf, table)
         t = te
-        ci = c[ax] + stp[ax]
-        if ci < 0 or ci >= g.dims[ax]:
+        c, tn = dda_step(c, stp, tn, ax, r, g.cell)
+        if c[ax] < 0 or c[ax] > hi[ax]:
             break
-        c[ax] = ci
-        if stp[ax] > 0:
-            tn[ax] = (float(ci + 1) * g.cell[ax] - r.o[ax]) * r.inv[ax]
-        else:
-            tn[ax] = (float(ci) * g.cell[ax] - r.o[ax]) * r.inv[ax]
     return out
 
 
