@@ -468,14 +468,24 @@ __device__ inline void march_sub_cells(Acc &acc, const Ray &r, float ta, float t
     const Vec3 e = A.grid.sub_cell;
     Dda w = dda_begin(r, ta, e, make_int3(4 * cx, 4 * cy, 4 * cz), make_int3(4, 4, 4));
     float t = ta;
-    while (t < tb && !acc.done) {
+    // A run of occupied sub-cells is marched as one interval: the same samples as one
+    // interval per sub-cell (each starts at the cursor the last left), for one call.
+    float run = -1.0f;
+    while (t < tb) {
         int ax;
         const float te = fminf(dda_exit(w, ax), tb);
         if (COUNT) acc.steps++;
-        if (m >> w.flat & 1ull) march_interval<HW, COUNT, T>(acc, r, t, te, A);
+        if (m >> w.flat & 1ull) {
+            if (run < 0.0f) run = t;
+        } else if (run >= 0.0f) {
+            march_interval<HW, COUNT, T>(acc, r, run, t, A);
+            run = -1.0f;
+            if (acc.done) return;
+        }
         t = te;
         if (!dda_advance(w, ax, r, e)) break;
     }
+    if (run >= 0.0f) march_interval<HW, COUNT, T>(acc, r, run, t, A);
 }
 
 // The DDA over the 16^3 cells in [ta, tb); marches only the non-empty ones.

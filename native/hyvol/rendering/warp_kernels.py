@@ -550,17 +550,28 @@ def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.u
     hi = lo + wp.vec3i(3, 3, 3)
     s, stp, tn = dda_start(r, ta, g.sub_cell, lo, hi)
     t = ta
-    while t < tb and out.done == 0:
+    # A run of occupied sub-cells is marched as one interval: the same samples as one
+    # interval per sub-cell (each starts at the cursor the last left), for one call.
+    run = float(-1.0)
+    while t < tb:
         ax = dda_axis(tn)
         te = wp.min(tn[ax], tb)
         out.steps += 1
         bit = ((s[2] - lo[2]) * 4 + (s[1] - lo[1])) * 4 + (s[0] - lo[0])
         if ((m >> wp.uint64(bit)) & wp.uint64(1)) != wp.uint64(0):
-            out = march_interval(out, r, t, te, f, vol, tf, table)
+            if run < 0.0:
+                run = t
+        elif run >= 0.0:
+            out = march_interval(out, r, run, t, f, vol, tf, table)
+            run = -1.0
+            if out.done == 1:
+                break
         t = te
         s, tn = dda_step(s, stp, tn, ax, r, g.sub_cell)
         if s[ax] < lo[ax] or s[ax] > hi[ax]:
             break
+    if run >= 0.0:
+        out = march_interval(out, r, run, t, f, vol, tf, table)
     return out
 
 
