@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from .errors import MethodError
+from .rendering.frame import walks_sub_cells
 
 #: From simplest to most involved; a pick must beat every simpler method by SIMPLER_WITHIN.
 ORDER = ("naive", "grid", "kd-shallow", "hybrid-pc", "hybrid-mm", "kd-deep")
@@ -71,8 +72,9 @@ def features(index) -> dict:
             "sub_cell_fraction": float(s["sub_cell_fraction"] if s.get("sub_cell_fraction") is not None else 1.0)}
 
 
-def remaining_fraction(method: str, f: dict) -> float:
-    """The fraction of naive's samples ``method`` is predicted to take."""
+def remaining_fraction(method: str, f: dict, sub_cells: bool = True) -> float:
+    """The fraction of naive's samples ``method`` is predicted to take (``sub_cells``: whether
+    hybrid-pc walks its sub-cells)."""
     if method == "naive":
         return 1.0
     if method == "kd-shallow":
@@ -81,7 +83,7 @@ def remaining_fraction(method: str, f: dict) -> float:
         # Deep leaves hug the non-empty cells more tightly than 16^3 cells do: on the
         # benchmark scenes their volume is near the geometric mean of the two fractions.
         return min(math.sqrt(f["occupancy"] * f["cell_fraction"]), f["leaf_fraction"])
-    if method == "hybrid-pc":   # it marches only the occupied 4³ sub-cells of its cells
+    if method == "hybrid-pc" and sub_cells:   # it marches only the occupied 4³ sub-cells of its cells
         return min(f.get("sub_cell_fraction", f["cell_fraction"]), f["cell_fraction"], f["leaf_fraction"])
     return min(f["cell_fraction"], f["leaf_fraction"]) if method.startswith("hybrid") else f["cell_fraction"]
 
@@ -120,7 +122,7 @@ def costs(f: dict, samples: float, edits_per_frame: float = 0.0, backend: str = 
     out = {}
     for m in ORDER:
         c, q = p["frame"][m]
-        frame = naive_ms * c * max(remaining_fraction(m, f), 1e-6) ** q
+        frame = naive_ms * c * max(remaining_fraction(m, f, walks_sub_cells(backend, f["cell_fraction"])), 1e-6) ** q
         if probe_update_ms is not None:
             upd = probe_update_ms * u[m] / u["hybrid-pc"]
         else:

@@ -4,6 +4,8 @@ within 1e-5 and with the same non-empty samples, for every method, on the reposi
 volumes and generated scenes whose bricks touch in every direction, with cameras outside,
 inside and grazing, spike TFs and a TF opaque at the background. The scenes and TFs are the
 CPU pool test's (tests/test_render_sparse.py)."""
+import importlib.util
+
 import numpy as np
 import pytest
 
@@ -135,6 +137,6 @@ def test_two_voxels_1e5_apart_on_every_axis_render_on_the_card(filt):
         ref, _, cn = hyvol.render(vol, tf, cam, method="naive", backend="cuda", filter=filt, counters=True)
         assert img[..., 3].max() > 0.1 and np.array_equal(img, ref)
         assert np.array_equal(ca["nonempty"], cn["nonempty"])
-        if filt == "sw":
+        if filt == "sw" and importlib.util.find_spec("warp"):   # a card's host may lack Warp
             cpu, _, _ = hyvol.render(vol, tf, cam, method="naive", backend="cpu")
             assert np.abs(img - cpu).max() <= 1e-5

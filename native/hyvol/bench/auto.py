@@ -15,6 +15,7 @@ import numpy as np
 
 from . import _plots, _scenes
 from ._common import machine_fields, results_dir
+from ..rendering.frame import walks_sub_cells
 
 TARGET = 1.2
 SCENES = ("aneurism,bonsai,smoke,nbody-256,nbody-512,clusters-grow-128-0.05,clusters-grow-128-0.2,"
@@ -103,7 +104,8 @@ def fit(rows: list[dict]) -> dict:
     by_scene = {(r["dataset"], r["tf"]): r["static_ms_min"] for r in naive}
     for m in _scenes.SKIPPING:
         sel = [r for r in rows if r["method"] == m]
-        lx = np.log(np.maximum([auto.remaining_fraction(m, r) for r in sel], 1e-6))
+        lx = np.log(np.maximum([auto.remaining_fraction(m, r, walks_sub_cells(r["backend"], r["cell_fraction"]))
+                                for r in sel], 1e-6))
         ly = np.log([r["static_ms_min"] / by_scene[(r["dataset"], r["tf"])] for r in sel])
         # ratio = c * x^p, least squares in log space (relative errors are what a pick hinges on).
         (lc, q), *_ = np.linalg.lstsq(np.stack([np.ones_like(lx), lx], axis=1), ly, rcond=None)

@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from ..errors import BudgetError, CameraError, DeviceError, MethodError
-from .frame import FILTERS, METHOD_IDS, NEEDS, check_options, frame_params, sorted_leaf_boxes
+from .frame import FILTERS, METHOD_IDS, NEEDS, check_options, frame_params, sorted_leaf_boxes, walks_sub_cells
 
 BACKENDS = ("auto", "cuda", "cpu")
 STATS_KEYS = ("method", "backend", "filter", "step", "ert", "width", "height", "build_ms", "render_ms",
@@ -96,8 +96,8 @@ class Renderer:
         self.filter = filter
         #: hybrid-pc walks the 4³ sub-cells of each occupied 16³ cell (the index's
         #: ``cell_submask``) and marches only the occupied ones (True), or marches whole cells
-        #: (False). None: where it is measured to pay, which is the CPU backend
-        #: (docs/RESULTS.md, "Sub-cells"); the CUDA walk is built and tested but not yet timed.
+        #: (False). None: where it is measured to pay (``frame.walks_sub_cells``): always on
+        #: the CPU, on CUDA where a tenth of the grid's cells or more are occupied.
         self.sub_cells = None
         self.build_ms = 0.0
         self._threads = threads
@@ -189,6 +189,12 @@ class Renderer:
 
     # ----- frames --------------------------------------------------------------------
     @_locked
+    def _sub_cells(self) -> bool:
+        if self.sub_cells is not None:
+            return bool(self.sub_cells)
+        empty = self.index.stats.get("empty_cell_fraction") if self.index is not None else None
+        return walks_sub_cells(self.backend.name, 1.0 - empty if empty is not None else 1.0)
+
     def render(self, camera, step: float = 1.0, ert: float = 0.99, counters: bool = False):
         from ..camera import Camera
         if not isinstance(camera, Camera):
@@ -196,7 +202,7 @@ class Renderer:
         step, ert = check_options(self.method, self.filter, step, ert)
         t0 = time.perf_counter()
         fp = frame_params(camera, self.volume, step, ert)
-        fp.sub_cells = self.backend.name == "cpu" if self.sub_cells is None else bool(self.sub_cells)
+        fp.sub_cells = self._sub_cells()
         from ..limits import check_frame
         check_frame(fp, counters)
         if NEEDS[self.method]:

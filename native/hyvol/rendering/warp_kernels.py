@@ -504,39 +504,50 @@ def dda_start(r: Ray, ta: float, size: wp.vec3, lo: wp.vec3i, hi: wp.vec3i):
         iv = r.inv[ax]
         if iv > 0.0:
             stp[ax] = 1
-            tn[ax] = (float(ci + 1) * size[ax] - r.o[ax]) * iv
         elif iv < 0.0:
             stp[ax] = -1
-            tn[ax] = (float(ci) * size[ax] - r.o[ax]) * iv
+        if iv != 0.0:
+            tn[ax] = wall(ci, stp[ax], size[ax], r.o[ax], iv)
     return c, stp, tn
 
 
 @wp.func
-def dda_axis(tn: wp.vec3):
-    """The axis whose wall the ray meets next."""
-    ax = int(0)
-    if tn[1] < tn[ax]:
-        ax = 1
-    if tn[2] < tn[ax]:
-        ax = 2
-    return ax
+def wall(c: int, s: int, e: float, o: float, iv: float):
+    """The ray's t at the next wall of cell ``c`` on one axis, walking with sign ``s`` (cells
+    of size ``e``). A multiply by the reciprocal direction, not a division, as the CUDA kernel
+    does: the walls are off the exact ones by a few ulps of t, far inside eps."""
+    return (float(wp.where(s > 0, c + 1, c)) * e - o) * iv
 
 
 @wp.func
-def dda_step(c: wp.vec3i, stp: wp.vec3i, tn: wp.vec3, ax: int, r: Ray, size: wp.vec3):
-    """The cell past the next wall on axis ``ax`` and the walls' t after it.
+def dda_exit(tn: wp.vec3):
+    """The t where the ray leaves the walk's cell."""
+    return wp.min(wp.min(tn[0], tn[1]), tn[2])
 
-    A step multiplies by the ray's reciprocal direction instead of dividing, as the CUDA
-    kernel does: the walls are off the exact ones by a few ulps of t, far inside eps."""
+
+@wp.func
+def dda_step(c: wp.vec3i, stp: wp.vec3i, tn: wp.vec3, r: Ray, size: wp.vec3):
+    """The cell past the nearest wall (ties to the lower axis) and the walls' t after it.
+
+    The axis is found by comparisons, never held as an index: a vector indexed by a variable
+    lives in memory, and the walk then costs a load and a store a step."""
     nc = wp.vec3i(c[0], c[1], c[2])
     nt = wp.vec3(tn[0], tn[1], tn[2])
-    ci = c[ax] + stp[ax]
-    nc[ax] = ci
-    if stp[ax] > 0:
-        nt[ax] = (float(ci + 1) * size[ax] - r.o[ax]) * r.inv[ax]
+    if tn[2] < wp.min(tn[0], tn[1]):
+        nc[2] = c[2] + stp[2]
+        nt[2] = wall(nc[2], stp[2], size[2], r.o[2], r.inv[2])
+    elif tn[1] < tn[0]:
+        nc[1] = c[1] + stp[1]
+        nt[1] = wall(nc[1], stp[1], size[1], r.o[1], r.inv[1])
     else:
-        nt[ax] = (float(ci) * size[ax] - r.o[ax]) * r.inv[ax]
+        nc[0] = c[0] + stp[0]
+        nt[0] = wall(nc[0], stp[0], size[0], r.o[0], r.inv[0])
     return nc, nt
+
+
+@wp.func
+def dda_inside(c: wp.vec3i, lo: wp.vec3i, hi: wp.vec3i):
+    return c[0] >= lo[0] and c[1] >= lo[1] and c[2] >= lo[2] and c[0] <= hi[0] and c[1] <= hi[1] and c[2] <= hi[2]
 
 
 @wp.func
@@ -554,8 +565,7 @@ def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.u
     # interval per sub-cell (each starts at the cursor the last left), for one call.
     run = float(-1.0)
     while t < tb:
-        ax = dda_axis(tn)
-        te = wp.min(tn[ax], tb)
+        te = wp.min(dda_exit(tn), tb)
         out.steps += 1
         bit = ((s[2] - lo[2]) * 4 + (s[1] - lo[1])) * 4 + (s[0] - lo[0])
         if ((m >> wp.uint64(bit)) & wp.uint64(1)) != wp.uint64(0):
@@ -567,8 +577,8 @@ def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.u
             if out.done == 1:
                 break
         t = te
-        s, tn = dda_step(s, stp, tn, ax, r, g.sub_cell)
-        if s[ax] < lo[ax] or s[ax] > hi[ax]:
+        s, tn = dda_step(s, stp, tn, r, g.sub_cell)
+        if not dda_inside(s, lo, hi):
             break
     if run >= 0.0:
         out = march_interval(out, r, run, t, f, vol, tf, table)
@@ -586,8 +596,7 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
     c, stp, tn = dda_start(r, ta, g.cell, wp.vec3i(0, 0, 0), hi)
     t = ta
     while t < tb and out.done == 0:
-        ax = dda_axis(tn)
-        te = wp.min(tn[ax], tb)
+        te = wp.min(dda_exit(tn), tb)
         out.steps += 1
         if method == HYBRID_PC:
             m = g.submask[c[2], c[1], c[0]]
@@ -599,8 +608,8 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
         elif cell_full(tf, g, c[0], c[1], c[2]):
             out = march_interval(out, r, t, te, f, vol, tf, table)
         t = te
-        c, tn = dda_step(c, stp, tn, ax, r, g.cell)
-        if c[ax] < 0 or c[ax] > hi[ax]:
+        c, tn = dda_step(c, stp, tn, r, g.cell)
+        if not dda_inside(c, wp.vec3i(0, 0, 0), hi):
             break
     return out
 
