@@ -4,11 +4,7 @@
 # the Fig. 5 sweeps when PEER_FIG5=1), then `bench render` of the shallow-tree methods under both
 # halting rules. Logs and CSVs go to $OUT/run, packed into $OUT/run.tgz; needs gpu-data/
 # (tools/stage_gpu_data.sh, which copies the peer's sources there too).
-t0=$(date +%s); W=$OUT/run; mkdir -p $W
-el(){ echo "== $1 at $(( $(date +%s) - t0 )) s" | tee -a $W/steps.log; }
-pack(){ tar -czf $OUT/run.tgz -C $OUT run; }
-trap pack EXIT
-nvidia-smi --query-gpu=name,memory.total,compute_cap --format=csv > $W/card.txt; cat $W/card.txt
+. "$(dirname "$0")/gpu_run.sh"
 arch=$(nvidia-smi --query-gpu=compute_cap --format=csv,noheader | head -1 | tr -d .)
 make -C gpu-data/nanovdb-peer BUILD=/tmp/nvdbpeer ARCH=sm_${arch:-90} > $W/nvdb_build.log 2>&1 & nv=$!
 bash tools/gpu_build.sh $W/build.log || exit 1

@@ -3,11 +3,7 @@
 # probes (texture-unit atlas coordinates, image copy by host memory), the GPU tests,
 # `bench bricks` at nbody 1024^3 and 2048^3 and `bench pixels`. Logs and CSVs go to $OUT/run,
 # packed into $OUT/run.tgz; needs gpu-data/ (tools/stage_gpu_data.sh).
-t0=$(date +%s); W=$OUT/run; mkdir -p $W
-el(){ echo "== $1 at $(( $(date +%s) - t0 )) s" | tee -a $W/steps.log; }
-pack(){ tar -czf $OUT/run.tgz -C $OUT run; }
-trap pack EXIT
-nvidia-smi --query-gpu=name,memory.total,compute_cap --format=csv > $W/card.txt; cat $W/card.txt
+. "$(dirname "$0")/gpu_run.sh"
 bash tools/gpu_build.sh $W/build.log || exit 1; el build
 nvcc -O2 -arch=native -o /tmp/probe bench/probes/hw_atlas_coords.cu > $W/probe_build.log 2>&1 && timeout 30 /tmp/probe > $W/hw_atlas_coords.log 2>&1; tail -4 $W/hw_atlas_coords.log; el probe
 nvcc -O2 -o /tmp/image_copy bench/probes/image_copy.cu && timeout 30 /tmp/image_copy > $W/image_copy.csv; el copy_probe

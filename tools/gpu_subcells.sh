@@ -3,11 +3,7 @@
 # tests, the sub-cell probe (hybrid-pc with and without its 4^3 walk, kd-deep) on the repository's
 # scenes at 2160^2, and the pool profile (dense, pool, grouped atlas) at nbody 1024^3. Logs and
 # CSVs go to $OUT/run, packed into $OUT/run.tgz; needs gpu-data/ (tools/stage_gpu_data.sh).
-t0=$(date +%s); W=$OUT/run; mkdir -p $W
-el(){ echo "== $1 at $(( $(date +%s) - t0 )) s" | tee -a $W/steps.log; }
-pack(){ tar -czf $OUT/run.tgz -C $OUT run; }
-trap pack EXIT
-nvidia-smi --query-gpu=name,memory.total,compute_cap --format=csv > $W/card.txt; cat $W/card.txt
+. "$(dirname "$0")/gpu_run.sh"
 bash tools/gpu_build.sh $W/build.log || exit 1; el build
 export HYVOL_DATA=$PWD/gpu-data PYTHONUNBUFFERED=1
 timeout ${TESTS_S:-260} python3 -m pytest -q -x tests/gpu -p no:cacheprovider > $W/cuda_tests.log 2>&1; tail -15 $W/cuda_tests.log; el cuda_tests
