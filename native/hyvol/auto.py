@@ -48,12 +48,16 @@ PARAMS = {
         "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.694, "kd-shallow": 13.631,
                                        "kd-deep": 27.954, "hybrid-mm": 13.6,
                                        "hybrid-pc": 15.234},
+        # the fit's frames walked sub-cells as the renderer does by default (walks_sub_cells)
+        "sub_cells": True,
     },
 }
 # Fitted by `hyvol bench auto --fit` on one H100 with 16 host cores (CUDA backend, hw filter,
 # 2160^2), 20 scenes (bench/results/h100-16c/auto_fit_h100-16c.json): the frame costs.
 PARAMS["cuda"] = {
     "ns_per_sample": (0.0062, 0.0268),
+    # fitted before the sub-cell walk: its hybrid-pc constants price whole cells
+    "sub_cells": False,
     "frame": {"naive": (1.0, 0.0), "grid": (1.0074, 0.6095), "kd-shallow": (1.0, 0.8222),
               "kd-deep": (1.0, 0.4942), "hybrid-mm": (1.0048, 0.6872), "hybrid-pc": (1.0, 0.7358)},
     # A TF update runs on the host for either backend (the GPU adds only the upload), so it
@@ -119,10 +123,11 @@ def costs(f: dict, samples: float, edits_per_frame: float = 0.0, backend: str = 
     s0, s1 = p["ns_per_sample"]
     naive_ms = s0 * (f["voxels"] / 256 ** 3) ** s1 * samples * 1e-6
     u = p["update_ns_per_voxel_thread"]
+    walk = p.get("sub_cells", False) and walks_sub_cells(backend, f["cell_fraction"])
     out = {}
     for m in ORDER:
         c, q = p["frame"][m]
-        frame = naive_ms * c * max(remaining_fraction(m, f, walks_sub_cells(backend, f["cell_fraction"])), 1e-6) ** q
+        frame = naive_ms * c * max(remaining_fraction(m, f, walk), 1e-6) ** q
         if probe_update_ms is not None:
             upd = probe_update_ms * u[m] / u["hybrid-pc"]
         else:

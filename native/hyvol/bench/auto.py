@@ -120,7 +120,7 @@ def fit(rows: list[dict]) -> dict:
         upd = [r["update_ms"] * 1e6 * r["threads"] / (r["voxels"] * max(r["cell_fraction"], 1e-3)) for r in moved]
         update[m] = round(float(statistics.median(upd)), 3)
     return {"ns_per_sample": (round(float(np.exp(ls0)), 4), round(float(s1), 4)), "frame": frame,
-            "update_ns_per_voxel_thread": update}
+            "update_ns_per_voxel_thread": update, "sub_cells": True}
 
 
 def run(args) -> int:
