@@ -125,3 +125,23 @@ def test_render_auto_equals_naive(bonsai64):
 def test_bad_workload_hints(nbody, kw, word):
     with pytest.raises(MethodError, match=word):
         auto.choose(nbody, T.default_for(nbody), **kw)
+
+
+def test_the_sub_cell_walk_defaults_follow_the_grid_occupancy(bonsai64):
+    # Walking sub-cells is the CPU's default everywhere; CUDA's where a tenth of the cells or
+    # more are occupied, read from the index the renderer marches (and the model follows suit).
+    from hyvol.rendering.frame import CUDA_SUB_CELLS_MIN_OCCUPIED, walks_sub_cells
+    dense = hyvol.build(bonsai64, T.default_for(bonsai64), "hybrid-pc")
+    nbody = generate.nbody(512)    # about 3 % of its cells occupied; 128^3 has 29 %
+    sparse = hyvol.build(nbody, T.default_for(nbody), "hybrid-pc")
+    occupied = {k: 1.0 - i.stats["empty_cell_fraction"] for k, i in (("dense", dense), ("sparse", sparse))}
+    assert occupied["sparse"] < CUDA_SUB_CELLS_MIN_OCCUPIED <= occupied["dense"], occupied
+    assert walks_sub_cells("cuda", occupied["dense"]) and not walks_sub_cells("cuda", occupied["sparse"])
+    assert walks_sub_cells("cpu", occupied["sparse"])
+    r = hyvol.Renderer(sparse, T.default_for(nbody), "hybrid-pc", backend="cpu")
+    assert r._sub_cells()
+    r.sub_cells = False
+    assert not r._sub_cells()
+    f = auto.features(sparse)
+    walk, whole = auto.remaining_fraction("hybrid-pc", f, True), auto.remaining_fraction("hybrid-pc", f, False)
+    assert walk < whole == min(f["cell_fraction"], f["leaf_fraction"])

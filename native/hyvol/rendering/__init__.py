@@ -188,13 +188,13 @@ class Renderer:
                 self.backend.set_index(self.index, self.method)
 
     # ----- frames --------------------------------------------------------------------
-    @_locked
     def _sub_cells(self) -> bool:
         if self.sub_cells is not None:
             return bool(self.sub_cells)
         empty = self.index.stats.get("empty_cell_fraction") if self.index is not None else None
         return walks_sub_cells(self.backend.name, 1.0 - empty if empty is not None else 1.0)
 
+    @_locked
     def render(self, camera, step: float = 1.0, ert: float = 0.99, counters: bool = False):
         from ..camera import Camera
         if not isinstance(camera, Camera):

@@ -45,12 +45,11 @@ class FrameParams:
         return (y1 - y0, x1 - x0)
 
 
-
 #: The CUDA walk over 4³ sub-cells pays where at least this share of the grid's 16³ cells is
 #: occupied. On one H100 at 2160² (bench/results/h100-16c/sub_cells_h100-16c.csv) it cut
 #: hybrid-pc's `hw` frame by 1.1-1.25x on aneurism, bonsai and smoke (17-43 % of cells occupied)
 #: and lengthened it by 1.2x on nbody 1024³ and 2048³ (about 1 %), whose frames are DDA steps
-#: already. The CPU walk pays on all of them (bench/results/cpu-2c/sub_cells_cpu-2c.csv).
+#: already. The CPU walk pays on every scene timed (bench/results/cpu-2c/sub_cells_cpu-2c.csv).
 CUDA_SUB_CELLS_MIN_OCCUPIED = 0.1
 
 
@@ -58,6 +57,7 @@ def walks_sub_cells(backend: str, cell_fraction: float) -> bool:
     """Whether hybrid-pc walks sub-cells by default on ``backend`` (``cpu`` or ``cuda``) for an
     index whose grid has ``cell_fraction`` of its cells occupied."""
     return backend == "cpu" or cell_fraction >= CUDA_SUB_CELLS_MIN_OCCUPIED
+
 
 def check_options(method, filter, step, ert):
     if method not in METHOD_IDS:
