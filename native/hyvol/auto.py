@@ -32,7 +32,6 @@ import math
 import numpy as np
 
 from .errors import MethodError
-from .rendering.frame import walks_sub_cells
 
 #: From simplest to most involved; a pick must beat every simpler method by SIMPLER_WITHIN.
 ORDER = ("naive", "grid", "kd-shallow", "hybrid-pc", "hybrid-mm", "kd-deep")
@@ -119,6 +118,7 @@ def costs(f: dict, samples: float, edits_per_frame: float = 0.0, backend: str = 
     given, each method's update is that time scaled by the fitted ratio of the method's update
     cost to ``hybrid-pc``'s, in place of the per-voxel model (which misses the volume's type:
     float volumes classify every voxel, 8-bit ones look up their bricks' value ranges)."""
+    from .rendering.frame import walks_sub_cells   # here: rendering loads the native core, the model needs none
     p = PARAMS[backend]
     s0, s1 = p["ns_per_sample"]
     naive_ms = s0 * (f["voxels"] / 256 ** 3) ** s1 * samples * 1e-6

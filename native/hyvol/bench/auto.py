@@ -15,7 +15,6 @@ import numpy as np
 
 from . import _plots, _scenes
 from ._common import machine_fields, results_dir
-from ..rendering.frame import walks_sub_cells
 
 TARGET = 1.2
 SCENES = ("aneurism,bonsai,smoke,nbody-256,nbody-512,clusters-grow-128-0.05,clusters-grow-128-0.2,"
@@ -94,6 +93,7 @@ def evaluate(scene_rows: list[dict], backend: str) -> list[dict]:
 def fit(rows: list[dict]) -> dict:
     """Least-squares constants of hyvol/auto.py's model from measured rows."""
     from .. import auto
+    from ..rendering.frame import walks_sub_cells   # here: the CLI reads this module before the core loads
     naive = [r for r in rows if r["method"] == "naive"]
     lv = np.log([r["voxels"] / 256 ** 3 for r in naive])
     lns = np.log([r["static_ms_min"] * 1e6 / r["samples_model"] for r in naive])
