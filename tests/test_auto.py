@@ -145,3 +145,28 @@ def test_the_sub_cell_walk_defaults_follow_the_grid_occupancy(bonsai64):
     f = auto.features(sparse)
     walk, whole = auto.remaining_fraction("hybrid-pc", f, True), auto.remaining_fraction("hybrid-pc", f, False)
     assert walk < whole == min(f["cell_fraction"], f["leaf_fraction"])
+
+
+def test_the_cell_block_walk_defaults_follow_the_block_occupancy(bonsai64):
+    # The walk over blocks of 4^3 cells is the CPU's default where under a fifth of the blocks
+    # hold an occupied cell, and CUDA's nowhere yet; where it runs it takes the very same
+    # samples in fewer steps.
+    from hyvol.rendering.frame import CELL_BLOCKS_BELOW, walks_cell_blocks
+    dense = hyvol.build(bonsai64, T.default_for(bonsai64), "hybrid-pc")
+    vol = hyvol.load("gen:clusters-many:512:4")     # 4 clusters: about 13 % of the blocks
+    tf = T.default_for(vol)
+    sparse = hyvol.build(vol, tf, "hybrid-pc")
+    occupied = {k: 1.0 - i.stats["empty_block_fraction"] for k, i in (("dense", dense), ("sparse", sparse))}
+    assert occupied["sparse"] < CELL_BLOCKS_BELOW["cpu"] <= occupied["dense"], occupied
+    assert walks_cell_blocks("cpu", occupied["sparse"]) and not walks_cell_blocks("cpu", occupied["dense"])
+    assert not walks_cell_blocks("cuda", occupied["sparse"])
+    r = hyvol.Renderer(sparse, tf, "hybrid-pc", backend="cpu")
+    assert r._cell_blocks()
+    cam = hyvol.Camera.orbit(vol, width=48, height=48)
+    img, st, c = r.render(cam, counters=True)
+    r.cell_blocks = False
+    assert not r._cell_blocks()
+    img2, st2, c2 = r.render(cam, counters=True)
+    assert np.array_equal(img, img2) and np.array_equal(c["samples"], c2["samples"])
+    assert img[..., 3].max() > 0.01 and st["steps"] < st2["steps"]
+    assert not hyvol.Renderer(dense, T.default_for(bonsai64), "hybrid-pc", backend="cpu")._cell_blocks()

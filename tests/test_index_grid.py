@@ -101,6 +101,12 @@ def check_grids(vol, tf):
     want = (per_cell.astype(np.uint64) << np.arange(64, dtype=np.uint64)).sum(axis=-1, dtype=np.uint64)
     assert pc.cell_submask.dtype == np.uint64 and np.array_equal(pc.cell_submask, want)
     assert np.array_equal(pc.cell_submask != 0, holds)
+    # bit cz * 16 + cy * 4 + cx of a block's mask: that cell of its 4^3 is occupied
+    want_blocks = np.zeros([-(-n // 4) for n in g], np.uint64)
+    for z, y, x in zip(*np.nonzero(holds)):
+        want_blocks[z // 4, y // 4, x // 4] |= np.uint64(1) << np.uint64(z % 4 * 16 + y % 4 * 4 + x % 4)
+    assert pc.cell_blockmask.dtype == np.uint64 and np.array_equal(pc.cell_blockmask, want_blocks)
+    assert pc.stats["empty_block_fraction"] == pytest.approx((want_blocks == 0).mean())
     assert pc.stats["empty_cell_fraction"] == pytest.approx(1 - holds.mean())
     assert mm.stats["empty_cell_fraction"] == pytest.approx(empty.mean())
     return mm, pc

@@ -1,6 +1,7 @@
-"""hybrid-pc with and without its 4³ sub-cell walk, frame about frame in turn on one index,
-against kd-deep and the oracle: median kernel ms, samples, steps and non-empty samples per
-scene and filter. Writes sub_cells_<machine>.csv under RESULTS (default bench/results).
+"""hybrid-pc with and without its 4³ sub-cell walk, each with and without the walk over
+blocks of 4³ cells first (``-blocks``), frame about frame in turn on one index, against kd-deep
+and the oracle: median kernel ms, samples, steps and non-empty samples per scene and filter.
+Writes sub_cells_<machine>.csv under RESULTS (default bench/results).
 
 Usage: python3 bench/probes/sub_cells.py [SCENES] [RES] [BACKEND] [REPEAT] [RESULTS]
        (aneurism,bonsai,smoke,nbody-1024,nbody-2048 2160 cuda 7 bench/results)
@@ -29,9 +30,11 @@ for scene in scenes:
     pc, deep = hyvol.build(vol, tf, "hybrid-pc"), hyvol.build(vol, tf, "kd-deep")
     for filt in filters:
         runs = {}
-        for name, index, sub in (("hybrid-pc-cells", pc, False), ("hybrid-pc", pc, True), ("kd-deep", deep, True)):
+        for name, index, sub, blocks in (("hybrid-pc-cells", pc, False, False), ("hybrid-pc-cells-blocks", pc, False, True),
+                                         ("hybrid-pc", pc, True, False), ("hybrid-pc-blocks", pc, True, True),
+                                         ("kd-deep", deep, True, False)):
             r = hyvol.Renderer(index, tf, index.method, backend=backend, filter=filt)
-            r.sub_cells = sub
+            r.sub_cells, r.cell_blocks = sub, blocks
             img, st, c = r.render(cam, counters=True)
             runs[name] = (r, [], img, {k: int(v.sum()) for k, v in c.items()})
         for _ in range(repeat):

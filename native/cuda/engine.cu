@@ -315,6 +315,11 @@ void Engine::set_grid(int gx, int gy, int gz, int tree_p) {
     // 16 * spacing, as the Warp backend has it: exact in float, so both put the faces on the same floats.
     grid_.cell = {kCell * spacing_[0], kCell * spacing_[1], kCell * spacing_[2]};
     grid_.sub_cell = {kSubCell * spacing_[0], kSubCell * spacing_[1], kSubCell * spacing_[2]};
+    grid_.bx = (gx + kCellBlock - 1) / kCellBlock;
+    grid_.by = (gy + kCellBlock - 1) / kCellBlock;
+    grid_.bz = (gz + kCellBlock - 1) / kCellBlock;
+    constexpr float kBlock = float(kCellBlock * kCell);
+    grid_.block = {kBlock * spacing_[0], kBlock * spacing_[1], kBlock * spacing_[2]};
     grid_.tree_p = tree_p;
 }
 
@@ -363,6 +368,7 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.nodes = static_cast<const int *>(buffers_[NODES]);
     A.n_nodes = int(node_bytes_ / (8 * sizeof(int)));
     A.submask = static_cast<const unsigned long long *>(buffers_[SUBMASK]);
+    A.blockmask = static_cast<const unsigned long long *>(buffers_[BLOCKMASK]);
     A.minmax = static_cast<const float2 *>(buffers_[MINMAX]);
     A.tree = static_cast<const float *>(buffers_[TREE]);
     A.image = static_cast<float4 *>(out_);

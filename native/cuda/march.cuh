@@ -30,6 +30,7 @@ struct LaunchArgs {
     const int *nodes;               // M x 8 flat k-d tree
     int n_nodes;
     const unsigned long long *submask;  // gz x gy x gx pre-classified 4^3 sub-cells per cell (hybrid-pc)
+    const unsigned long long *blockmask;  // bz x by x bx occupied cells per block of 4^3 (hybrid-pc)
     const float2 *minmax;           // gz x gy x gx value ranges (grid, hybrid-mm)
     const float *tree;              // range tree, 2P - 1 floats (copied to shared memory)
     float4 *image;                  // height x width premultiplied RGBA
@@ -488,6 +489,61 @@ __device__ inline void march_sub_cells(Acc &acc, const Ray &r, float ta, float t
     if (run >= 0.0f) march_interval<HW, COUNT, T>(acc, r, run, t, A);
 }
 
+// The cell DDA over the (up to) 4^3 cells of block (bx, by, bz) in [ta, tb), entering those
+// whose bit is set in mb (bit cz * 16 + cy * 4 + cx, cells relative to the block): their
+// sub-cells, or with f.sub off a run of occupied cells as one interval. The same cells and
+// intervals as march_cells.
+template <bool HW, bool COUNT, typename T>
+__device__ inline void march_block(Acc &acc, const Ray &r, float ta, float tb, int bx, int by, int bz,
+                                   unsigned long long mb, const LaunchArgs &A) {
+    const GridDesc &g = A.grid;
+    const int3 b = make_int3(4 * bx, 4 * by, 4 * bz);
+    Dda w = dda_begin(r, ta, g.cell, b, make_int3(min(4, g.gx - b.x), min(4, g.gy - b.y), min(4, g.gz - b.z)));
+    float t = ta;
+    float run = -1.0f;
+    while (t < tb) {
+        int ax;
+        const float te = fminf(dda_exit(w, ax), tb);
+        if (COUNT) acc.steps++;
+        if (mb >> ((w.iz * 4 + w.iy) * 4 + w.ix) & 1ull) {
+            if (A.f.sub) {
+                const int cx = b.x + w.ix, cy = b.y + w.iy, cz = b.z + w.iz;
+                const unsigned long long m = __ldg(A.submask + (size_t(cz) * g.gy + cy) * g.gx + cx);
+                march_sub_cells<HW, COUNT, T>(acc, r, t, te, cx, cy, cz, m, A);
+                if (acc.done) return;
+            } else if (run < 0.0f) {
+                run = t;
+            }
+        } else if (run >= 0.0f) {
+            march_interval<HW, COUNT, T>(acc, r, run, t, A);
+            run = -1.0f;
+            if (acc.done) return;
+        }
+        t = te;
+        if (!dda_advance(w, ax, r, g.cell)) break;
+    }
+    if (run >= 0.0f) march_interval<HW, COUNT, T>(acc, r, run, t, A);
+}
+
+// hybrid-pc's DDA over the blocks of 4^3 cells in [ta, tb): an empty block is one step, the
+// cells of an occupied one are walked by march_block.
+template <bool HW, bool COUNT, typename T>
+__device__ inline void march_blocks(Acc &acc, const Ray &r, float ta, float tb, const LaunchArgs &A) {
+    if (ta >= tb || acc.done) return;
+    const GridDesc &g = A.grid;
+    Dda w = dda_begin(r, ta, g.block, make_int3(0, 0, 0), make_int3(g.bx, g.by, g.bz));
+    float t = ta;
+    while (t < tb && !acc.done) {
+        int ax;
+        const float te = fminf(dda_exit(w, ax), tb);
+        if (COUNT) acc.steps++;
+        const unsigned long long mb = __ldg(A.blockmask + w.flat);
+        if (mb != 0ull) march_block<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, mb, A);
+        t = te;
+        if (!dda_advance(w, ax, r, g.block)) break;
+    }
+}
+
 // The DDA over the 16^3 cells in [ta, tb); marches only the non-empty ones.
 template <int M, bool HW, bool COUNT, typename T>
 __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, const LaunchArgs &A,
@@ -578,6 +634,9 @@ __global__ void march_kernel(LaunchArgs A) {
                 if (h.x > h.y + A.f.eps) continue;
                 if constexpr (M == KD_SHALLOW) {
                     march_interval<HW, COUNT, T>(acc, r, h.x, h.y, A);
+                } else if constexpr (M == HYBRID_PC) {
+                    if (A.f.blocks) march_blocks<HW, COUNT, T>(acc, r, h.x, h.y, A);
+                    else march_cells<M, HW, COUNT, T>(acc, r, h.x, h.y, A, tree);
                 } else {
                     march_cells<M, HW, COUNT, T>(acc, r, h.x, h.y, A, tree);
                 }

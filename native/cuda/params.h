@@ -24,6 +24,7 @@ struct FrameDesc {
     int width, height;      // pixel window size (the output)
     float dt, step, ert, eps;
     int sub;                // hybrid-pc: walk the 4^3 sub-cells of an occupied cell
+    int blocks;             // hybrid-pc: walk the blocks of 4^3 cells first, entering occupied ones
 };
 
 struct VolumeDesc {
@@ -52,6 +53,8 @@ struct GridDesc {
     int gx, gy, gz;         // cells per axis
     Vec3 cell;              // cell size in volume space
     Vec3 sub_cell;          // sub-cell size in volume space
+    int bx, by, bz;         // blocks of 4^3 cells per axis
+    Vec3 block;             // block size in volume space
     int tree_p;             // range tree: P leaves (2P - 1 floats)
 };
 

@@ -10,7 +10,8 @@ builds only what it renders with:
 ``kd-deep``    k-d tree (leaves >= 8^3 voxel cells)
 ``hybrid-mm``  shallow tree + ``cell_minmax`` + ``range_tree``
 ``hybrid-pc``  shallow tree + ``cell_submask`` (from the partial SVTs: per 16³ cell a bit per
-               4³ sub-cell that holds a non-empty voxel cell) and its ``cell_occupied``
+               4³ sub-cell that holds a non-empty voxel cell), its ``cell_occupied`` and
+               ``cell_blockmask`` (per block of 4³ cells a bit per occupied cell)
 =============  ==========================================================
 
 Fields a method does not build are ``None`` (the grids) or empty arrays (``leaves``,
@@ -41,6 +42,17 @@ FLOAT_BINS = 1 << 16        # value bins of the float classification (conservati
 _TREE = {"kd-shallow": "shallow", "kd-deep": "deep", "hybrid-mm": "shallow", "hybrid-pc": "shallow"}
 _MINMAX = ("grid", "hybrid-mm")
 
+
+def cell_block_masks(occupied: np.ndarray) -> np.ndarray:
+    """uint64 ``(bz, by, bx)`` from the cells' occupancy ``(gz, gy, gx)``: per block of 4³ cells
+    (``contract.CELL_BLOCK``), bit ``cz * 16 + cy * 4 + cx`` set where that cell is occupied;
+    cells past the grid's end count as empty."""
+    n = contract.CELL_BLOCK
+    occ = np.pad(np.asarray(occupied) != 0, [(0, (-k) % n) for k in np.shape(occupied)])
+    bz, by, bx = (k // n for k in occ.shape)
+    bits = occ.reshape(bz, n, by, n, bx, n).transpose(0, 2, 4, 1, 3, 5).reshape(bz, by, bx, n ** 3)
+    weights = np.left_shift(np.uint64(1), np.arange(n ** 3, dtype=np.uint64))
+    return np.ascontiguousarray(np.where(bits, weights, np.uint64(0)).sum(axis=-1, dtype=np.uint64))
 
 @dataclass(frozen=True)
 class KdOptions:
@@ -220,6 +232,7 @@ class Index:
         self.range_tree = None
         self.cell_occupied = None
         self.cell_submask = None
+        self.cell_blockmask = None
         self._classifier = None
         self._row_to_leaf = np.zeros(0, dtype=np.int32)
         self._times = dict.fromkeys(("classify_ms", "svt_ms", "sweep_ms", "grid_ms", "range_tree_ms"), 0.0)
@@ -293,6 +306,7 @@ class Index:
             t = time.perf_counter()
             self.cell_submask = _core.cell_submask(bricks)
             self.cell_occupied = (self.cell_submask != 0).astype(np.uint8)
+            self.cell_blockmask = cell_block_masks(self.cell_occupied)
             times["grid_ms"] = _ms(t)
 
     def update_tf(self, tf: TransferFunction, force: bool = False) -> "Index":
@@ -349,7 +363,8 @@ class Index:
 
     @property
     def index_bytes(self) -> int:
-        parts = (self.leaves, self.nodes, self.cell_minmax, self.range_tree, self.cell_occupied, self.cell_submask)
+        parts = (self.leaves, self.nodes, self.cell_minmax, self.range_tree, self.cell_occupied, self.cell_submask,
+                 self.cell_blockmask)
         return int(sum(p.nbytes for p in parts if p is not None and p.size))
 
     def _finish_stats(self) -> None:
@@ -366,6 +381,9 @@ class Index:
             **{k: float(v) for k, v in self._times.items()},
             "leaf_fraction": leaf_cells / n_cells if self.method in _TREE else None,
             "empty_cell_fraction": float(empty.mean()) if empty is not None else None,
+            # hybrid-pc: the share of the 4³-cell blocks without an occupied cell
+            "empty_block_fraction": (float((self.cell_blockmask == 0).mean())
+                                     if self.cell_blockmask is not None and self.cell_blockmask.size else None),
             # hybrid-pc: the share of the box's 4³ sub-cells it marches
             "sub_cell_fraction": (float(_POPCOUNT8[self.cell_submask.view(np.uint8)].sum(dtype=np.int64))
                                   / (64 * self.cell_submask.size)

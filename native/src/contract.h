@@ -13,9 +13,11 @@ inline constexpr const char *kMethodNames[N_METHODS] = {"naive", "grid", "kd-sha
 // Index structures, uploaded one by one, so a TF change uploads only what changed.
 // SUBMASK: per 16^3 cell, 64 bits, one per 4^3 sub-cell that holds a non-empty voxel cell
 // (bit sz * 16 + sy * 4 + sx); a cell is occupied where its mask is not 0.
-enum Buffer : int { LEAVES = 0, NODES = 1, SUBMASK = 2, MINMAX = 3, TREE = 4, N_BUFFERS = 5 };
+// BLOCKMASK: per block of 4^3 cells, 64 bits, one per occupied cell (bit cz * 16 + cy * 4 + cx,
+// cells relative to the block), derived from SUBMASK.
+enum Buffer : int { LEAVES = 0, NODES = 1, SUBMASK = 2, MINMAX = 3, TREE = 4, BLOCKMASK = 5, N_BUFFERS = 6 };
 inline constexpr const char *kBufferNames[N_BUFFERS] = {"leaves", "nodes", "cell_submask", "cell_minmax",
-                                                         "range_tree"};
+                                                         "range_tree", "cell_blockmask"};
 constexpr unsigned buffer_bit(Buffer b) { return 1u << unsigned(b); }
 // The buffers each method reads, as bits of Buffer.
 inline constexpr unsigned kNeeds[N_METHODS] = {
@@ -24,11 +26,12 @@ inline constexpr unsigned kNeeds[N_METHODS] = {
     buffer_bit(LEAVES),                                            // kd-shallow
     buffer_bit(NODES),                                             // kd-deep
     buffer_bit(LEAVES) | buffer_bit(MINMAX) | buffer_bit(TREE),    // hybrid-mm
-    buffer_bit(LEAVES) | buffer_bit(SUBMASK),                      // hybrid-pc
+    buffer_bit(LEAVES) | buffer_bit(SUBMASK) | buffer_bit(BLOCKMASK),  // hybrid-pc
 };
 
 constexpr int kCell = 16;                    // voxels per grid cell side
 constexpr int kSubCell = 4;                  // voxels per sub-cell side (4^3 sub-cells per cell)
+constexpr int kCellBlock = 4;                // cells per block side (4^3 cells per block)
 constexpr int kBrick = 32;                   // voxel cells per SVT brick side
 constexpr int kPoolBrick = 8;                // voxels per pool brick side
 constexpr int kPoolSub = 4;                  // voxels per kept sub-brick side (8 per pool brick)

@@ -25,6 +25,7 @@ inline nanobind::dict contract_dict() {
     d["needs"] = needs;
     d["cell"] = kCell;
     d["sub_cell"] = kSubCell;
+    d["cell_block"] = kCellBlock;
     d["brick"] = kBrick;
     d["pool_brick"] = kPoolBrick;
     d["pool_sub"] = kPoolSub;

@@ -124,16 +124,20 @@ def test_every_method_equals_naive_on_cuda(vols, case, filt):
         assert np.array_equal(c["nonempty"], nc["nonempty"]), method
         assert np.all(c["samples"] >= c["nonempty"]) and np.all(c["samples"] <= nc["samples"])
         if method == "hybrid-pc":
-            # The same index with and without its sub-cell walk: exact both ways, and the walk
-            # never takes more samples than whole cells.
-            got = {}
+            # The same index with and without its sub-cell walk, each with and without the walk
+            # over blocks of 4^3 cells first: exact every way, the sub-cell walk never takes
+            # more samples than whole cells, and the block walk takes the very same ones.
+            got, imgs = {}, {}
             for sub in (False, True):
-                r = hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt)
-                r.sub_cells = sub
-                img2, _, got[sub] = r.render(cam, step=step, ert=ert, counters=True)
-                assert np.abs(img2 - naive).max() <= 1e-5, f"sub_cells={sub}"
-                assert np.array_equal(got[sub]["nonempty"], nc["nonempty"]), f"sub_cells={sub}"
-            assert np.all(got[True]["samples"] <= got[False]["samples"])
+                for blocks in (False, True):
+                    r = hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt)
+                    r.sub_cells, r.cell_blocks = sub, blocks
+                    imgs[sub, blocks], _, got[sub, blocks] = r.render(cam, step=step, ert=ert, counters=True)
+                    assert np.abs(imgs[sub, blocks] - naive).max() <= 1e-5, f"sub_cells={sub} cell_blocks={blocks}"
+                    assert np.array_equal(got[sub, blocks]["nonempty"], nc["nonempty"]), f"sub={sub} blocks={blocks}"
+                assert np.array_equal(imgs[sub, True], imgs[sub, False]), f"sub_cells={sub}"
+                assert np.array_equal(got[sub, True]["samples"], got[sub, False]["samples"]), f"sub_cells={sub}"
+            assert np.all(got[True, False]["samples"] <= got[False, False]["samples"])
 
 
 # The texture unit's trilinear weights have 8 fractional bits, so a hw sample is off the sw

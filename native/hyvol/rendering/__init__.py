@@ -17,7 +17,8 @@ import time
 import numpy as np
 
 from ..errors import BudgetError, CameraError, DeviceError, MethodError
-from .frame import FILTERS, METHOD_IDS, NEEDS, check_options, frame_params, sorted_leaf_boxes, walks_sub_cells
+from .frame import (FILTERS, METHOD_IDS, NEEDS, check_options, frame_params, sorted_leaf_boxes, walks_cell_blocks,
+                    walks_sub_cells)
 
 BACKENDS = ("auto", "cuda", "cpu")
 STATS_KEYS = ("method", "backend", "filter", "step", "ert", "width", "height", "build_ms", "render_ms",
@@ -99,6 +100,10 @@ class Renderer:
         #: (False). None: where it is measured to pay (``frame.walks_sub_cells``): always on
         #: the CPU, on CUDA where a tenth of the grid's cells or more are occupied.
         self.sub_cells = None
+        #: hybrid-pc first walks blocks of 4³ cells (the index's ``cell_blockmask``) and walks
+        #: the cells of the occupied ones only (True), or walks every cell (False). None: where
+        #: it is measured to pay (``frame.walks_cell_blocks``). Same image either way.
+        self.cell_blocks = None
         self.build_ms = 0.0
         self._threads = threads
         self._asked = backend
@@ -194,6 +199,12 @@ class Renderer:
         empty = self.index.stats.get("empty_cell_fraction") if self.index is not None else None
         return walks_sub_cells(self.backend.name, 1.0 - empty if empty is not None else 1.0)
 
+    def _cell_blocks(self) -> bool:
+        if self.cell_blocks is not None:
+            return bool(self.cell_blocks)
+        empty = self.index.stats.get("empty_block_fraction") if self.index is not None else None
+        return empty is not None and walks_cell_blocks(self.backend.name, 1.0 - empty)
+
     @_locked
     def render(self, camera, step: float = 1.0, ert: float = 0.99, counters: bool = False):
         from ..camera import Camera
@@ -203,6 +214,7 @@ class Renderer:
         t0 = time.perf_counter()
         fp = frame_params(camera, self.volume, step, ert)
         fp.sub_cells = self._sub_cells()
+        fp.cell_blocks = self._cell_blocks()
         from ..limits import check_frame
         check_frame(fp, counters)
         if NEEDS[self.method]:

@@ -38,6 +38,7 @@ class FrameParams:
     eps: float
     t_far: float           # farthest box corner from the eye
     sub_cells: bool = True  # hybrid-pc walks the 4³ sub-cells of an occupied cell
+    cell_blocks: bool = False  # hybrid-pc walks blocks of 4³ cells first, entering occupied ones
 
     @property
     def shape(self):
@@ -57,6 +58,21 @@ def walks_sub_cells(backend: str, cell_fraction: float) -> bool:
     """Whether hybrid-pc walks sub-cells by default on ``backend`` (``cpu`` or ``cuda``) for an
     index whose grid has ``cell_fraction`` of its cells occupied."""
     return backend == "cpu" or cell_fraction >= CUDA_SUB_CELLS_MIN_OCCUPIED
+
+
+#: The walk over blocks of 4³ cells (``Index.cell_blockmask``) pays where fewer than this share
+#: of the blocks hold an occupied cell. On the 2-core CPU at 512², walking sub-cells
+#: (bench/results/cpu-2c/sub_cells_cpu-2c.csv, rows ``*-blocks``), it cut nbody 1024³'s frame
+#: by 10 % (8 % of its blocks occupied, 40 % fewer steps) and lengthened nbody 512³'s (28 %) by
+#: 7 %; on aneurism, bonsai and smoke (75-89 %) it only adds steps. CUDA: not yet measured on
+#: a card, so off.
+CELL_BLOCKS_BELOW = {"cpu": 0.2, "cuda": 0.0}
+
+
+def walks_cell_blocks(backend: str, block_fraction: float) -> bool:
+    """Whether hybrid-pc walks blocks of cells by default on ``backend`` for an index with
+    ``block_fraction`` of its blocks occupied."""
+    return block_fraction < CELL_BLOCKS_BELOW.get(backend, 0.0)
 
 
 def check_options(method, filter, step, ert):

@@ -316,6 +316,7 @@ class WarpBackend:
         """Upload the structures the method reads (contract.NEEDS; only those that changed)."""
         wp = self.wp
         upload = {"nodes": (np.int32, wp.int32, (-1, 8)), "cell_submask": (np.uint64, wp.uint64, None),
+                  "cell_blockmask": (np.uint64, wp.uint64, None),
                   "cell_minmax": (np.float32, wp.vec2, None), "range_tree": (np.float32, wp.float32, None)}
         for name in NEEDS[method]:
             if name == "leaves":
@@ -338,6 +339,9 @@ class WarpBackend:
         empty3 = self._dummy("d_u64", np.zeros((1, 1, 1), np.uint64), wp.uint64)
         reads = NEEDS[method]
         g.submask = self._arrays.get("cell_submask", empty3) if "cell_submask" in reads else empty3
+        g.blockmask = self._arrays.get("cell_blockmask", empty3) if "cell_blockmask" in reads else empty3
+        g.bdims = wp.vec3i(*[-(-n // K.CELL_BLOCK) for n in gd])
+        g.block = wp.vec3(*[K.CELL_BLOCK * K.CELL * s for s in volume.spacing])
         mm = self._arrays.get("cell_minmax") if "cell_minmax" in reads else None
         g.minmax = mm if mm is not None else self._dummy("d_mm", np.zeros((1, 1, 1, 2), np.float32), wp.vec2)
         tree = self._arrays.get("range_tree") if "range_tree" in reads else None
@@ -364,6 +368,7 @@ class WarpBackend:
         f.dt, f.step, f.ert, f.eps = float(fp.dt), float(fp.step), float(fp.ert), float(fp.eps)
         f.counters = int(counters)
         f.sub = int(fp.sub_cells)
+        f.blocks = int(fp.cell_blocks)
         h, w = fp.shape
         image = wp.zeros((h, w, 4), dtype=wp.float32, device="cpu")
         if counters:

@@ -31,6 +31,7 @@ NAIVE, GRID, KD_SHALLOW, KD_DEEP, HYBRID_MM, HYBRID_PC = (contract.METHOD_IDS[m]
 STACK = contract.STACK  # k-d tree stack entries of a ray (the builder keeps trees this low)
 CELL = contract.CELL    # voxels per grid cell side
 SUB_CELL = contract.SUB_CELL    # voxels per sub-cell side (4^3 per cell)
+CELL_BLOCK = contract.CELL_BLOCK    # cells per block side (4^3 per block)
 
 stack_t = wp.types.vector(length=STACK, dtype=wp.int32)
 
@@ -57,6 +58,7 @@ class Frame:
     eps: float        # interval widening of the robustness rule
     counters: int
     sub: int          # hybrid-pc: walk the 4^3 sub-cells of an occupied cell (else march it whole)
+    blocks: int       # hybrid-pc: walk the blocks of 4^3 cells first, entering only occupied ones
 
 
 @wp.struct
@@ -453,6 +455,9 @@ class Grid:
     cell: wp.vec3         # cell size in volume space
     sub_cell: wp.vec3     # sub-cell size in volume space
     submask: wp.array3d(dtype=wp.uint64)   # hybrid-pc: pre-classified sub-cells per cell
+    blockmask: wp.array3d(dtype=wp.uint64)  # hybrid-pc: occupied cells per block of 4^3 cells
+    bdims: wp.vec3i       # blocks per axis
+    block: wp.vec3        # block size in volume space
     minmax: wp.array3d(dtype=wp.vec2)      # grid / hybrid-mm: value range per cell
     tree: wp.array(dtype=float)            # range tree over the TF alphas
     tree_p: int
@@ -586,6 +591,67 @@ def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.u
 
 
 @wp.func
+def march_block(acc: Acc, r: Ray, ta: float, tb: float, b: wp.vec3i, mb: wp.uint64, f: Frame, g: Grid,
+                vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
+    """The cell DDA over the (up to) 4^3 cells of block ``b`` in [ta, tb), entering those whose
+    bit is set in ``mb`` (bit cz * 16 + cy * 4 + cx): their sub-cells, or with ``f.sub`` off a
+    run of occupied cells as one interval. The same cells and intervals as ``march_cells``."""
+    out = acc
+    lo = b * 4
+    hi = wp.vec3i(wp.min(lo[0] + 3, g.dims[0] - 1), wp.min(lo[1] + 3, g.dims[1] - 1), wp.min(lo[2] + 3, g.dims[2] - 1))
+    c, stp, tn = dda_start(r, ta, g.cell, lo, hi)
+    t = ta
+    run = float(-1.0)
+    while t < tb:
+        te = wp.min(dda_exit(tn), tb)
+        out.steps += 1
+        bit = ((c[2] - lo[2]) * 4 + (c[1] - lo[1])) * 4 + (c[0] - lo[0])
+        if ((mb >> wp.uint64(bit)) & wp.uint64(1)) != wp.uint64(0):
+            if f.sub == 1:
+                out = march_sub_cells(out, r, t, te, c, g.submask[c[2], c[1], c[0]], f, g, vol, tf, table)
+                if out.done == 1:
+                    break
+            elif run < 0.0:
+                run = t
+        elif run >= 0.0:
+            out = march_interval(out, r, run, t, f, vol, tf, table)
+            run = -1.0
+            if out.done == 1:
+                break
+        t = te
+        c, tn = dda_step(c, stp, tn, r, g.cell)
+        if not dda_inside(c, lo, hi):
+            break
+    if run >= 0.0:
+        out = march_interval(out, r, run, t, f, vol, tf, table)
+    return out
+
+
+@wp.func
+def march_blocks(acc: Acc, r: Ray, ta: float, tb: float, f: Frame, g: Grid,
+                 vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
+    """hybrid-pc's DDA over the blocks of 4^3 cells in [ta, tb): the cells of an occupied block
+    are walked by ``march_block``, an empty block is one step."""
+    out = acc
+    if ta >= tb or out.done == 1:
+        return out
+    hi = g.bdims - wp.vec3i(1, 1, 1)
+    b, stp, tn = dda_start(r, ta, g.block, wp.vec3i(0, 0, 0), hi)
+    t = ta
+    while t < tb and out.done == 0:
+        te = wp.min(dda_exit(tn), tb)
+        out.steps += 1
+        mb = g.blockmask[b[2], b[1], b[0]]
+        if mb != wp.uint64(0):
+            out = march_block(out, r, t, te, b, mb, f, g, vol, tf, table)
+        t = te
+        b, tn = dda_step(b, stp, tn, r, g.block)
+        if not dda_inside(b, wp.vec3i(0, 0, 0), hi):
+            break
+    return out
+
+
+@wp.func
 def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g: Grid,
                 vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
     """Amanatides–Woo DDA over the 16³ cells in [ta, tb); marches only the non-empty ones."""
@@ -678,6 +744,8 @@ def march(f: Frame, method: int, row0: int,
                     if h[0] <= h[1] + f.eps:
                         if method == KD_SHALLOW:
                             acc = march_interval(acc, r, h[0], h[1], f, vol, tf, table)
+                        elif method == HYBRID_PC and f.blocks == 1:
+                            acc = march_blocks(acc, r, h[0], h[1], f, g, vol, tf, table)
                         else:
                             acc = march_cells(acc, r, h[0], h[1], method, f, g, vol, tf, table)
     image[y, ix, 0] = acc.rgb[0]
