@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # On a CUDA host, in one call of at most ten minutes: the engine built for this card, the GPU
-# tests, the sub-cell probe (hybrid-pc with and without its 4^3 walk, kd-deep) on the repository's
+# tests, the sub-cell probe (hybrid-pc with and without its 4^3 walk and its block walk, kd-deep) on the repository's
 # scenes at 2160^2, and the pool profile (dense, pool, grouped atlas) at nbody 1024^3. Logs and
 # CSVs go to $OUT/run, packed into $OUT/run.tgz; needs gpu-data/ (tools/stage_gpu_data.sh).
 . "$(dirname "$0")/gpu_run.sh"

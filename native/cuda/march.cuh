@@ -460,23 +460,23 @@ __device__ inline bool dda_advance(Dda &w, int ax, const Ray &r, Vec3 e) {
     return true;
 }
 
-// The cell DDA over the 4^3 sub-cells of cell (cx, cy, cz) in [ta, tb), marching those whose
-// bit is set in m (bit sz * 16 + sy * 4 + sx, the walk's flat index). Walls are global
-// sub-cell walls, so the last one meets the cell's own within a few ulps, inside eps.
+// The DDA over the n (at most 4 per axis) cells of size e from b on in [ta, tb), marching those
+// whose bit is set in m (bit z * 16 + y * 4 + x, relative to b): a cell's 4^3 sub-cells, or a
+// block's 4^3 cells. Walls are the lattice's global walls, so the last one meets the enclosing
+// one within a few ulps, inside eps.
 template <bool HW, bool COUNT, typename T>
-__device__ inline void march_sub_cells(Acc &acc, const Ray &r, float ta, float tb, int cx, int cy, int cz,
-                                       unsigned long long m, const LaunchArgs &A) {
-    const Vec3 e = A.grid.sub_cell;
-    Dda w = dda_begin(r, ta, e, make_int3(4 * cx, 4 * cy, 4 * cz), make_int3(4, 4, 4));
+__device__ inline void march_runs(Acc &acc, const Ray &r, float ta, float tb, int3 b, int3 n, Vec3 e,
+                                  unsigned long long m, const LaunchArgs &A) {
+    Dda w = dda_begin(r, ta, e, b, n);
     float t = ta;
-    // A run of occupied sub-cells is marched as one interval: the same samples as one
-    // interval per sub-cell (each starts at the cursor the last left), for one call.
+    // A run of occupied cells is marched as one interval: the same samples as one interval
+    // per cell (each starts at the cursor the last left), for one call.
     float run = -1.0f;
     while (t < tb) {
         int ax;
         const float te = fminf(dda_exit(w, ax), tb);
         if (COUNT) acc.steps++;
-        if (m >> w.flat & 1ull) {
+        if (m >> ((w.iz * 4 + w.iy) * 4 + w.ix) & 1ull) {
             if (run < 0.0f) run = t;
         } else if (run >= 0.0f) {
             march_interval<HW, COUNT, T>(acc, r, run, t, A);
@@ -489,40 +489,37 @@ __device__ inline void march_sub_cells(Acc &acc, const Ray &r, float ta, float t
     if (run >= 0.0f) march_interval<HW, COUNT, T>(acc, r, run, t, A);
 }
 
-// The cell DDA over the (up to) 4^3 cells of block (bx, by, bz) in [ta, tb), entering those
-// whose bit is set in mb (bit cz * 16 + cy * 4 + cx, cells relative to the block): their
-// sub-cells, or with f.sub off a run of occupied cells as one interval. The same cells and
-// intervals as march_cells.
+// The occupied ones (bits of m) of cell (cx, cy, cz)'s 4^3 sub-cells in [ta, tb).
+template <bool HW, bool COUNT, typename T>
+__device__ inline void march_sub_cells(Acc &acc, const Ray &r, float ta, float tb, int cx, int cy, int cz,
+                                       unsigned long long m, const LaunchArgs &A) {
+    march_runs<HW, COUNT, T>(acc, r, ta, tb, make_int3(4 * cx, 4 * cy, 4 * cz), make_int3(4, 4, 4), A.grid.sub_cell,
+                             m, A);
+}
+
+// The occupied ones (bits of mb) of block (bx, by, bz)'s (up to) 4^3 cells in [ta, tb): their
+// sub-cells, or with f.sub off the cells whole. The same cells and intervals as march_cells.
 template <bool HW, bool COUNT, typename T>
 __device__ inline void march_block(Acc &acc, const Ray &r, float ta, float tb, int bx, int by, int bz,
                                    unsigned long long mb, const LaunchArgs &A) {
     const GridDesc &g = A.grid;
     const int3 b = make_int3(4 * bx, 4 * by, 4 * bz);
-    Dda w = dda_begin(r, ta, g.cell, b, make_int3(min(4, g.gx - b.x), min(4, g.gy - b.y), min(4, g.gz - b.z)));
+    const int3 n = make_int3(min(4, g.gx - b.x), min(4, g.gy - b.y), min(4, g.gz - b.z));
+    if (!A.f.sub) return march_runs<HW, COUNT, T>(acc, r, ta, tb, b, n, g.cell, mb, A);
+    Dda w = dda_begin(r, ta, g.cell, b, n);
     float t = ta;
-    float run = -1.0f;
-    while (t < tb) {
+    while (t < tb && !acc.done) {
         int ax;
         const float te = fminf(dda_exit(w, ax), tb);
         if (COUNT) acc.steps++;
         if (mb >> ((w.iz * 4 + w.iy) * 4 + w.ix) & 1ull) {
-            if (A.f.sub) {
-                const int cx = b.x + w.ix, cy = b.y + w.iy, cz = b.z + w.iz;
-                const unsigned long long m = __ldg(A.submask + (size_t(cz) * g.gy + cy) * g.gx + cx);
-                march_sub_cells<HW, COUNT, T>(acc, r, t, te, cx, cy, cz, m, A);
-                if (acc.done) return;
-            } else if (run < 0.0f) {
-                run = t;
-            }
-        } else if (run >= 0.0f) {
-            march_interval<HW, COUNT, T>(acc, r, run, t, A);
-            run = -1.0f;
-            if (acc.done) return;
+            const int cx = b.x + w.ix, cy = b.y + w.iy, cz = b.z + w.iz;
+            march_sub_cells<HW, COUNT, T>(acc, r, t, te, cx, cy, cz,
+                                          __ldg(A.submask + (size_t(cz) * g.gy + cy) * g.gx + cx), A);
         }
         t = te;
         if (!dda_advance(w, ax, r, g.cell)) break;
     }
-    if (run >= 0.0f) march_interval<HW, COUNT, T>(acc, r, run, t, A);
 }
 
 // hybrid-pc's DDA over the blocks of 4^3 cells in [ta, tb): an empty block is one step, the

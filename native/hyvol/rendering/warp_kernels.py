@@ -556,18 +556,17 @@ def dda_inside(c: wp.vec3i, lo: wp.vec3i, hi: wp.vec3i):
 
 
 @wp.func
-def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.uint64, f: Frame, g: Grid,
-                    vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
-    """The cell DDA over the 4³ sub-cells of cell ``c`` in [ta, tb), marching those whose bit
-    is set in ``m`` (bit sz * 16 + sy * 4 + sx). Walls are global sub-cell walls, so the last
-    one meets the cell's own within a few ulps, inside eps."""
+def march_runs(acc: Acc, r: Ray, ta: float, tb: float, lo: wp.vec3i, hi: wp.vec3i, size: wp.vec3, m: wp.uint64,
+               f: Frame, vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
+    """The DDA over the cells ``lo``..``hi`` (at most 4 per axis) of ``size`` in [ta, tb),
+    marching those whose bit is set in ``m`` (bit z * 16 + y * 4 + x, relative to ``lo``): a
+    cell's 4^3 sub-cells, or a block's 4^3 cells. Walls are the lattice's global walls, so the
+    last one meets the enclosing one within a few ulps, inside eps."""
     out = acc
-    lo = c * 4
-    hi = lo + wp.vec3i(3, 3, 3)
-    s, stp, tn = dda_start(r, ta, g.sub_cell, lo, hi)
+    s, stp, tn = dda_start(r, ta, size, lo, hi)
     t = ta
-    # A run of occupied sub-cells is marched as one interval: the same samples as one
-    # interval per sub-cell (each starts at the cursor the last left), for one call.
+    # A run of occupied cells is marched as one interval: the same samples as one interval
+    # per cell (each starts at the cursor the last left), for one call.
     run = float(-1.0)
     while t < tb:
         te = wp.min(dda_exit(tn), tb)
@@ -582,7 +581,7 @@ def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.u
             if out.done == 1:
                 break
         t = te
-        s, tn = dda_step(s, stp, tn, r, g.sub_cell)
+        s, tn = dda_step(s, stp, tn, r, size)
         if not dda_inside(s, lo, hi):
             break
     if run >= 0.0:
@@ -591,39 +590,36 @@ def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.u
 
 
 @wp.func
+def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.uint64, f: Frame, g: Grid,
+                    vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
+    """The occupied ones (bits of ``m``) of cell ``c``'s 4^3 sub-cells in [ta, tb)."""
+    lo = c * 4
+    return march_runs(acc, r, ta, tb, lo, lo + wp.vec3i(3, 3, 3), g.sub_cell, m, f, vol, tf, table)
+
+
+@wp.func
 def march_block(acc: Acc, r: Ray, ta: float, tb: float, b: wp.vec3i, mb: wp.uint64, f: Frame, g: Grid,
                 vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
-    """The cell DDA over the (up to) 4^3 cells of block ``b`` in [ta, tb), entering those whose
-    bit is set in ``mb`` (bit cz * 16 + cy * 4 + cx): their sub-cells, or with ``f.sub`` off a
-    run of occupied cells as one interval. The same cells and intervals as ``march_cells``."""
-    out = acc
+    """The occupied ones (bits of ``mb``) of block ``b``'s (up to) 4^3 cells in [ta, tb): their
+    sub-cells, or with ``f.sub`` off the cells whole. The same cells and intervals as
+    ``march_cells``."""
     lo = b * 4
     hi = wp.vec3i(wp.min(lo[0] + 3, g.dims[0] - 1), wp.min(lo[1] + 3, g.dims[1] - 1), wp.min(lo[2] + 3, g.dims[2] - 1))
+    if f.sub == 0:
+        return march_runs(acc, r, ta, tb, lo, hi, g.cell, mb, f, vol, tf, table)
+    out = acc
     c, stp, tn = dda_start(r, ta, g.cell, lo, hi)
     t = ta
-    run = float(-1.0)
-    while t < tb:
+    while t < tb and out.done == 0:
         te = wp.min(dda_exit(tn), tb)
         out.steps += 1
         bit = ((c[2] - lo[2]) * 4 + (c[1] - lo[1])) * 4 + (c[0] - lo[0])
         if ((mb >> wp.uint64(bit)) & wp.uint64(1)) != wp.uint64(0):
-            if f.sub == 1:
-                out = march_sub_cells(out, r, t, te, c, g.submask[c[2], c[1], c[0]], f, g, vol, tf, table)
-                if out.done == 1:
-                    break
-            elif run < 0.0:
-                run = t
-        elif run >= 0.0:
-            out = march_interval(out, r, run, t, f, vol, tf, table)
-            run = -1.0
-            if out.done == 1:
-                break
+            out = march_sub_cells(out, r, t, te, c, g.submask[c[2], c[1], c[0]], f, g, vol, tf, table)
         t = te
         c, tn = dda_step(c, stp, tn, r, g.cell)
         if not dda_inside(c, lo, hi):
             break
-    if run >= 0.0:
-        out = march_interval(out, r, run, t, f, vol, tf, table)
     return out
 
 
