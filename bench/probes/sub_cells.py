@@ -44,6 +44,8 @@ for scene in scenes:
         for name, (r, ms, img, c) in runs.items():
             row = {**fields, "scene": scene, "renderer": name, "filter": filt, "image": f"{res}x{res}",
                    "ms_median": round(statistics.median(ms), 4), "ms_min": round(min(ms), 4),
+                   "occupied_cells": round(1.0 - pc.stats["empty_cell_fraction"], 4),
+                   "occupied_blocks": round(1.0 - pc.stats["empty_block_fraction"], 4),
                    "samples": c["samples"], "steps": c["steps"], "oracle": c["nonempty"],
                    "samples_per_oracle": round(c["samples"] / max(1, c["nonempty"]), 3),
                    "max_abs_diff_vs_cells": float(np.abs(img - base[2]).max())}
