@@ -27,14 +27,14 @@ void *device_alloc(size_t bytes, const char *what) {
     return p;
 }
 
-KernelFn kernel_for(int method, bool hw, bool count, int type, bool pool) {
+KernelFn kernel_for(int method, bool hw, bool count, int type, bool pool, bool blocks) {
     switch (method) {
     case NAIVE: return kernel_naive(hw, count, type, pool);
     case GRID: return kernel_grid(hw, count, type, pool);
     case KD_SHALLOW: return kernel_kd_shallow(hw, count, type, pool);
     case KD_DEEP: return kernel_kd_deep(hw, count, type, pool);
     case HYBRID_MM: return kernel_hybrid_mm(hw, count, type, pool);
-    case HYBRID_PC: return kernel_hybrid_pc(hw, count, type, pool);
+    case HYBRID_PC: return blocks ? kernel_hybrid_pc_blocks(hw, count, type, pool) : kernel_hybrid_pc(hw, count, type, pool);
     default: throw DeviceFailure("unknown method id " + std::to_string(method));
     }
 }
@@ -376,7 +376,7 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.steps = count ? A.samples + px : nullptr;
     A.nonempty = count ? A.steps + px : nullptr;
 
-    KernelFn k = kernel_for(method, hw, count, vol_.type, pool_);
+    KernelFn k = kernel_for(method, hw, count, vol_.type, pool_, f.blocks != 0);
     size_t smem = (method == GRID || method == HYBRID_MM) ? (2 * size_t(grid_.tree_p) - 1) * sizeof(float) : 0;
     if (smem > 48 * 1024)
         check(cudaFuncSetAttribute(k, cudaFuncAttributeMaxDynamicSharedMemorySize, int(smem)),

@@ -13,6 +13,7 @@ KernelFn kernel_kd_shallow(bool hw, bool count, int type, bool pool);
 KernelFn kernel_kd_deep(bool hw, bool count, int type, bool pool);
 KernelFn kernel_hybrid_mm(bool hw, bool count, int type, bool pool);
 KernelFn kernel_hybrid_pc(bool hw, bool count, int type, bool pool);
+KernelFn kernel_hybrid_pc_blocks(bool hw, bool count, int type, bool pool);
 
 template <int M, bool HW, typename T>
 KernelFn counted(bool count) {

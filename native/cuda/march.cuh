@@ -12,6 +12,10 @@
 
 namespace hyvol {
 
+// hybrid-pc walking blocks of 4^3 cells first: a kernel id of its own (not a method), so the
+// block walk is its own instances and the plain walk keeps its registers.
+constexpr int kHybridPcBlocks = N_METHODS;
+
 struct LaunchArgs {
     FrameDesc f;
     VolumeDesc vol;
@@ -631,9 +635,8 @@ __global__ void march_kernel(LaunchArgs A) {
                 if (h.x > h.y + A.f.eps) continue;
                 if constexpr (M == KD_SHALLOW) {
                     march_interval<HW, COUNT, T>(acc, r, h.x, h.y, A);
-                } else if constexpr (M == HYBRID_PC) {
-                    if (A.f.blocks) march_blocks<HW, COUNT, T>(acc, r, h.x, h.y, A);
-                    else march_cells<M, HW, COUNT, T>(acc, r, h.x, h.y, A, tree);
+                } else if constexpr (M == kHybridPcBlocks) {
+                    march_blocks<HW, COUNT, T>(acc, r, h.x, h.y, A);
                 } else {
                     march_cells<M, HW, COUNT, T>(acc, r, h.x, h.y, A, tree);
                 }
