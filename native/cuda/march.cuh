@@ -412,10 +412,11 @@ struct Dda {
     int kx, ky, kz;        // step per axis: -1, 0 or 1
     int bx, by, bz, nx, ny, nz;
     float tnx, tny, tnz;   // t of the next wall per axis
-    int flat, dy, dz;      // (iz * ny + iy) * nx + ix and its steps in y and z
+    int flat, dy, dz;      // (iz * sy + iy) * sx + ix (s: the row lengths) and its steps in y and z
 };
 
-__device__ inline Dda dda_begin(const Ray &r, float ta, Vec3 e, int3 b, int3 n) {
+// The flat index counts rows of s cells (s = n for a grid, 4 for a 4^3 mask's bits).
+__device__ inline Dda dda_begin(const Ray &r, float ta, Vec3 e, int3 b, int3 n, int3 s) {
     Dda w;
     w.bx = b.x; w.by = b.y; w.bz = b.z;
     w.nx = n.x; w.ny = n.y; w.nz = n.z;
@@ -429,11 +430,13 @@ __device__ inline Dda dda_begin(const Ray &r, float ta, Vec3 e, int3 b, int3 n) 
     w.tny = w.ky ? next_wall(b.y + w.iy, w.ky, e.y, r.o.y, r.inv.y) : 3.0e38f;
     w.tnz = w.kz ? next_wall(b.z + w.iz, w.kz, e.z, r.o.z, r.inv.z) : 3.0e38f;
     // A cell count past 2^31 would need a volume of 2^43 voxels.
-    w.flat = (w.iz * n.y + w.iy) * n.x + w.ix;
-    w.dy = w.ky * n.x;
-    w.dz = w.kz * n.x * n.y;
+    w.flat = (w.iz * s.y + w.iy) * s.x + w.ix;
+    w.dy = w.ky * s.x;
+    w.dz = w.kz * s.x * s.y;
     return w;
 }
+
+__device__ inline Dda dda_begin(const Ray &r, float ta, Vec3 e, int3 b, int3 n) { return dda_begin(r, ta, e, b, n, n); }
 
 // The t where the ray leaves the walk's cell, and across which axis.
 __device__ inline float dda_exit(const Dda &w, int &ax) {
@@ -471,7 +474,7 @@ __device__ inline bool dda_advance(Dda &w, int ax, const Ray &r, Vec3 e) {
 template <bool HW, bool COUNT, typename T>
 __device__ inline void march_runs(Acc &acc, const Ray &r, float ta, float tb, int3 b, int3 n, Vec3 e,
                                   unsigned long long m, const LaunchArgs &A) {
-    Dda w = dda_begin(r, ta, e, b, n);
+    Dda w = dda_begin(r, ta, e, b, n, make_int3(4, 4, 4));
     float t = ta;
     // A run of occupied cells is marched as one interval: the same samples as one interval
     // per cell (each starts at the cursor the last left), for one call.
@@ -480,7 +483,7 @@ __device__ inline void march_runs(Acc &acc, const Ray &r, float ta, float tb, in
         int ax;
         const float te = fminf(dda_exit(w, ax), tb);
         if (COUNT) acc.steps++;
-        if (m >> ((w.iz * 4 + w.iy) * 4 + w.ix) & 1ull) {
+        if (m >> w.flat & 1ull) {
             if (run < 0.0f) run = t;
         } else if (run >= 0.0f) {
             march_interval<HW, COUNT, T>(acc, r, run, t, A);
@@ -510,13 +513,13 @@ __device__ inline void march_block(Acc &acc, const Ray &r, float ta, float tb, i
     const int3 b = make_int3(4 * bx, 4 * by, 4 * bz);
     const int3 n = make_int3(min(4, g.gx - b.x), min(4, g.gy - b.y), min(4, g.gz - b.z));
     if (!A.f.sub) return march_runs<HW, COUNT, T>(acc, r, ta, tb, b, n, g.cell, mb, A);
-    Dda w = dda_begin(r, ta, g.cell, b, n);
+    Dda w = dda_begin(r, ta, g.cell, b, n, make_int3(4, 4, 4));
     float t = ta;
     while (t < tb && !acc.done) {
         int ax;
         const float te = fminf(dda_exit(w, ax), tb);
         if (COUNT) acc.steps++;
-        if (mb >> ((w.iz * 4 + w.iy) * 4 + w.ix) & 1ull) {
+        if (mb >> w.flat & 1ull) {
             const int cx = b.x + w.ix, cy = b.y + w.iy, cz = b.z + w.iz;
             march_sub_cells<HW, COUNT, T>(acc, r, t, te, cx, cy, cz,
                                           __ldg(A.submask + (size_t(cz) * g.gy + cy) * g.gx + cx), A);
