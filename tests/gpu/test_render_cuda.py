@@ -211,6 +211,11 @@ def _huge_volume(tmp_path):
     return hyvol.Volume(data, name="huge")
 
 
+def _huge_tf():
+    # A stated value range: the default TF would read all 256 GiB for the volume's range.
+    return hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
+
+
 def test_a_volume_past_the_cards_free_memory_is_refused_before_allocating(vols, tmp_path):
     from hyvol import _cuda
     from hyvol.errors import BudgetError
@@ -218,7 +223,7 @@ def test_a_volume_past_the_cards_free_memory_is_refused_before_allocating(vols, 
     assert 0 < free <= total
     huge = _huge_volume(tmp_path)
     with pytest.raises(DeviceError) as e:
-        hyvol.Renderer(huge, hyvol.tf.default_for(huge), "naive", backend="cuda")
+        hyvol.Renderer(huge, _huge_tf(), "naive", backend="cuda")
     assert "GiB free" in str(e.value) and "\n" not in str(e.value)
     # A stated budget is checked the same way, and a renderer keeps its volume when it refuses.
     vol = vols["nbody"]
@@ -234,7 +239,7 @@ def test_a_volume_past_the_cards_free_memory_is_refused_before_allocating(vols, 
 def test_out_of_gpu_memory_is_one_line(vols, tmp_path):
     from hyvol import _cuda
     huge = _huge_volume(tmp_path)
-    tf = hyvol.tf.default_for(huge)
+    tf = _huge_tf()
     # Past the budget's check (a budget of a petabyte), the engine's own cudaMalloc fails.
     with limits.overridden(max_device_bytes=1 << 50):
         with pytest.raises(DeviceError) as e:
