@@ -40,7 +40,9 @@ def _launches(monkeypatch, r):
 
 
 def test_a_cap_of_one_marches_on_the_calling_thread(setup, monkeypatch):
+    from hyvol.rendering import warp_backend
     r, cam = setup
+    monkeypatch.setattr(warp_backend, "BAND_PIXELS", 512)   # a frame of several bands
     whole, _, _ = r.render(cam)
     seen = _launches(monkeypatch, r)
     with hyvol.cpu_threads(1):

@@ -64,8 +64,10 @@ def walks_sub_cells(backend: str, cell_fraction: float) -> bool:
 #: of the blocks hold an occupied cell. On the 2-core CPU at 512², walking sub-cells
 #: (bench/results/cpu-2c/sub_cells_cpu-2c.csv, rows ``*-blocks``), it cut nbody 1024³'s frame
 #: by 10 % (8 % of its blocks occupied, 40 % fewer steps) and lengthened nbody 512³'s (28 %) by
-#: 7 %; on aneurism, bonsai and smoke (75-89 %) it only adds steps. CUDA: not yet measured on
-#: a card, so off.
+#: 7 %; on aneurism, bonsai and smoke (75-89 %) it only adds steps. On one H200 at 2160²
+#: (bench/results/h200-16c/sub_cells_h200-16c.csv) it lengthened every scene's frame, with sub-
+#: cells or without, by 4-48 %, nbody 1024³ and 2048³ (8 % and 3 % of blocks occupied, 40-60 %
+#: fewer steps) included: on the card it stays off.
 CELL_BLOCKS_BELOW = {"cpu": 0.2, "cuda": 0.0}
 
 
@@ -105,6 +107,48 @@ def frame_params(camera, volume, step: float, ert: float) -> FrameParams:
         extent=np.asarray(volume.extent, dtype=np.float64), inv_spacing=1.0 / spacing,
         dims=volume.dims, dt=step * h, step=step, ert=ert if ert < 1.0 else 2.0,
         eps=max(EPS_VOXELS * h, EPS_OF_T * t_far), t_far=t_far)
+
+
+#: Pixels kept around the box's projection: the kernels' float32 rays land within a small
+#: fraction of a pixel of the float64 projection, so one pixel each side holds every ray that
+#: meets the box, and the second is margin.
+BOUNDS_MARGIN = 2
+
+
+def pixel_bounds(fp: FrameParams):
+    """The window-relative pixel rectangle ``(x0, y0, x1, y1)`` outside which no ray meets the
+    volume box, or None where none does: a ray that misses the box composites nothing, so a
+    backend may leave those pixels (and their counters) zero without marching them.
+
+    The box projects to the convex hull of its corners' projections. Where a corner lies on
+    on a perspective eye's plane, or on both sides of it, the projection is unbounded and the
+    whole window is returned."""
+    wx0, wy0, wx1, wy1 = fp.window
+    full = (0, 0, wx1 - wx0, wy1 - wy0)
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * fp.extent
+    d = corners - fp.eye
+    du, dv, dw = d @ fp.u, d @ fp.v, d @ fp.w
+    if fp.ortho:
+        a, b = du, dv
+    else:
+        if np.all(dw < 0.0):
+            return None     # behind the eye: a ray's direction has a positive w part
+        if not np.all(dw > 1e-9 * max(1.0, fp.t_far)):
+            return full
+        a, b = du / dw, dv / dw
+    pl = fp.plane
+    px = (np.array([a.min(), a.max()]) - pl["ox"]) / pl["sx"] - 0.5
+    py = (np.array([b.min(), b.max()]) - pl["oy"]) / pl["sy"] - 0.5
+    if not (np.all(np.isfinite(px)) and np.all(np.isfinite(py))):
+        return full
+    m = BOUNDS_MARGIN
+    x0 = max(0, int(np.floor(px.min())) - m - wx0)
+    x1 = min(wx1 - wx0, int(np.ceil(px.max())) + m + 1 - wx0)
+    y0 = max(0, int(np.floor(py.min())) - m - wy0)
+    y1 = min(wy1 - wy0, int(np.ceil(py.max())) + m + 1 - wy0)
+    if x0 >= x1 or y0 >= y1:
+        return None
+    return x0, y0, x1, y1
 
 
 def sorted_leaf_boxes(index, camera, volume) -> np.ndarray:

@@ -21,15 +21,17 @@ from concurrent.futures import ThreadPoolExecutor, wait
 import numpy as np
 
 from .. import progress
-from .frame import METHOD_IDS, NEEDS
+from .frame import METHOD_IDS, NEEDS, pixel_bounds
 
 _lock = threading.Lock()
 _wp = None
 _cache_dir = None
 # The kernels compiled when the wheel was built (native/warp_aot_build.py), per Warp version.
 SHIPPED = pathlib.Path(__file__).resolve().parent / "warp_aot"
-#: Rows per Warp launch at most (a launch cannot be stopped once it runs).
-BAND_ROWS = 8
+#: Pixels per Warp launch at most (a launch cannot be stopped once it runs). Each launch
+#: also costs about 0.4 ms of Python holding the interpreter lock (packing the kernel's
+#: arguments), so bands are no thinner than they need to be.
+BAND_PIXELS = 16384
 #: Samples one band may take at most (rows x width x samples per ray): a frame of long rays
 #: gets thinner bands, so Ctrl-C waits out a fraction of a second, not a band of seconds.
 BAND_SAMPLES = 4e7
@@ -386,23 +388,29 @@ class WarpBackend:
         g = self._grid(method, volume)
         mid = METHOD_IDS[method]
 
+        # Only the pixels whose rays can meet the volume box are marched; the rest stay zero.
+        bounds = pixel_bounds(fp)
+        bx0, by0, bx1, by1 = bounds if bounds is not None else (0, 0, 0, 0)
+        bw, bh = bx1 - bx0, by1 - by0
+
         def band(r0, r1):
-            wp.launch(K.march, dim=(r1 - r0, w), device="cpu",
-                      inputs=[f, mid, r0, self.vol, self._tf, self._arrays["tf"], leaves, nodes, g,
+            wp.launch(K.march, dim=(r1 - r0, bw), device="cpu",
+                      inputs=[f, mid, r0, bx0, self.vol, self._tf, self._arrays["tf"], leaves, nodes, g,
                               image, samples, steps, nonempty])
 
         t0 = time.perf_counter()
         # Rows cost unevenly (empty sky vs. dense volume): many thin bands balance the pool.
-        # Bands of at most BAND_ROWS rows also bound what runs on after Ctrl-C.
+        # Bands of at most BAND_PIXELS pixels and BAND_SAMPLES samples also bound what runs on
+        # after Ctrl-C.
         per_ray = float(np.linalg.norm(fp.extent)) / float(fp.dt) + 1.0
-        rows = int(min(BAND_ROWS, max(1.0, BAND_SAMPLES // (w * per_ray))))
+        rows = int(max(1, min(BAND_PIXELS // max(bw, 1), BAND_SAMPLES // (max(bw, 1) * per_ray))))
         cap = getattr(_share, "n", None)
         par = self.threads if cap is None else min(cap, self.threads)   # bands at once
-        nb = min(h, max(par * 8 if self._pool and par > 1 else 1, -(-h // rows)))
-        edges = np.linspace(0, h, nb + 1).astype(int)
+        nb = min(bh, max(par * 8 if self._pool and par > 1 else 1, -(-bh // rows)))
+        edges = np.linspace(by0, by1, nb + 1).astype(int) if bh > 0 else np.zeros(1, int)
         jobs = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
         key = self._vol_key
-        if key not in self._compiled:
+        if key not in self._compiled and jobs:
             # The first launch may compile this volume type's overload: never from two threads,
             # and one row only, since the main thread cannot take Ctrl-C while it runs.
             a, b = jobs[0]

@@ -690,13 +690,14 @@ def node_box(nodes: wp.array2d(dtype=wp.int32), i: int, f: Frame):
 
 
 @wp.kernel
-def march(f: Frame, method: int, row0: int,
+def march(f: Frame, method: int, row0: int, col0: int,
           vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4),
           leaves: wp.array2d(dtype=float), nodes: wp.array2d(dtype=wp.int32), g: Grid,
           image: wp.array3d(dtype=float), samples: wp.array2d(dtype=wp.int32),
           steps: wp.array2d(dtype=wp.int32), nonempty: wp.array2d(dtype=wp.int32)):
-    iy, ix = wp.tid()
+    iy, jx = wp.tid()
     y = iy + row0
+    ix = jx + col0
     r = make_ray(f, ix + f.x0, y + f.y0)
     acc = Acc()
     acc.rgb = wp.vec3(0.0, 0.0, 0.0)

@@ -1,0 +1,96 @@
+"""The pixel rectangle a CPU frame marches (frame.pixel_bounds): it holds every pixel whose ray
+meets the volume box, for perspective and orthographic cameras outside, inside and grazing the
+box, with crop windows and lens shift; the frame marched within it is the frame marched whole."""
+import numpy as np
+import pytest
+
+import hyvol
+from hyvol.camera import Camera
+from hyvol.rendering import frame, warp_backend
+
+
+def _hits(cam, extent):
+    """Which pixels' float64 rays meet the box [0, extent] at t >= 0 (the kernels' slab test)."""
+    o, d = cam.rays()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (0.0 - o) / d, (np.asarray(extent) - o) / d
+        lo, hi = np.fmin(ta, tb), np.fmax(ta, tb)
+    inside = (o >= 0.0) & (o <= np.asarray(extent))
+    lo = np.where(d == 0.0, np.where(inside, -np.inf, np.inf), lo)
+    hi = np.where(d == 0.0, np.where(inside, np.inf, -np.inf), hi)
+    return np.maximum(0.0, lo.max(axis=-1)) < hi.min(axis=-1)
+
+
+VOL = hyvol.Volume(np.zeros((40, 30, 20), np.uint8), spacing=(1.0, 1.5, 0.5), name="box")
+EXT = np.asarray(VOL.extent, np.float64)
+C = EXT / 2
+
+
+def _cameras():
+    cams = {}
+    for az in (0.0, 35.0, 90.0, 200.0):
+        for el in (-60.0, 0.0, 25.0, 89.0):
+            cams[f"orbit-{az}-{el}"] = Camera.orbit(VOL, azimuth_deg=az, elevation_deg=el, width=96, height=72)
+    cams["far"] = Camera.orbit(VOL, distance=40.0, width=64, height=64)
+    cams["close"] = Camera.orbit(VOL, distance=0.6, width=64, height=64)
+    cams["inside"] = Camera.look_at(C, C + (1.0, 0.3, 0.2), (0, 0, 1), 64, 48, fovy_deg=70)
+    cams["on-face"] = Camera.look_at((C[0], 0.0, C[2]), (C[0], -5.0, C[2]), (0, 0, 1), 48, 48)
+    cams["behind"] = Camera.look_at(EXT * 2, EXT * 4, (0, 0, 1), 48, 48)
+    cams["grazing"] = Camera.look_at((C[0], -EXT[1], EXT[2]), (C[0], C[1], EXT[2]), (0, 0, 1), 64, 65, fovy_deg=40)
+    cams["shifted"] = Camera.look_at(C + (0, -3 * EXT[1], 0), C, (0, 0, 1), 80, 60, fovy_deg=30, shift=(0.2, -0.1))
+    d = Camera.orbit(VOL, width=96, height=96).to_dict()
+    d["crop"] = [30, 10, 90, 50]
+    cams["crop"] = Camera.from_dict(d)
+    for k, eye in enumerate(((1.5, -2.0, 0.7), (-1.0, 0.2, 0.0), (0.0, 0.0, 3.0))):
+        cams[f"ortho-{k}"] = Camera.orthographic(C + np.array(eye) * EXT, C, (0, 1, 0) if k == 2 else (0, 0, 1),
+                                                 72, 64, ortho_height=float(EXT.max()) * (0.6 + k * 0.5))
+    return cams
+
+
+CAMS = _cameras()
+
+
+@pytest.mark.parametrize("name", list(CAMS))
+def test_the_bounds_hold_every_pixel_whose_ray_meets_the_box(name):
+    cam = CAMS[name]
+    fp = frame.frame_params(cam, VOL, 1.0, 0.99)
+    hits = _hits(cam, EXT)
+    b = frame.pixel_bounds(fp)
+    if b is None:
+        assert not hits.any()
+        return
+    x0, y0, x1, y1 = b
+    h, w = fp.shape
+    assert 0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h
+    outside = hits.copy()
+    outside[y0:y1, x0:x1] = False
+    assert not outside.any(), f"{outside.sum()} hitting pixels outside {b}"
+
+
+def test_the_bounds_cut_the_frame_where_the_box_is_small_and_keep_it_where_the_eye_is_inside():
+    small = frame.pixel_bounds(frame.frame_params(CAMS["far"], VOL, 1.0, 0.99))
+    x0, y0, x1, y1 = small
+    assert (x1 - x0) * (y1 - y0) < 0.05 * 64 * 64
+    assert frame.pixel_bounds(frame.frame_params(CAMS["inside"], VOL, 1.0, 0.99)) == (0, 0, 64, 48)
+    assert frame.pixel_bounds(frame.frame_params(CAMS["behind"], VOL, 1.0, 0.99)) is None
+
+
+@pytest.mark.parametrize("name", ["far", "crop", "shifted", "ortho-1", "grazing", "behind"])
+def test_a_cpu_frame_within_the_bounds_is_the_frame_marched_whole(name, monkeypatch):
+    # A ball of values filling VOL's box, edge to edge, so that rays near the box's outline
+    # composite something.
+    z, y, x = np.meshgrid(*[np.linspace(-1, 1, n) for n in VOL.data.shape], indexing="ij")
+    ball = np.clip(255 * (1.6 - np.sqrt(x * x + y * y + z * z)), 0, 255).astype(np.uint8)
+    vol = hyvol.Volume(ball, spacing=VOL.spacing, name="ball")
+    tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
+    cam = CAMS[name]
+    r = hyvol.Renderer(vol, tf, "hybrid-pc", backend="cpu")
+    culled, _, cc = r.render(cam, counters=True)
+    monkeypatch.setattr(warp_backend, "pixel_bounds",
+                        lambda fp: (0, 0, fp.window[2] - fp.window[0], fp.window[3] - fp.window[1]))
+    whole, _, cw = r.render(cam, counters=True)
+    assert np.array_equal(culled, whole)
+    for k in ("samples", "steps", "nonempty"):
+        assert np.array_equal(cc[k], cw[k]), k
+    if name != "behind":
+        assert whole[..., 3].max() > 0.01
