@@ -32,9 +32,10 @@ SHIPPED = pathlib.Path(__file__).resolve().parent / "warp_aot"
 #: also costs about 0.4 ms of Python holding the interpreter lock (packing the kernel's
 #: arguments), so bands are no thinner than they need to be.
 BAND_PIXELS = 16384
-#: Samples one band may take at most (rows x width x samples per ray): a frame of long rays
-#: gets thinner bands, so Ctrl-C waits out a fraction of a second, not a band of seconds.
-BAND_SAMPLES = 4e7
+#: Samples one band may take at most (rows x width x the most samples a ray can take): a
+#: frame of long rays gets thinner bands, so Ctrl-C waits out about a tenth of a second (a
+#: sample costs a core some 50 ns), not a band of seconds.
+BAND_SAMPLES = 4e6
 #: Warp keeps array strides in 32 bits: the bytes of one x-y slice of a dense volume, at most
 #: (a brick pool is marched as (bricks * 8, 8, 8) rows of 64 voxels and has no such limit).
 MAX_SLICE_BYTES = 2**31 - 1
