@@ -120,9 +120,9 @@ def pixel_bounds(fp: FrameParams):
     volume box, or None where none does: a ray that misses the box composites nothing, so a
     backend may leave those pixels (and their counters) zero without marching them.
 
-    The box projects to the convex hull of its corners' projections. Where a corner lies on
-    on a perspective eye's plane, or on both sides of it, the projection is unbounded and the
-    whole window is returned."""
+    The box projects to the convex hull of its corners' projections. Where a perspective eye's
+    plane touches or cuts the box, that projection is unbounded and the whole window is
+    returned."""
     wx0, wy0, wx1, wy1 = fp.window
     full = (0, 0, wx1 - wx0, wy1 - wy0)
     corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * fp.extent
