@@ -47,11 +47,11 @@ class TransferFunction:
         if not vmin < vmax:
             raise TransferFunctionError(f"TF range needs vmin < vmax, got [{vmin}, {vmax}]")
         # The renderers look entries up in float32, by (v - vmin) * n / (vmax - vmin).
-        f32 = np.finfo(np.float32)
-        if max(abs(vmin), abs(vmax)) > f32.max:
+        f32max = float(np.finfo(np.float32).max)   # a Python float: numpy 2 would cast vmin to float32
+        if max(abs(vmin), abs(vmax)) > f32max:
             raise TransferFunctionError(f"TF range [{vmin:g}, {vmax:g}] lies beyond float32's range, which the "
                                         "renderers work in")
-        if not (np.float32(vmin) < np.float32(vmax) and n / (vmax - vmin) <= f32.max):
+        if not (np.float32(vmin) < np.float32(vmax) and n / (vmax - vmin) <= f32max):
             raise TransferFunctionError(f"TF range [{vmin:g}, {vmax:g}] is too narrow for float32, which the "
                                         "renderers work in: widen it")
         self.rgba = np.ascontiguousarray(rgba, dtype=np.float32)
