@@ -6,19 +6,14 @@ import pytest
 
 import hyvol
 from hyvol.camera import Camera
+from hyvol.reference import clip_rays
 from hyvol.rendering import frame, warp_backend
 
 
 def _hits(cam, extent):
-    """Which pixels' float64 rays meet the box [0, extent] at t >= 0 (the kernels' slab test)."""
-    o, d = cam.rays()
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ta, tb = (0.0 - o) / d, (np.asarray(extent) - o) / d
-        lo, hi = np.fmin(ta, tb), np.fmax(ta, tb)
-    inside = (o >= 0.0) & (o <= np.asarray(extent))
-    lo = np.where(d == 0.0, np.where(inside, -np.inf, np.inf), lo)
-    hi = np.where(d == 0.0, np.where(inside, np.inf, -np.inf), hi)
-    return np.maximum(0.0, lo.max(axis=-1)) < hi.min(axis=-1)
+    """Which pixels' float64 rays meet the box [0, extent] (the reference marcher's clipping)."""
+    t0, t1 = clip_rays(*cam.rays(), extent)
+    return t0 < t1
 
 
 VOL = hyvol.Volume(np.zeros((40, 30, 20), np.uint8), spacing=(1.0, 1.5, 0.5), name="box")

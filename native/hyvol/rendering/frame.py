@@ -94,13 +94,17 @@ def check_options(method, filter, step, ert):
     return step, ert
 
 
+def box_corners(extent) -> np.ndarray:
+    """The 8 corners of the volume box [0, extent], (8, 3) float64."""
+    return np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * np.asarray(extent, np.float64)
+
+
 def frame_params(camera, volume, step: float, ert: float) -> FrameParams:
     spacing = np.asarray(volume.spacing, dtype=np.float64)
     u, v, w = camera.frame
     h = float(min(spacing))
     eye = np.asarray(camera.eye, dtype=np.float64)
-    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * np.asarray(volume.extent)
-    t_far = float(np.linalg.norm(corners - eye, axis=1).max())
+    t_far = float(np.linalg.norm(box_corners(volume.extent) - eye, axis=1).max())
     return FrameParams(
         eye=eye, u=u, v=v, w=w, plane=camera.plane(),
         ortho=camera.projection == "orthographic", window=camera.window,
@@ -125,8 +129,7 @@ def pixel_bounds(fp: FrameParams):
     returned."""
     wx0, wy0, wx1, wy1 = fp.window
     full = (0, 0, wx1 - wx0, wy1 - wy0)
-    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * fp.extent
-    d = corners - fp.eye
+    d = box_corners(fp.extent) - fp.eye
     du, dv, dw = d @ fp.u, d @ fp.v, d @ fp.w
     if fp.ortho:
         a, b = du, dv

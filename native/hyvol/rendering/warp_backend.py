@@ -408,7 +408,7 @@ class WarpBackend:
         cap = getattr(_share, "n", None)
         par = self.threads if cap is None else min(cap, self.threads)   # bands at once
         nb = min(bh, max(par * 8 if self._pool and par > 1 else 1, -(-bh // rows)))
-        edges = np.linspace(by0, by1, nb + 1).astype(int) if bh > 0 else np.zeros(1, int)
+        edges = np.linspace(by0, by1, nb + 1).astype(int)   # no rows: no bands
         jobs = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
         key = self._vol_key
         if key not in self._compiled and jobs:
