@@ -57,6 +57,26 @@ void BrickTable::fill(const std::vector<int64_t> &ids) {
     for (size_t i = 0; i < ids.size(); ++i) sub[at[i]] = int32_t(i);
 }
 
+std::vector<int64_t> BrickTable::with_halo(size_t &halo) const {
+    const size_t k = coords.size() / 3;
+    std::vector<int64_t> stored(k), ids;
+    ids.reserve(k * 2);
+    for (size_t i = 0; i < k; ++i) {
+        const int32_t *c = &coords[3 * i];
+        stored[i] = brick_id(c[0], c[1], c[2]);
+        for (int d = 1; d < 8; ++d) {
+            const int bx = c[0] - (d & 1), by = c[1] - (d >> 1 & 1), bz = c[2] - (d >> 2);
+            if (bx >= 0 && by >= 0 && bz >= 0 && slot(bx, by, bz) < 0) ids.push_back(brick_id(bx, by, bz));
+        }
+    }
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    halo = ids.size();
+    std::vector<int64_t> all(stored.size() + ids.size());
+    std::merge(stored.begin(), stored.end(), ids.begin(), ids.end(), all.begin());  // disjoint, both sorted
+    return all;
+}
+
 bool BrickTable::any_stored(const int lo[3], const int hi[3]) const {
     int b0[3], b1[3];
     for (int a = 0; a < 3; ++a) { b0[a] = lo[a] >> 3; b1[a] = hi[a] >> 3; }

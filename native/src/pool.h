@@ -55,6 +55,9 @@ struct BrickTable {
     // Whether any stored brick covers a voxel of the box [lo, hi] (inclusive, inside the volume),
     // answered from the top grid first (a window far from the data costs a few loads).
     bool any_stored(const int lo[3], const int hi[3]) const;
+    // Ids of the stored bricks and of their background -x/-y/-z neighbours (halo, counted), ascending:
+    // the bricks that a trilinear footprint's lower corner can lie in while it reads a stored voxel.
+    std::vector<int64_t> with_halo(size_t &halo) const;
     size_t bytes() const { return sizeof(int32_t) * (top.size() + sub.size() + coords.size()); }
 };
 

@@ -15,34 +15,12 @@ constexpr int S = kAtlasSlot;
 constexpr int kMaxSlotsXY = kAtlasMaxTexels / S;            // 1820: fits the 11-bit fields
 constexpr int kMaxSlotsZ = std::min(kMaxSlotsXY, 1023);     // the 10-bit field
 
-// Brick ids of the bricks that get a slot: the stored ones and their background -x/-y/-z
-// neighbours, ascending.
-std::vector<int64_t> slotted_bricks(const BrickTable &t, size_t &halo) {
-    const size_t k = t.coords.size() / 3;
-    std::vector<int64_t> stored(k), ids;
-    ids.reserve(k * 2);
-    for (size_t i = 0; i < k; ++i) {
-        const int32_t *c = &t.coords[3 * i];
-        stored[i] = t.brick_id(c[0], c[1], c[2]);
-        for (int d = 1; d < 8; ++d) {
-            const int bx = c[0] - (d & 1), by = c[1] - (d >> 1 & 1), bz = c[2] - (d >> 2);
-            if (bx >= 0 && by >= 0 && bz >= 0 && t.slot(bx, by, bz) < 0) ids.push_back(t.brick_id(bx, by, bz));
-        }
-    }
-    std::sort(ids.begin(), ids.end());
-    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-    halo = ids.size();
-    std::vector<int64_t> all(stored.size() + ids.size());
-    std::merge(stored.begin(), stored.end(), ids.begin(), ids.end(), all.begin());  // disjoint, both sorted
-    return all;
-}
-
 }  // namespace
 
 PoolAtlas build_atlas(const BrickPool &pool, int group) {
     PoolAtlas a;
     const BrickTable &t = pool.table();
-    std::vector<int64_t> ids = slotted_bricks(t, a.halo);
+    std::vector<int64_t> ids = t.with_halo(a.halo);
     a.stored = ids.size() - a.halo;
     a.table.size_for(t.n);
     a.table.fill(ids);  // sub: index into ids per slotted brick, -1 elsewhere; coords per index
