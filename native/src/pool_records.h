@@ -7,6 +7,8 @@
 //
 // Neighbour d (bit 0: +x, bit 1: +y, bit 2: +z) of a record is mask byte d of `mask` and base
 // 8 r + d; a background neighbour has mask 0. The voxels stay the pool's payload.
+// The CUDA sampler that reads them is the kernel variant bench/variants/swrec.patch, not yet
+// timed on a card.
 #pragma once
 #include "pool.h"
 
