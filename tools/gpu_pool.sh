@@ -27,7 +27,7 @@ for v in $variants; do
   export PYTHONPATH=/tmp/hyvol-pool/$v/site
   timeout 200 python3 -m pytest -q tests/gpu -p no:cacheprovider > $W/gpu_tests_$v.log 2>&1; tail -2 $W/gpu_tests_$v.log | sed "s/^/[$v] /"; el tests_$v
   for s in ${POOL_SCENES:-nbody-1024 nbody-2048}; do
-    timeout 150 python3 bench/probes/pool_profile.py $s 2160 hybrid-pc ${REPEAT:-10} > $W/pool_${v}_$s.log 2>&1
+    POOL_CSV=$W/pool_profile.csv POOL_KERNELS=$v timeout 150 python3 bench/probes/pool_profile.py $s 2160 hybrid-pc ${REPEAT:-10} > $W/pool_${v}_$s.log 2>&1
     sed "s/^/[$v] /" $W/pool_${v}_$s.log; el ${v}_$s
   done
 done

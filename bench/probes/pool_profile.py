@@ -6,13 +6,17 @@ order printed.
 
 Usage: python3 bench/probes/pool_profile.py [SCENE] [RES] [METHOD] [REPEAT]
        (nbody-1024 2160 hybrid-pc 10)
+With POOL_CSV=path the rows are also appended there, with the machine's columns and
+POOL_KERNELS (which build: a variant's name; default "committed").
 """
+import os
 import statistics
 import sys
 
 import hyvol
 from hyvol import io
 from hyvol.bench import load_scene, scene_tf
+from hyvol.bench._common import machine_fields, write_csv
 from hyvol.rendering import cuda_backend
 
 scene = sys.argv[1] if len(sys.argv) > 1 else "nbody-1024"
@@ -37,8 +41,16 @@ for filt in ("hw", "sw"):
         for name, (r, ms, _, _) in runs.items():
             ms.append(r.render(cam)[1]["render_ms"])
     dense = statistics.median(runs["dense"][1])
+    rows = []
     for name, (r, ms, img, held) in runs.items():
         med = statistics.median(ms)
         same = float(abs(img - runs["dense"][2]).max())
         print(f"{scene} {method} {filt} {name}: {med:.3f} ms (min {min(ms):.3f}), {med / dense:.2f}x dense, "
               f"held {held / 2**20:.1f} MiB, |img - dense| {same:.3g}", flush=True)
+        rows.append({**machine_fields(), "scene": scene, "method": method, "res": res, "filter": filt,
+                     "storage": name.split("-")[0], "atlas_group": "" if filt == "sw" or name == "dense" else (2 if name.endswith("g2") else 1),
+                     "kernels": os.environ.get("POOL_KERNELS", "committed"), "repeat": repeat,
+                     "ms_median": round(med, 4), "ms_min": round(min(ms), 4), "vs_dense": round(med / dense, 3),
+                     "held_mib": round(held / 2**20, 2), "max_abs_diff_vs_dense": same})
+    if os.environ.get("POOL_CSV"):
+        write_csv(os.environ["POOL_CSV"], rows)

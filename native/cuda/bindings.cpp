@@ -105,8 +105,9 @@ NB_MODULE(_cuda, m) {
         }, "data"_a, "spacing"_a, "texture"_a, "linear"_a)
         .def("set_pool", [](hyvol::Engine &e, std::array<int, 3> dims, nb::handle spacing, float background, int shift,
                             std::array<int, 3> regions, nb::object sw, nb::object hw) {
-            // sw: (top, sub, payload, mask, base) or None; hw: (top, sub, atlas (z, y, x)) or None. Both parts
-            // share the voxel type; a part's arrays stay alive for the duration of the call.
+            // sw: (top, sub, payload, mask, base), the table and records as pool_records gives them, or
+            // None; hw: (top, sub, atlas (z, y, x)) or None. Both parts share the voxel type; a part's
+            // arrays stay alive for the duration of the call.
             hyvol::Engine::PoolUpload p{};
             for (int a = 0; a < 3; ++a) {
                 p.dims[a] = dims[a];
@@ -131,16 +132,16 @@ NB_MODULE(_cuda, m) {
                 p.type = t;
                 return true;
             };
-            using Mask = nb::ndarray<const uint8_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+            using Mask = nb::ndarray<const uint64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
             Mask mask;
             Table base;
             if (part(sw, 0, "sw")) {
                 mask = nb::cast<Mask>(sw[3]);
                 base = nb::cast<Table>(sw[4]);
-                if (base.size() != mask.size()) throw nb::value_error("sw: mask and base differ in length");
-                p.mask = mask.data();
+                if (base.size() != 8 * mask.size()) throw nb::value_error("sw: base needs 8 entries per record's mask");
+                p.mask = reinterpret_cast<const unsigned long long *>(mask.data());
                 p.base = base.data();
-                p.slots = mask.size();
+                p.records = mask.size();
                 p.sw_top = tables[0].data();
                 p.sw_sub = tables[1].data();
                 p.sw_sub_n = tables[1].size();

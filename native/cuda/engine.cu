@@ -248,8 +248,8 @@ void Engine::set_pool(const PoolUpload &p) {
             bytes_uploaded_ += bytes;
             upload_table(SW_TOP, p.sw_top, top_n * sizeof(int));
             upload_table(SW_SUB, p.sw_sub, p.sw_sub_n * sizeof(int));
-            upload_table(SW_MASK, p.mask, p.slots);
-            upload_table(SW_BASE, p.base, p.slots * sizeof(int));
+            upload_table(SW_MASK, p.mask, p.records * sizeof(unsigned long long));
+            upload_table(SW_BASE, p.base, p.records * 8 * sizeof(int));
         }
         if (p.atlas) {
             upload_texture(p.atlas, p.type, p.atlas_dims[0], p.atlas_dims[1], p.atlas_dims[2]);
@@ -359,8 +359,8 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.pool = pool_desc_;
     A.pool_top = static_cast<const int *>(pool_tables_[hw ? HW_TOP : SW_TOP]);
     A.pool_sub = static_cast<const int *>(pool_tables_[hw ? HW_SUB : SW_SUB]);
-    A.pool_mask = static_cast<const unsigned char *>(pool_tables_[SW_MASK]);
-    A.pool_base = static_cast<const int *>(pool_tables_[SW_BASE]);
+    A.pool_mask = static_cast<const unsigned long long *>(pool_tables_[SW_MASK]);
+    A.pool_base = static_cast<const int4 *>(pool_tables_[SW_BASE]);
     A.tf_table = static_cast<const float4 *>(tf_table_);
     A.tf_tex = tf_tex_;
     A.leaves = static_cast<const float *>(buffers_[LEAVES]);

@@ -61,7 +61,8 @@ public:
     void set_volume(const void *data, int type, int nx, int ny, int nz, const double spacing[3],
                     bool texture, bool linear);
     // A brick pool (native/src/pool.h) of a volume of dims (nx, ny, nz): for the sw filter its
-    // payload (slots * 512 voxels) and table `sw_top`/`sw_sub`, for the hw filter its atlas
+    // payload (kept sub-bricks * 64 voxels) and records (native/src/pool_records.h) with their
+    // table `sw_top`/`sw_sub`, for the hw filter its atlas
     // (native/src/pool_atlas.h, atlas_dims texels) and table; either part may be null. Both
     // tables have `regions` top entries (x, y, z) and the given sub entries.
     struct PoolUpload {
@@ -75,9 +76,9 @@ public:
         size_t sw_sub_n;
         const void *payload;
         size_t payload_voxels;
-        const unsigned char *mask;   // per slot: its kept 4^3 sub-bricks, and base the first one's index
-        const int *base;
-        size_t slots;
+        const unsigned long long *mask;  // per record: 8 bricks' kept 4^3 sub-bricks, and base (8 per record)
+        const int *base;                 // their first sub-bricks' indices
+        size_t records;
         const int *hw_top, *hw_sub;
         size_t hw_sub_n;
         const void *atlas;

@@ -25,8 +25,8 @@ struct LaunchArgs {
     cudaTextureObject_t vol_tex;    // 3-D texture, hardware trilinear (hw filter); a pool's atlas
     PoolDesc pool;                  // a pool's lookup (pool kernels only)
     const int *pool_top, *pool_sub; // the table for this launch's filter
-    const unsigned char *pool_mask; // sw: per slot, the kept 4^3 sub-bricks
-    const int *pool_base;           // sw: per slot, its first kept sub-brick
+    const unsigned long long *pool_mask;  // sw: per record, its 8 bricks' kept 4^3 sub-bricks (native/src/pool_records.h)
+    const int4 *pool_base;          // sw: per record, its 8 bricks' first kept sub-brick (two int4)
     const float4 *tf_table;         // N entries (sw filter)
     cudaTextureObject_t tf_tex;     // 1-D texture, hardware linear (hw filter)
     const float *leaves;            // L x 6 volume-space boxes, front to back for this frame
@@ -192,80 +192,47 @@ __device__ inline int pool_entry(const LaunchArgs &A, int bx, int by, int bz) {
     return __ldg(A.pool_sub + ((size_t(blk) << (3 * sh)) | size_t((((bz & m) << sh) | (by & m)) << sh | (bx & m))));
 }
 
-// Voxel (x, y, z) of a stored slot with mask m and first kept sub-brick base: its 4^3
-// sub-brick, if kept, is the base plus the kept sub-bricks before it in the mask (native/src/pool.h).
+// Voxel (x, y, z) of a brick with kept sub-bricks m whose first is base: its 4^3 sub-brick, if
+// kept, is the base plus the kept sub-bricks before it in the mask (native/src/pool.h).
 template <typename T>
-__device__ inline float slot_voxel(const T *v, float bg, unsigned m, int base, int x, int y, int z) {
+__device__ inline float brick_voxel(const T *v, float bg, unsigned m, int base, int x, int y, int z) {
     const int b = (((z & 7) >> 2) << 2) | (((y & 7) >> 2) << 1) | ((x & 7) >> 2);
-    if (!(m >> b & 1u)) return bg;
     const size_t k = size_t(base) + size_t(__popc(m & ((1u << b) - 1u)));
-    return float(__ldg(v + ((k << 6) | size_t(((z & 3) << 4) | ((y & 3) << 2) | (x & 3)))));
+    return (m >> b & 1u) ? float(__ldg(v + ((k << 6) | size_t(((z & 3) << 4) | ((y & 3) << 2) | (x & 3))))) : bg;
 }
 
-// Voxel (x, y, z) of slot `slot` (-1: background).
-template <typename T>
-__device__ inline float pool_voxel(const LaunchArgs &A, int slot, int x, int y, int z) {
-    if (slot < 0) return A.pool.bg;
-    return slot_voxel(static_cast<const T *>(A.voxels), A.pool.bg, __ldg(A.pool_mask + slot),
-                      __ldg(A.pool_base + slot), x, y, z);
+// Of a record's eight bricks, the one a corner reads: +x where the corner takes x1 and x1 lies
+// in the next brick (cx, cy, cz), likewise y and z. Selects, not an indexed array, keep it in registers.
+__device__ inline int pick(int4 lo, int4 hi, bool cx, bool cy, bool cz) {
+    const int a = cy ? (cx ? lo.w : lo.z) : (cx ? lo.y : lo.x);
+    const int b = cy ? (cx ? hi.w : hi.z) : (cx ? hi.y : hi.x);
+    return cz ? b : a;
 }
 
 // sample_sw reading the 8 voxels through the pool: the same footprint and blend, so the value
-// is bitwise the dense one. Most samples lie inside one 8^3 brick (about 2 in 3): one table
-// lookup and one load of its mask and base, then the corners' sub-bricks by popcount.
+// is bitwise the dense one. One table entry and one record per sample, whatever bricks the
+// corners lie in (native/src/pool_records.h): every thread of a warp runs the same
+// instructions, where branching on one brick, one sub-brick or several ran all three paths.
 template <typename T>
 __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Bricks<T>) {
     Footprint f = footprint(A.vol, p);
     const float bg = A.pool.bg;
-    if ((f.x0 >> 3) == (f.x1 >> 3) && (f.y0 >> 3) == (f.y1 >> 3) && (f.z0 >> 3) == (f.z1 >> 3)) {
-        const int slot = pool_entry(A, f.x0 >> 3, f.y0 >> 3, f.z0 >> 3);
-        if (slot < 0) return bg;  // the blend of eight equal values is that value
-        const unsigned m = __ldg(A.pool_mask + slot);
-        const int base = __ldg(A.pool_base + slot);
-        const T *v = static_cast<const T *>(A.voxels);
-        if ((f.x0 >> 2) == (f.x1 >> 2) && (f.y0 >> 2) == (f.y1 >> 2) && (f.z0 >> 2) == (f.z1 >> 2)) {
-            // All 8 corners in one 4^3 sub-brick (about 4 samples in 10): one mask test.
-            float c[8] = {bg, bg, bg, bg, bg, bg, bg, bg};
-            const int b = (((f.z0 & 7) >> 2) << 2) | (((f.y0 & 7) >> 2) << 1) | ((f.x0 & 7) >> 2);
-            if (m >> b & 1u) {
-                const T *sb = v + ((size_t(base) + size_t(__popc(m & ((1u << b) - 1u)))) << 6);
-                const int zo[2] = {(f.z0 & 3) << 4, (f.z1 & 3) << 4}, yo[2] = {(f.y0 & 3) << 2, (f.y1 & 3) << 2};
-                const int xo[2] = {f.x0 & 3, f.x1 & 3};
+    const int r = pool_entry(A, f.x0 >> 3, f.y0 >> 3, f.z0 >> 3);
+    if (r < 0) return bg;  // the lower corner's brick and its +neighbours are background
+    const int4 b0 = __ldg(A.pool_base + 2 * size_t(r)), b1 = __ldg(A.pool_base + 2 * size_t(r) + 1);
+    const unsigned long long M = __ldg(A.pool_mask + r);
+    const bool sx = (f.x1 >> 3) != (f.x0 >> 3), sy = (f.y1 >> 3) != (f.y0 >> 3), sz = (f.z1 >> 3) != (f.z0 >> 3);
+    const T *v = static_cast<const T *>(A.voxels);
+    float c[8];
 #pragma unroll
-                for (int i = 0; i < 8; ++i) c[i] = float(__ldg(sb + (zo[i >> 2] | yo[i >> 1 & 1] | xo[i & 1])));
-            }
-            return trilinear(f, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
-        }
-        return trilinear(f, slot_voxel(v, bg, m, base, f.x0, f.y0, f.z0), slot_voxel(v, bg, m, base, f.x1, f.y0, f.z0),
-                         slot_voxel(v, bg, m, base, f.x0, f.y1, f.z0), slot_voxel(v, bg, m, base, f.x1, f.y1, f.z0),
-                         slot_voxel(v, bg, m, base, f.x0, f.y0, f.z1), slot_voxel(v, bg, m, base, f.x1, f.y0, f.z1),
-                         slot_voxel(v, bg, m, base, f.x0, f.y1, f.z1), slot_voxel(v, bg, m, base, f.x1, f.y1, f.z1));
+    for (int i = 0; i < 8; ++i) {
+        const bool cx = (i & 1) && sx, cy = (i & 2) && sy, cz = (i & 4) && sz;
+        const int d = int(cx) | int(cy) << 1 | int(cz) << 2;
+        const unsigned m = unsigned(M >> (8 * d)) & 0xffu;
+        c[i] = brick_voxel(v, bg, m, pick(b0, b1, cx, cy, cz), (i & 1) ? f.x1 : f.x0, (i & 2) ? f.y1 : f.y0,
+                           (i & 4) ? f.z1 : f.z0);
     }
-    const int bx0 = f.x0 >> 3, by0 = f.y0 >> 3, bz0 = f.z0 >> 3;
-    const bool sx = (f.x1 >> 3) != bx0, sy = (f.y1 >> 3) != by0, sz = (f.z1 >> 3) != bz0;
-    const int s000 = pool_entry(A, bx0, by0, bz0);
-    int s100 = s000, s010 = s000, s110 = s000, s001 = s000, s101 = s000, s011 = s000, s111 = s000;
-    if (sx | sy | sz) {
-        const int bx1 = f.x1 >> 3, by1 = f.y1 >> 3, bz1 = f.z1 >> 3;
-        if (sx) s100 = pool_entry(A, bx1, by0, bz0);
-        if (sy) s010 = pool_entry(A, bx0, by1, bz0);
-        s110 = sx && sy ? pool_entry(A, bx1, by1, bz0) : (sx ? s100 : s010);
-        if (sz) {
-            s001 = pool_entry(A, bx0, by0, bz1);
-            s101 = sx ? pool_entry(A, bx1, by0, bz1) : s001;
-            s011 = sy ? pool_entry(A, bx0, by1, bz1) : s001;
-            s111 = sx && sy ? pool_entry(A, bx1, by1, bz1) : (sx ? s101 : s011);
-        } else {
-            s001 = s000;
-            s101 = s100;
-            s011 = s010;
-            s111 = s110;
-        }
-    }
-    return trilinear(f, pool_voxel<T>(A, s000, f.x0, f.y0, f.z0), pool_voxel<T>(A, s100, f.x1, f.y0, f.z0),
-                     pool_voxel<T>(A, s010, f.x0, f.y1, f.z0), pool_voxel<T>(A, s110, f.x1, f.y1, f.z0),
-                     pool_voxel<T>(A, s001, f.x0, f.y0, f.z1), pool_voxel<T>(A, s101, f.x1, f.y0, f.z1),
-                     pool_voxel<T>(A, s011, f.x0, f.y1, f.z1), pool_voxel<T>(A, s111, f.x1, f.y1, f.z1));
+    return trilinear(f, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
 }
 
 // The texture unit blends with 9-bit fixed-point weights (8 fractional bits, CUDA Programming

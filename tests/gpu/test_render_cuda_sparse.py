@@ -91,7 +91,11 @@ def test_the_card_holds_the_bricks_not_the_box(pools, filt):
     # nbody 128^3 stores a small share of its bricks; the atlas adds aprons and halo slots
     assert ss["resident_bytes"] < 0.6 * sd["resident_bytes"]
     if filt == "sw":
-        assert ss["resident_bytes"] == sp.pool.resident_bytes - sp.pool.coords.nbytes
+        # the payload as stored, and per brick a sample can start in, its record and table entry
+        rec = _core.pool_records(sp.pool)
+        held = sp.pool.payload.nbytes + sum(rec[k].nbytes for k in ("top", "sub", "mask", "base"))
+        assert ss["resident_bytes"] == held
+        assert rec["stored"] == len(sp.pool.coords) and rec["halo"] > 0
 
 
 def test_switching_filters_and_spacing_keeps_a_pool_exact(pools):

@@ -80,8 +80,9 @@ class CudaBackend:
         self.uploads.append("volume")
 
     def _set_pool(self, volume, filters):
-        """A brick pool goes up as its payload and table (``sw``) and as its texture atlas
-        (``hw``, native/src/pool_atlas.h), built here from the pool for the upload only."""
+        """A brick pool goes up as its payload with one record per brick a sample can start in
+        (``sw``, native/src/pool_records.h) and as its texture atlas (``hw``,
+        native/src/pool_atlas.h), both built here from the pool for the upload only."""
         from .._native import core
         _core = core()
         pool = volume.pool
@@ -90,7 +91,8 @@ class CudaBackend:
         need = 0
         if "sw" in filters:
             payload = np.ascontiguousarray(pool.payload, np.float32) if f32 else pool.payload
-            sw = (pool.top, pool.sub, payload, pool.mask, pool.base)
+            rec = _core.pool_records(pool)
+            sw = (rec["top"], rec["sub"], payload, rec["mask"], rec["base"])
             need += sum(a.nbytes for a in sw)
         if "hw" in filters:
             try:
