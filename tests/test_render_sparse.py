@@ -240,9 +240,11 @@ def test_a_volume_holding_a_pool_renders_through_the_public_api(scenes):
     sparse = hyvol.Volume(None, spacing=vol.spacing, pool=pvol.pool)
     tf = hyvol.tf.default_for(vol)
     cam = _cam(vol, "persp", 24)
-    a, _, ca = hyvol.render(vol, tf, cam, method="naive", backend="cpu", counters=True)
-    b, _, cb = hyvol.render(sparse, tf, cam, method="naive", backend="cpu", counters=True)
+    a, sa, ca = hyvol.render(vol, tf, cam, method="naive", backend="cpu", counters=True)
+    b, sb, cb = hyvol.render(sparse, tf, cam, method="naive", backend="cpu", counters=True)
     assert np.array_equal(a, b) and all(np.array_equal(ca[k], cb[k]) for k in ca)
+    # the CPU reads the compact payload in place; a dense volume has no pool layout
+    assert (sa["storage"], sa["pool_layout"], sb["storage"], sb["pool_layout"]) == ("dense", None, "sparse", "compact")
 
 
 def test_a_pool_of_no_bricks_reads_the_background_everywhere():

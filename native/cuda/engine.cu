@@ -27,7 +27,7 @@ void *device_alloc(size_t bytes, const char *what) {
     return p;
 }
 
-KernelFn kernel_for(int method, bool hw, bool count, int type, bool pool, bool blocks) {
+KernelFn kernel_for(int method, bool hw, bool count, int type, int pool, bool blocks) {
     switch (method) {
     case NAIVE: return kernel_naive(hw, count, type, pool);
     case GRID: return kernel_grid(hw, count, type, pool);
@@ -144,6 +144,8 @@ Engine::~Engine() {
 
 void Engine::release_volume() {
     if (vol_tex_) cudaDestroyTextureObject(vol_tex_);
+    if (atlas_pt_tex_) cudaDestroyTextureObject(atlas_pt_tex_);
+    atlas_pt_tex_ = 0;
     if (vol_array_) cudaFreeArray(static_cast<cudaArray_t>(vol_array_));
     cudaFree(voxels_);
     vol_tex_ = 0;
@@ -177,6 +179,21 @@ void Engine::set_geometry(int type, int nx, int ny, int nz, const double spacing
     vol_.hw_scale = type == U8 ? 255.0f : type == U16 ? 65535.0f : type == I16 ? 32767.0f : 1.0f;
 }
 
+// A texture over a 3-D array with clamp addressing, unnormalised coordinates.
+static cudaTextureObject_t array_texture(cudaArray_t arr, cudaTextureFilterMode filter, cudaTextureReadMode read) {
+    cudaResourceDesc rd{};
+    rd.resType = cudaResourceTypeArray;
+    rd.res.array.array = arr;
+    cudaTextureDesc td{};
+    for (int i = 0; i < 3; ++i) td.addressMode[i] = cudaAddressModeClamp;
+    td.filterMode = filter;
+    td.readMode = read;
+    td.normalizedCoords = 0;
+    cudaTextureObject_t tex = 0;
+    check(cudaCreateTextureObject(&tex, &rd, &td, nullptr), "cudaCreateTextureObject(volume)");
+    return tex;
+}
+
 // A 3-D texture of (nx, ny, nz) voxels with the hardware trilinear filter and clamp addressing.
 void Engine::upload_texture(const void *data, int type, int nx, int ny, int nz) {
     cudaChannelFormatDesc ch = type == U8    ? cudaCreateChannelDesc<unsigned char>()
@@ -195,17 +212,8 @@ void Engine::upload_texture(const void *data, int type, int nx, int ny, int nz) 
     cp.kind = cudaMemcpyHostToDevice;
     check(cudaMemcpy3D(&cp), "cudaMemcpy3D(volume)");
     bytes_uploaded_ += bytes;
-    cudaResourceDesc rd{};
-    rd.resType = cudaResourceTypeArray;
-    rd.res.array.array = arr;
-    cudaTextureDesc td{};
-    for (int i = 0; i < 3; ++i) td.addressMode[i] = cudaAddressModeClamp;
-    td.filterMode = cudaFilterModeLinear;
-    td.readMode = type == F32 ? cudaReadModeElementType : cudaReadModeNormalizedFloat;
-    td.normalizedCoords = 0;
-    cudaTextureObject_t tex = 0;
-    check(cudaCreateTextureObject(&tex, &rd, &td, nullptr), "cudaCreateTextureObject(volume)");
-    vol_tex_ = tex;
+    vol_tex_ = array_texture(arr, cudaFilterModeLinear,
+                             type == F32 ? cudaReadModeElementType : cudaReadModeNormalizedFloat);
 }
 
 void Engine::upload_table(int which, const void *data, size_t bytes) {
@@ -253,6 +261,9 @@ void Engine::set_pool(const PoolUpload &p) {
         }
         if (p.atlas) {
             upload_texture(p.atlas, p.type, p.atlas_dims[0], p.atlas_dims[1], p.atlas_dims[2]);
+            // The same texels, read one by one as stored, for the sw filter's own blend.
+            atlas_pt_tex_ = array_texture(static_cast<cudaArray_t>(vol_array_), cudaFilterModePoint,
+                                          cudaReadModeElementType);
             upload_table(HW_TOP, p.hw_top, top_n * sizeof(int));
             upload_table(HW_SUB, p.hw_sub, p.hw_sub_n * sizeof(int));
         }
@@ -331,7 +342,7 @@ size_t Engine::device_bytes() const {
 
 float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int *samples, int *steps,
                      int *nonempty) {
-    if (hw ? !vol_tex_ : !voxels_) throw DeviceFailure("the volume is not on the device for this filter");
+    if (hw ? !vol_tex_ : !(voxels_ || atlas_pt_tex_)) throw DeviceFailure("the volume is not on the device for this filter");
     if (!tf_table_ || !tf_tex_) throw DeviceFailure("the transfer function is not on the device");
     if (method < 0 || method >= N_METHODS) throw DeviceFailure("unknown method id " + std::to_string(method));
     for (int b = 0; b < N_BUFFERS; ++b) {
@@ -357,8 +368,10 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.voxels = voxels_;
     A.vol_tex = vol_tex_;
     A.pool = pool_desc_;
-    A.pool_top = static_cast<const int *>(pool_tables_[hw ? HW_TOP : SW_TOP]);
-    A.pool_sub = static_cast<const int *>(pool_tables_[hw ? HW_SUB : SW_SUB]);
+    const bool atlas = hw || atlas_pt_tex_;  // the sw filter reads the atlas's texels where it is up
+    A.pool_top = static_cast<const int *>(pool_tables_[atlas ? HW_TOP : SW_TOP]);
+    A.pool_sub = static_cast<const int *>(pool_tables_[atlas ? HW_SUB : SW_SUB]);
+    A.atlas_pt_tex = atlas_pt_tex_;
     A.pool_mask = static_cast<const unsigned long long *>(pool_tables_[SW_MASK]);
     A.pool_base = static_cast<const int4 *>(pool_tables_[SW_BASE]);
     A.tf_table = static_cast<const float4 *>(tf_table_);
@@ -376,7 +389,8 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.steps = count ? A.samples + px : nullptr;
     A.nonempty = count ? A.steps + px : nullptr;
 
-    KernelFn k = kernel_for(method, hw, count, vol_.type, pool_, f.blocks != 0);
+    const int held = !pool_ ? kPoolNone : atlas_pt_tex_ ? kPoolAtlas : kPoolCompact;
+    KernelFn k = kernel_for(method, hw, count, vol_.type, held, f.blocks != 0);
     size_t smem = (method == GRID || method == HYBRID_MM) ? (2 * size_t(grid_.tree_p) - 1) * sizeof(float) : 0;
     if (smem > 48 * 1024)
         check(cudaFuncSetAttribute(k, cudaFuncAttributeMaxDynamicSharedMemorySize, int(smem)),
@@ -387,7 +401,7 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     // (one H200; 2160^2 and 1920x1080; nbody 1024^3, bonsai, aneurism).
     auto march = static_cast<cudaStream_t>(march_stream_);
     std::string what = std::string("march_kernel<") + kMethodNames[method] + (hw ? ", hw" : ", sw") +
-                       (pool_ ? ", pool" : "") + ">";
+                       (held == kPoolAtlas ? ", atlas" : held == kPoolCompact ? ", compact pool" : "") + ">";
     dim3 block(16, 8);
     dim3 grid((f.width + block.x - 1) / block.x, (f.height + block.y - 1) / block.y);
     auto start = static_cast<cudaEvent_t>(start_), stop = static_cast<cudaEvent_t>(stop_);

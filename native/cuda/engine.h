@@ -60,11 +60,12 @@ public:
     // extent, 1 / spacing and the cell size round to the floats the Warp backend gets.
     void set_volume(const void *data, int type, int nx, int ny, int nz, const double spacing[3],
                     bool texture, bool linear);
-    // A brick pool (native/src/pool.h) of a volume of dims (nx, ny, nz): for the sw filter its
-    // payload (kept sub-bricks * 64 voxels) and records (native/src/pool_records.h) with their
-    // table `sw_top`/`sw_sub`, for the hw filter its atlas
-    // (native/src/pool_atlas.h, atlas_dims texels) and table; either part may be null. Both
-    // tables have `regions` top entries (x, y, z) and the given sub entries.
+    // A brick pool (native/src/pool.h) of a volume of dims (nx, ny, nz): its atlas
+    // (native/src/pool_atlas.h, atlas_dims texels) and table, which the hw filter filters and
+    // the sw filter reads texel by texel; or, for the sw filter alone, the compact payload (kept
+    // sub-bricks * 64 voxels) and records (native/src/pool_records.h) with their table
+    // `sw_top`/`sw_sub`. Where both are given the sw filter reads the atlas. Both tables have
+    // `regions` top entries (x, y, z) and the given sub entries.
     struct PoolUpload {
         int type;
         int dims[3];
@@ -118,6 +119,7 @@ private:
     void *voxels_ = nullptr;         // linear copy
     void *vol_array_ = nullptr;      // cudaArray_t
     unsigned long long vol_tex_ = 0; // cudaTextureObject_t
+    unsigned long long atlas_pt_tex_ = 0;  // the atlas read texel by texel (the sw filter on a pool)
     void *tf_table_ = nullptr;
     void *tf_array_ = nullptr;
     unsigned long long tf_tex_ = 0;

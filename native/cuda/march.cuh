@@ -23,6 +23,7 @@ struct LaunchArgs {
     GridDesc grid;
     const void *voxels;             // linear memory (sw filter), x fastest; a pool's payload
     cudaTextureObject_t vol_tex;    // 3-D texture, hardware trilinear (hw filter); a pool's atlas
+    cudaTextureObject_t atlas_pt_tex;  // a pool's atlas, texel by texel (sw filter)
     PoolDesc pool;                  // a pool's lookup (pool kernels only)
     const int *pool_top, *pool_sub; // the table for this launch's filter
     const unsigned long long *pool_mask;  // sw: per record, its 8 bricks' kept 4^3 sub-bricks (native/src/pool_records.h)
@@ -119,15 +120,23 @@ __device__ inline float2 box_hit(const Ray &r, const float *lo, const float *hi)
     return make_float2(t0, t1);
 }
 
-// Voxels kept as a brick pool: the kernels are instantiated for Bricks<T> in place of T.
+// Voxels kept as a brick pool: the kernels are instantiated for Bricks<T> (the compact payload;
+// for the hw filter, the atlas it filters) or Atlas<T> (the atlas read texel by texel by the sw
+// filter) in place of T, so each launch runs only its own sampler's code.
 template <typename T>
 struct Bricks {};
+template <typename T>
+struct Atlas {};
 template <typename T>
 struct IsPool {
     static constexpr bool value = false;
 };
 template <typename T>
 struct IsPool<Bricks<T>> {
+    static constexpr bool value = true;
+};
+template <typename T>
+struct IsPool<Atlas<T>> {
     static constexpr bool value = true;
 };
 
@@ -209,9 +218,9 @@ __device__ inline int pick(int4 lo, int4 hi, bool cx, bool cy, bool cz) {
     return cz ? b : a;
 }
 
-// sample_sw reading the 8 voxels through the pool: the same footprint and blend, so the value
-// is bitwise the dense one. One table entry and one record per sample, whatever bricks the
-// corners lie in (native/src/pool_records.h): every thread of a warp runs the same
+// sample_sw reading the 8 voxels through the compact payload: the same footprint and blend, so
+// the value is bitwise the dense one. One table entry and one record per sample, whatever bricks
+// the corners lie in (native/src/pool_records.h): every thread of a warp runs the same
 // instructions, where branching on one brick, one sub-brick or several ran all three paths.
 template <typename T>
 __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Bricks<T>) {
@@ -233,6 +242,24 @@ __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Bricks<T>) {
                            (i & 4) ? f.z1 : f.z0);
     }
     return trilinear(f, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
+}
+
+// sample_sw through the pool's atlas, texel by texel: the slot of the brick holding the lower
+// corner holds all eight (its +x/+y/+z apron), so one table entry per sample; the same footprint
+// and blend as the dense sampler, so the value is bitwise the dense one.
+template <typename T>
+__device__ inline float sample_sw(const LaunchArgs &A, float3 p, Atlas<T>) {
+    Footprint f = footprint(A.vol, p);
+    const int e = pool_entry(A, f.x0 >> 3, f.y0 >> 3, f.z0 >> 3);
+    const unsigned u = e < 0 ? 0u : unsigned(e);
+    const float ax = float(int(u & 2047u) * kAtlasSlot + (f.x0 & 7)) + 0.5f;
+    const float ay = float(int(u >> 11 & 2047u) * kAtlasSlot + (f.y0 & 7)) + 0.5f;
+    const float az = float(int(u >> 22) * kAtlasSlot + (f.z0 & 7)) + 0.5f;
+    const float bx = ax + float(f.x1 - f.x0), by = ay + float(f.y1 - f.y0), bz = az + float(f.z1 - f.z0);
+    const cudaTextureObject_t t = A.atlas_pt_tex;
+    return trilinear(f, float(tex3D<T>(t, ax, ay, az)), float(tex3D<T>(t, bx, ay, az)), float(tex3D<T>(t, ax, by, az)),
+                     float(tex3D<T>(t, bx, by, az)), float(tex3D<T>(t, ax, ay, bz)), float(tex3D<T>(t, bx, ay, bz)),
+                     float(tex3D<T>(t, ax, by, bz)), float(tex3D<T>(t, bx, by, bz)));
 }
 
 // The texture unit blends with 9-bit fixed-point weights (8 fractional bits, CUDA Programming

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import hyvol
-from hyvol import _core, io
+from hyvol import _core, io, limits
+from hyvol.rendering import cuda_backend
 from test_render_exact import _cam
 from test_render_sparse import CAMERAS, METHODS, SCENES, SPACING, _blobs, _checker, _f64, _faces, _tfs
 
@@ -39,10 +40,19 @@ def _pair(vol, sp, tf, method, filt):
     return dense, sparse
 
 
+@pytest.fixture(params=["atlas", "compact"])
+def layout(request, monkeypatch):
+    """The sw filter's pool read from the atlas texel by texel, or from the compact payload."""
+    monkeypatch.setattr(cuda_backend, "SW_LAYOUT", "compact" if request.param == "compact" else "auto")
+    return request.param
+
+
 @pytest.mark.parametrize("filt", ["sw", "hw"])
 @pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("scene", list(SCENES))
-def test_a_pool_on_the_card_renders_the_dense_image(pools, scene, method, filt):
+def test_a_pool_on_the_card_renders_the_dense_image(pools, scene, method, filt, layout):
+    if filt == "hw" and layout == "compact":
+        pytest.skip("the hw filter reads only the atlas")
     vol, sp, bg = pools(scene)
     res = SCENES[scene]
     tfs = _tfs(vol, bg)
@@ -58,7 +68,7 @@ def test_a_pool_on_the_card_renders_the_dense_image(pools, scene, method, filt):
                 a, sa, ca = dense.render(cam, step=step, counters=True)
                 b, sb, cb = sparse.render(cam, step=step, counters=True)
                 n, _, cn = naive.render(cam, step=step, counters=True)
-                assert sb["storage"] == "sparse" and sb["backend"] == "cuda"
+                assert sb["storage"] == "sparse" and sb["backend"] == "cuda" and sb["pool_layout"] == layout
                 lit += int(a[..., 3].max() > 0)
                 where = f"{tname}/{kind}/step {step}"
                 if filt == "sw":
@@ -81,21 +91,38 @@ def test_a_pool_on_the_card_renders_the_dense_image(pools, scene, method, filt):
 
 
 @pytest.mark.parametrize("filt", ["sw", "hw"])
-def test_the_card_holds_the_bricks_not_the_box(pools, filt):
+def test_the_card_holds_the_bricks_not_the_box(pools, filt, layout):
+    if filt == "hw" and layout == "compact":
+        pytest.skip("the hw filter reads only the atlas")
     vol, sp, _ = pools("nbody")
     tf = hyvol.tf.default_for(vol)
     cam = _cam(vol, "persp", 32)
     _, sd, _ = hyvol.render(vol, tf, cam, backend="cuda", filter=filt)
     _, ss, _ = hyvol.render(sp, tf, cam, backend="cuda", filter=filt)
-    assert sd["resident_bytes"] == vol.data.nbytes
+    assert sd["resident_bytes"] == vol.data.nbytes and sd["pool_layout"] is None
     # nbody 128^3 stores a small share of its bricks; the atlas adds aprons and halo slots
-    assert ss["resident_bytes"] < 0.6 * sd["resident_bytes"]
-    if filt == "sw":
-        # the payload as stored, and per brick a sample can start in, its record and table entry
-        rec = _core.pool_records(sp.pool)
-        held = sp.pool.payload.nbytes + sum(rec[k].nbytes for k in ("top", "sub", "mask", "base"))
-        assert ss["resident_bytes"] == held
-        assert rec["stored"] == len(sp.pool.coords) and rec["halo"] > 0
+    assert ss["resident_bytes"] < 0.6 * sd["resident_bytes"] and ss["pool_layout"] == layout
+    atlas = _core.pool_atlas(sp.pool, cuda_backend.ATLAS_GROUP)
+    rec = _core.pool_records(sp.pool)
+    compact = sp.pool.payload.nbytes + sum(rec[k].nbytes for k in ("top", "sub", "mask", "base"))
+    # the atlas: its texels and table; compact: the payload as stored, and per brick a sample
+    # can start in, its record and table entry
+    held = sum(atlas[k].nbytes for k in ("voxels", "top", "sub")) if layout == "atlas" else compact
+    assert ss["resident_bytes"] == held
+    assert rec["stored"] == len(sp.pool.coords) and rec["halo"] > 0
+    assert compact < sum(atlas[k].nbytes for k in ("voxels", "top", "sub"))   # what the fallback saves
+
+
+def test_a_budget_too_small_for_the_atlas_sends_the_pool_compact(pools):
+    vol, sp, _ = pools("nbody")
+    tf = hyvol.tf.default_for(vol)
+    cam = _cam(vol, "persp", 32)
+    a, _, _ = hyvol.render(vol, tf, cam, backend="cuda", filter="sw")
+    atlas = _core.pool_atlas(sp.pool, cuda_backend.ATLAS_GROUP)
+    with limits.overridden(max_device_bytes=sum(atlas[k].nbytes for k in ("voxels", "top", "sub")) - 1):
+        b, st, _ = hyvol.render(sp, tf, cam, backend="cuda", filter="sw")
+    assert st["pool_layout"] == "compact" and st["backend"] == "cuda"
+    assert np.array_equal(a, b)
 
 
 def test_switching_filters_and_spacing_keeps_a_pool_exact(pools):

@@ -249,6 +249,9 @@ class Renderer:
             # them (the CPU reads the host's in place; the card holds its own copies)
             "storage": self.volume.storage,
             "resident_bytes": int(getattr(self.backend, "resident_bytes", self.volume.nbytes)),
+            # a pool's form where it is read: the card's atlas, or the compact payload (the CPU's)
+            "pool_layout": (getattr(self.backend, "pool_layout", None) or "compact")
+            if self.volume.storage == "sparse" else None,
         }
 
 

@@ -16,6 +16,9 @@ _UPLOAD = {"nodes": (np.int32, (-1, 8)), "cell_submask": (np.uint64, None), "cel
            "range_tree": (np.float32, None)}
 #: The hw atlas places its slots in aligned blocks of ATLAS_GROUP^3 bricks (native/src/pool_atlas.h).
 ATLAS_GROUP = 1
+#: A pool for the sw filter alone goes up as the atlas where that fits, else compact; "compact"
+#: sends it compact whatever fits (read when the pool goes up; the tests and probes set it).
+SW_LAYOUT = "auto"
 
 
 class CudaBackend:
@@ -30,6 +33,7 @@ class CudaBackend:
         self._volume = None
         self._filters = set()
         self._volume_bytes = 0   # what the volume holds on the card (linear copy + texture)
+        self.pool_layout = None  # a pool's form on the card: "atlas" or "compact" (_set_pool)
         self._frame_bytes = 0    # the frame buffer the engine keeps (it only grows)
         self.uploads = []   # names uploaded by the last set_* calls (tests read it)
 
@@ -57,6 +61,7 @@ class CudaBackend:
         self.uploads.append(name)
 
     def set_volume(self, volume, filters=("sw",)):
+        self.pool_layout = None
         if volume.pool is not None:
             self._set_pool(volume, filters)
         else:
@@ -80,40 +85,53 @@ class CudaBackend:
         self.uploads.append("volume")
 
     def _set_pool(self, volume, filters):
-        """A brick pool goes up as its payload with one record per brick a sample can start in
-        (``sw``, native/src/pool_records.h) and as its texture atlas (``hw``,
-        native/src/pool_atlas.h), both built here from the pool for the upload only."""
+        """A brick pool goes up as its texture atlas (native/src/pool_atlas.h), which the ``hw``
+        filter filters and the ``sw`` filter reads texel by texel. For ``sw`` alone, where the
+        atlas does not fit (one 3-D texture's size, the card or the budget), it goes up compact:
+        its payload with one record per brick a sample can start in (native/src/pool_records.h),
+        2-3x fewer bytes for about 1.5x the atlas's frame time. Both are built here from the pool,
+        for the upload only; ``pool_layout`` says which is up."""
         from .._native import core
+        from ..errors import BudgetError
         _core = core()
         pool = volume.pool
         f32 = pool.dtype == "float64"   # the card marches float32 either way
         sw = hw = None
-        need = 0
-        if "sw" in filters:
-            payload = np.ascontiguousarray(pool.payload, np.float32) if f32 else pool.payload
-            rec = _core.pool_records(pool)
-            sw = (rec["top"], rec["sub"], payload, rec["mask"], rec["base"])
-            need += sum(a.nbytes for a in sw)
-        if "hw" in filters:
+        atlas = None
+        if "hw" in filters or SW_LAYOUT != "compact":
             try:
                 atlas = _core.pool_atlas(pool, ATLAS_GROUP)
             except ValueError as e:   # more bricks than one 3-D texture holds
-                raise DeviceError(f"the hw filter cannot hold this pool: {e} (use the sw filter)") from None
+                if "hw" in filters:
+                    raise DeviceError(f"the hw filter cannot hold this pool: {e} (use the sw filter)") from None
+        if atlas is not None:
             voxels = atlas["voxels"].astype(np.float32) if f32 else atlas["voxels"]
             hw = (atlas["top"], atlas["sub"], voxels)
-            need += voxels.nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
+            need = voxels.nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
             self.atlas_stats = {"slots": atlas["slots"], "stored": atlas["stored"], "halo": atlas["halo"],
-                                "bytes": voxels.nbytes + atlas["top"].nbytes + atlas["sub"].nbytes}
+                                "bytes": need}
+            if "hw" not in filters:
+                try:
+                    self._check_device("volume", need, self._volume_bytes)
+                except (BudgetError, DeviceError):   # the compact layout may still fit
+                    hw = None
+        if hw is None:
+            payload = np.ascontiguousarray(pool.payload, np.float32) if f32 else pool.payload
+            rec = _core.pool_records(pool)
+            sw = (rec["top"], rec["sub"], payload, rec["mask"], rec["base"])
+            need = sum(a.nbytes for a in sw)
         self._check_device("volume", need, self._volume_bytes)
         self._volume_bytes = 0
+        self.pool_layout = None
         # The background as the dense kernel's float(voxel) reads it (exact: it is a voxel value).
         self._call(self.engine.set_pool, tuple(int(n) for n in pool.dims), tuple(float(s) for s in volume.spacing),
                    float(np.float32(pool.background)), int(pool.shift), tuple(int(r) for r in pool.regions), sw, hw)
         self._volume_bytes = need
+        self.pool_layout = "atlas" if hw is not None else "compact"
 
     @property
     def resident_bytes(self):
-        """The voxel bytes on the card: the dense copies, or the pool's payload and atlas with their tables."""
+        """The voxel bytes on the card: the dense copies, or the pool's atlas or compact payload with their tables."""
         return self._volume_bytes
 
     def set_spacing(self, spacing):
@@ -148,8 +166,11 @@ class CudaBackend:
 
     def render(self, fp, method, volume, counters: bool, filter: str = "sw"):
         if filter not in self._filters:
-            # The renderer's filter changed: the volume goes up once more in the other form.
-            self.set_volume(volume, tuple(self._filters | {filter}))
+            if self.pool_layout == "atlas":
+                self._filters.add(filter)   # the atlas serves both filters
+            else:
+                # The renderer's filter changed: the volume goes up once more in the other form.
+                self.set_volume(volume, tuple(self._filters | {filter}))
         h, w = fp.shape
         frame = {
             "eye": fp.eye, "u": fp.u, "v": fp.v, "w": fp.w, "sx": fp.plane["sx"], "sy": fp.plane["sy"],
