@@ -289,14 +289,15 @@ __device__ inline float sample_hw(const LaunchArgs &A, float3 p, Bricks<float>) 
     float qx = fminf(fmaxf(hw_snap(p.x * vol.inv_spacing.x) - 0.5f, 0.0f), float(vol.nx - 1));
     float qy = fminf(fmaxf(hw_snap(p.y * vol.inv_spacing.y) - 0.5f, 0.0f), float(vol.ny - 1));
     float qz = fminf(fmaxf(hw_snap(p.z * vol.inv_spacing.z) - 0.5f, 0.0f), float(vol.nz - 1));
-    float fx = floorf(qx), fy = floorf(qy), fz = floorf(qz);
-    int ix = int(fx), iy = int(fy), iz = int(fz);
-    int e = pool_entry(A, ix >> 3, iy >> 3, iz >> 3);
+    // q >= 0, so the brick is q's integer part over 8 (a truncating conversion, no floor).
+    const int bx = int(qx) >> 3, by = int(qy) >> 3, bz = int(qz) >> 3;
+    int e = pool_entry(A, bx, by, bz);
     unsigned u = e < 0 ? 0u : unsigned(e);
-    // Whole texels plus a fraction of 8 bits: exact below 2^15 texels, and slots end below 2^15.
-    float ax = float(int(u & 2047u) * kAtlasSlot + (ix & 7)) + 0.5f + (qx - fx);
-    float ay = float(int(u >> 11 & 2047u) * kAtlasSlot + (iy & 7)) + 0.5f + (qy - fy);
-    float az = float(int(u >> 22) * kAtlasSlot + (iz & 7)) + 0.5f + (qz - fz);
+    // q moved by the slot's offset from its brick, a whole number: exact below 2^15 texels with
+    // q's 8 fractional bits, and slots end below 2^15.
+    float ax = qx + (float(int(u & 2047u) * kAtlasSlot - (bx << 3)) + 0.5f);
+    float ay = qy + (float(int(u >> 11 & 2047u) * kAtlasSlot - (by << 3)) + 0.5f);
+    float az = qz + (float(int(u >> 22) * kAtlasSlot - (bz << 3)) + 0.5f);
     return tex3D<float>(A.vol_tex, ax, ay, az) * vol.hw_scale;
 }
 
