@@ -98,12 +98,14 @@ def run(args) -> int:
                            "ms_median": round(statistics.median(kern), 4), "ms_min": round(min(kern), 4),
                            "frame_ms_median": round(statistics.median(call), 3),
                            "over_dense": round(statistics.median(kern) / dense_ms, 3),
-                           "resident_bytes": st["resident_bytes"], "host_bytes": (vol if k == "dense" else sp).nbytes,
+                           "resident_bytes": st["resident_bytes"], "pool_layout": st["pool_layout"] or "",
+                           "host_bytes": (vol if k == "dense" else sp).nbytes,
                            "max_abs_diff_vs_dense": diff, "tf_edit_ms": round(edits[k][0], 2),
                            "edit_uploads": edits[k][1]}
                     rows.append(row)
                     print(f"  {method} {filt} {k}: {row['ms_median']} ms (min {row['ms_min']}), "
-                          f"{row['over_dense']}x dense, held {row['resident_bytes'] / 2**20:.1f} MiB, "
+                          f"{row['over_dense']}x dense, held {row['resident_bytes'] / 2**20:.1f} MiB"
+                          f"{' (' + row['pool_layout'] + ')' if row['pool_layout'] else ''}, "
                           f"|sparse - dense| {diff:.3g}; TF edit {row['tf_edit_ms']} ms ({row['edit_uploads'] or 'nothing'} up)",
                           flush=True)
                 del rs
