@@ -243,6 +243,10 @@ void Engine::set_volume(const void *data, int type, int nx, int ny, int nz, cons
 }
 
 void Engine::set_pool(const PoolUpload &p) {
+    // The kernels index the tables with 32-bit arithmetic (march.cuh, pool_entry).
+    const size_t top_entries = size_t(p.regions[0]) * p.regions[1] * p.regions[2];
+    if (std::max({top_entries, p.payload ? p.sw_sub_n : 0, p.atlas ? p.hw_sub_n : 0}) >> 32)
+        throw DeviceFailure("the pool's table has 2^32 entries or more");
     release_volume();
     set_geometry(p.type, p.dims[0], p.dims[1], p.dims[2], p.spacing);
     pool_desc_ = {p.shift, p.regions[0], p.regions[1], p.background};

@@ -193,12 +193,16 @@ __device__ inline float sample_sw(const LaunchArgs &A, float3 p) {
 
 // The pool table's entry for brick (bx, by, bz); -1 where its region holds nothing.
 __device__ inline int pool_entry(const LaunchArgs &A, int bx, int by, int bz) {
+    // 32-bit index arithmetic (set_pool refuses tables of 2^32 entries or more): a 64-bit
+    // multiply is several instructions, and this runs for every sample.
     const PoolDesc &P = A.pool;
-    const int sh = P.shift;
-    int blk = __ldg(A.pool_top + (size_t(bz >> sh) * size_t(P.ry) + size_t(by >> sh)) * size_t(P.rx) + size_t(bx >> sh));
+    const unsigned sh = unsigned(P.shift);
+    const unsigned t = (unsigned(bz >> sh) * unsigned(P.ry) + unsigned(by >> sh)) * unsigned(P.rx) + unsigned(bx >> sh);
+    const int blk = __ldg(A.pool_top + t);
     if (blk < 0) return -1;
-    const int m = (1 << sh) - 1;
-    return __ldg(A.pool_sub + ((size_t(blk) << (3 * sh)) | size_t((((bz & m) << sh) | (by & m)) << sh | (bx & m))));
+    const unsigned m = (1u << sh) - 1u;
+    const unsigned i = unsigned(blk) << (3u * sh) | ((unsigned(bz) & m) << sh | (unsigned(by) & m)) << sh | (unsigned(bx) & m);
+    return __ldg(A.pool_sub + i);
 }
 
 // Voxel (x, y, z) of a brick with kept sub-bricks m whose first is base: its 4^3 sub-brick, if
