@@ -16,8 +16,7 @@ import sys
 
 import hyvol
 from hyvol import io
-from hyvol.bench import load_scene, scene_tf
-from hyvol.bench._common import machine_fields, write_csv
+from hyvol.bench import load_scene, machine_fields, scene_tf, write_csv
 from hyvol.rendering import cuda_backend
 
 scene = sys.argv[1] if len(sys.argv) > 1 else "nbody-1024"
