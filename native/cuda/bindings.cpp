@@ -105,9 +105,10 @@ NB_MODULE(_cuda, m) {
         }, "data"_a, "spacing"_a, "texture"_a, "linear"_a)
         .def("set_pool", [](hyvol::Engine &e, std::array<int, 3> dims, nb::handle spacing, float background, int shift,
                             std::array<int, 3> regions, nb::object sw, nb::object hw) {
-            // sw: (top, sub, payload, mask, base), the table and records as pool_records gives them, or
-            // None; hw: (top, sub, atlas (z, y, x)) or None. Both parts share the voxel type; a part's
-            // arrays stay alive for the duration of the call.
+            // sw: the compact pool (top, sub, payload, mask, base: the table and records as
+            // pool_records gives them) or None; hw: the atlas (top, sub, atlas (z, y, x)), which both
+            // filters read, or None. Both parts share the voxel type; a part's arrays stay alive for
+            // the duration of the call.
             hyvol::Engine::PoolUpload p{};
             for (int a = 0; a < 3; ++a) {
                 p.dims[a] = dims[a];

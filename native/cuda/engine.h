@@ -111,7 +111,7 @@ private:
     GridDesc grid_{};
     float spacing_[3] = {1.0f, 1.0f, 1.0f};
     int n_leaves_ = 0;
-    bool pool_ = false;              // voxels_ and the texture hold a pool's payload and atlas
+    bool pool_ = false;              // voxels_ hold a pool's compact payload, or the texture its atlas
     PoolDesc pool_desc_{};
     enum { SW_TOP = 0, SW_SUB = 1, HW_TOP = 2, HW_SUB = 3, SW_MASK = 4, SW_BASE = 5 };
     void *pool_tables_[6] = {};
