@@ -5,6 +5,8 @@
 # nbody 1024^3 and 2048^3; then, where Nsight Compute is installed, its warp-state and memory
 # sections for the first variant's launches at 1024^3 (one frame each).
 #   VARIANTS="base swrec" bash tools/gpu_pool.sh
+# TESTED="base" runs the GPU tests for those variants only (default: all); GPU_TESTS picks the
+# test files (default: tests/gpu).
 # Logs go to $OUT/run, packed into $OUT/run.tgz; needs gpu-data/ (tools/stage_gpu_data.sh).
 . "$(dirname "$0")/gpu_run.sh"
 export HYVOL_DATA=$PWD/gpu-data
@@ -25,7 +27,9 @@ for v in $variants; do build $v & done; wait; el build
 for v in $variants; do
   [[ -d /tmp/hyvol-pool/$v/site/hyvol ]] || continue
   export PYTHONPATH=/tmp/hyvol-pool/$v/site
-  timeout 200 python3 -m pytest -q tests/gpu -p no:cacheprovider > $W/gpu_tests_$v.log 2>&1; tail -2 $W/gpu_tests_$v.log | sed "s/^/[$v] /"; el tests_$v
+  if [[ " ${TESTED:-$variants} " == *" $v "* ]]; then
+    timeout 200 python3 -m pytest -q ${GPU_TESTS:-tests/gpu} -p no:cacheprovider > $W/gpu_tests_$v.log 2>&1; tail -2 $W/gpu_tests_$v.log | sed "s/^/[$v] /"; el tests_$v
+  fi
   for s in ${POOL_SCENES:-nbody-1024 nbody-2048}; do
     POOL_CSV=$W/pool_profile.csv POOL_KERNELS=$v timeout 150 python3 bench/probes/pool_profile.py $s 2160 hybrid-pc ${REPEAT:-10} > $W/pool_${v}_$s.log 2>&1
     sed "s/^/[$v] /" $W/pool_${v}_$s.log; el ${v}_$s
