@@ -150,7 +150,7 @@ def test_the_sub_cell_walk_defaults_follow_the_grid_occupancy(bonsai64):
 def test_the_cell_block_walk_defaults_follow_the_block_occupancy(bonsai64):
     # The walk over blocks of 4^3 cells is the CPU's default where under a fifth of the blocks
     # hold an occupied cell, and CUDA's nowhere yet; where it runs it takes the very same
-    # samples in fewer steps.
+    # samples in fewer steps than crossing every cell.
     from hyvol.rendering.frame import CELL_BLOCKS_BELOW, walks_cell_blocks
     dense = hyvol.build(bonsai64, T.default_for(bonsai64), "hybrid-pc")
     vol = hyvol.load("gen:clusters-many:512:4")     # 4 clusters: about 13 % of the blocks
@@ -164,7 +164,7 @@ def test_the_cell_block_walk_defaults_follow_the_block_occupancy(bonsai64):
     assert r._cell_blocks()
     cam = hyvol.Camera.orbit(vol, width=48, height=48)
     img, st, c = r.render(cam, counters=True)
-    r.cell_blocks = False
+    r.cell_blocks, r.cell_skip = False, False
     assert not r._cell_blocks()
     img2, st2, c2 = r.render(cam, counters=True)
     assert np.array_equal(img, img2) and np.array_equal(c["samples"], c2["samples"])

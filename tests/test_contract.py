@@ -14,7 +14,7 @@ def test_the_core_exports_the_table():
     assert c["methods"] == ("naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
     assert hyvol.METHODS == contract.METHODS + ("auto",)
     assert set(contract.BUFFERS) == {"leaves", "nodes", "cell_submask", "cell_minmax", "range_tree",
-                                   "cell_blockmask"}
+                                   "cell_blockmask", "cell_skip"}
     assert set().union(*contract.NEEDS.values()) == set(contract.BUFFERS)   # every buffer is read by some method
     assert contract.NEEDS["naive"] == ()
     assert (contract.CELL, contract.SUB_CELL, contract.CELL_BLOCK, contract.POOL_BRICK, contract.ATLAS_SLOT) == (16, 4, 4, 8, 9)

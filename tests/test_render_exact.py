@@ -135,19 +135,23 @@ def test_every_method_equals_naive_cpu(volumes, scene):
             assert not c["samples"].any() and not img.any()
         if method == "hybrid-pc":
             # The same index marching whole 16^3 cells: exact too, and never fewer samples; and
-            # either way with the walk over blocks of 4^3 cells first: the very same samples.
+            # either way with the walk over blocks of 4^3 cells first, or crossing the empty
+            # cubes around empty cells cell by cell: the very same samples.
             walks = {}
             for sub in (True, False):
-                for blocks in (False, True):
+                for blocks, skip in ((False, True), (True, True), (False, False)):
                     r = hyvol.Renderer(vol, tf, method, backend="cpu")
-                    r.sub_cells, r.cell_blocks = sub, blocks
+                    r.sub_cells, r.cell_blocks, r.cell_skip = sub, blocks, skip
                     img2, _, c2 = r.render(cam, step=step, ert=ert, counters=True)
                     assert np.abs(img2 - naive).max() <= 1e-5 and np.array_equal(c2["nonempty"], nc["nonempty"])
-                    walks[sub, blocks] = (img2, c2)
+                    walks[sub, blocks, skip] = (img2, c2)
             for sub in (True, False):
-                (a, ca), (b, cb) = walks[sub, False], walks[sub, True]
-                assert np.array_equal(a, b) and np.array_equal(ca["samples"], cb["samples"]), sub
-            assert np.all(walks[False, False][1]["samples"] >= c["samples"])
+                a, ca = walks[sub, False, True]
+                for other in ((True, True), (False, False)):
+                    b, cb = walks[(sub, *other)]
+                    assert np.array_equal(a, b) and np.array_equal(ca["samples"], cb["samples"]), (sub, other)
+                assert ca["steps"].sum() <= walks[sub, False, False][1]["steps"].sum(), sub
+            assert np.all(walks[False, False, True][1]["samples"] >= c["samples"])
 
 
 def far_cameras(vol, res, half_width):

@@ -1,6 +1,8 @@
 """hybrid-pc with and without its 4³ sub-cell walk, each with and without the walk over
-blocks of 4³ cells first (``-blocks``), frame about frame in turn on one index, against kd-deep
-and the oracle: median kernel ms, samples, steps and non-empty samples per scene and filter.
+blocks of 4³ cells first (``-blocks``) and with and without leaving the cube of empty cells
+around an empty cell in one step (``-noskip``: cell by cell), frame about frame in turn on one
+index, against kd-deep, naive and the oracle: median kernel ms, samples, steps and non-empty
+samples per scene and filter.
 Writes sub_cells_<machine>.csv under RESULTS (default bench/results).
 
 Usage: python3 bench/probes/sub_cells.py [SCENES] [RES] [BACKEND] [REPEAT] [RESULTS]
@@ -30,11 +32,13 @@ for scene in scenes:
     pc, deep = hyvol.build(vol, tf, "hybrid-pc"), hyvol.build(vol, tf, "kd-deep")
     for filt in filters:
         runs = {}
-        for name, index, sub, blocks in (("hybrid-pc-cells", pc, False, False), ("hybrid-pc-cells-blocks", pc, False, True),
-                                         ("hybrid-pc", pc, True, False), ("hybrid-pc-blocks", pc, True, True),
-                                         ("kd-deep", deep, True, False)):
-            r = hyvol.Renderer(index, tf, index.method, backend=backend, filter=filt)
-            r.sub_cells, r.cell_blocks = sub, blocks
+        for name, index, sub, blocks, skip in (
+                ("hybrid-pc-cells", pc, False, False, True), ("hybrid-pc-cells-noskip", pc, False, False, False),
+                ("hybrid-pc-cells-blocks", pc, False, True, True), ("hybrid-pc", pc, True, False, True),
+                ("hybrid-pc-noskip", pc, True, False, False), ("hybrid-pc-blocks", pc, True, True, True),
+                ("kd-deep", deep, True, False, True), ("naive", vol, True, False, True)):
+            r = hyvol.Renderer(index, tf, "naive" if index is vol else index.method, backend=backend, filter=filt)
+            r.sub_cells, r.cell_blocks, r.cell_skip = sub, blocks, skip
             img, st, c = r.render(cam, counters=True)
             runs[name] = (r, [], img, {k: int(v.sum()) for k, v in c.items()})
         for _ in range(repeat):

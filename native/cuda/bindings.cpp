@@ -196,6 +196,7 @@ NB_MODULE(_cuda, m) {
             f.eps = nb::cast<float>(fr["eps"]);
             f.sub = fr.contains("sub") ? nb::cast<int>(fr["sub"]) : 1;
             f.blocks = fr.contains("blocks") ? nb::cast<int>(fr["blocks"]) : 0;
+            f.skip = fr.contains("skip") ? nb::cast<int>(fr["skip"]) : 0;
             int *s = nullptr, *t = nullptr, *ne = nullptr;
             if (!samples.is_none()) {
                 IntOut sa = nb::cast<IntOut>(samples), ta = nb::cast<IntOut>(steps), na = nb::cast<IntOut>(nonempty);

@@ -386,6 +386,7 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.n_nodes = int(node_bytes_ / (8 * sizeof(int)));
     A.submask = static_cast<const unsigned long long *>(buffers_[SUBMASK]);
     A.blockmask = static_cast<const unsigned long long *>(buffers_[BLOCKMASK]);
+    A.skip = static_cast<const unsigned char *>(buffers_[SKIP]);
     A.minmax = static_cast<const float2 *>(buffers_[MINMAX]);
     A.tree = static_cast<const float *>(buffers_[TREE]);
     A.image = static_cast<float4 *>(out_);

@@ -36,6 +36,7 @@ struct LaunchArgs {
     int n_nodes;
     const unsigned long long *submask;  // gz x gy x gx pre-classified 4^3 sub-cells per cell (hybrid-pc)
     const unsigned long long *blockmask;  // bz x by x bx occupied cells per block of 4^3 (hybrid-pc)
+    const unsigned char *skip;      // gz x gy x gx radius of the empty cells around each cell (hybrid-pc)
     const float2 *minmax;           // gz x gy x gx value ranges (grid, hybrid-mm)
     const float *tree;              // range tree, 2P - 1 floats (copied to shared memory)
     float4 *image;                  // height x width premultiplied RGBA
@@ -466,6 +467,36 @@ __device__ inline bool dda_advance(Dda &w, int ax, const Ray &r, Vec3 e) {
     return true;
 }
 
+// Out of the cube of cells [c - k, c + k] around the walk's cell (all empty) in one step: the
+// t where the ray leaves it, and the walk moved to the cell past that wall with the walls' t
+// after it. The cube's far walls are the walls a cell-by-cell walk would cross there (the same
+// float expressions), so the walk goes on as if it had stepped through every cell; on the other
+// axes the cell is the exit point's, kept in the cube's range (a point on an edge may round to
+// either side: the walk then crosses the other wall for no length, as at any edge). False once
+// the ray has left the n cells. Only for a walk over the whole grid (b = 0).
+__device__ inline bool dda_jump(Dda &w, int k, const Ray &r, Vec3 e, float &t) {
+    const float tx = w.kx ? next_wall(w.ix + w.kx * k, w.kx, e.x, r.o.x, r.inv.x) : 3.0e38f;
+    const float ty = w.ky ? next_wall(w.iy + w.ky * k, w.ky, e.y, r.o.y, r.inv.y) : 3.0e38f;
+    const float tz = w.kz ? next_wall(w.iz + w.kz * k, w.kz, e.z, r.o.z, r.inv.z) : 3.0e38f;
+    const float te = fminf(fminf(tx, ty), tz);
+    t = te;
+    int ix = min(max(int(floorf((r.o.x + r.d.x * te) / e.x)), w.ix - k), w.ix + k);
+    int iy = min(max(int(floorf((r.o.y + r.d.y * te) / e.y)), w.iy - k), w.iy + k);
+    int iz = min(max(int(floorf((r.o.z + r.d.z * te) / e.z)), w.iz - k), w.iz + k);
+    // the exit axis as dda_exit picks it (ties to the lower axis)
+    if (tz < fminf(tx, ty)) iz = w.iz + w.kz * (k + 1);
+    else if (ty < tx) iy = w.iy + w.ky * (k + 1);
+    else ix = w.ix + w.kx * (k + 1);
+    if (unsigned(ix) >= unsigned(w.nx) || unsigned(iy) >= unsigned(w.ny) || unsigned(iz) >= unsigned(w.nz))
+        return false;
+    w.flat += ((iz - w.iz) * w.ny + (iy - w.iy)) * w.nx + (ix - w.ix);
+    w.ix = ix; w.iy = iy; w.iz = iz;
+    w.tnx = w.kx ? next_wall(ix, w.kx, e.x, r.o.x, r.inv.x) : 3.0e38f;
+    w.tny = w.ky ? next_wall(iy, w.ky, e.y, r.o.y, r.inv.y) : 3.0e38f;
+    w.tnz = w.kz ? next_wall(iz, w.kz, e.z, r.o.z, r.inv.z) : 3.0e38f;
+    return true;
+}
+
 // The DDA over the n (at most 4 per axis) cells of size e from b on in [ta, tb), marching those
 // whose bit is set in m (bit z * 16 + y * 4 + x, relative to b): a cell's 4^3 sub-cells, or a
 // block's 4^3 cells. Walls are the lattice's global walls, so the last one meets the enclosing
@@ -559,17 +590,27 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
         int ax;
         const float te = fminf(dda_exit(w, ax), tb);
         if (COUNT) acc.steps++;
+        int jump = 0;
         if constexpr (M == HYBRID_PC) {
             const unsigned long long m = __ldg(A.submask + w.flat);
             if (m != 0ull) {
                 if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
                 else march_interval<HW, COUNT, T>(acc, r, t, te, A);
+            } else if (A.f.skip) {
+                jump = __ldg(A.skip + w.flat);
             }
         } else if (cell_full<M>(A, tree, w.flat)) {
             march_interval<HW, COUNT, T>(acc, r, t, te, A);
         }
-        t = te;
-        if (!dda_advance(w, ax, r, g.cell)) break;
+        if (jump > 0) {
+            float tj;
+            const bool in = dda_jump(w, jump, r, g.cell, tj);
+            t = fmaxf(t, fminf(tj, tb));
+            if (!in) break;
+        } else {
+            t = te;
+            if (!dda_advance(w, ax, r, g.cell)) break;
+        }
     }
 }
 

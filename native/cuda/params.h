@@ -25,6 +25,7 @@ struct FrameDesc {
     float dt, step, ert, eps;
     int sub;                // hybrid-pc: walk the 4^3 sub-cells of an occupied cell
     int blocks;             // hybrid-pc: walk the blocks of 4^3 cells first, entering occupied ones
+    int skip;               // hybrid-pc: leave the cube of empty cells around an empty cell in one step
 };
 
 struct VolumeDesc {

@@ -10,8 +10,9 @@ builds only what it renders with:
 ``kd-deep``    k-d tree (leaves >= 8^3 voxel cells)
 ``hybrid-mm``  shallow tree + ``cell_minmax`` + ``range_tree``
 ``hybrid-pc``  shallow tree + ``cell_submask`` (from the partial SVTs: per 16³ cell a bit per
-               4³ sub-cell that holds a non-empty voxel cell), its ``cell_occupied`` and
-               ``cell_blockmask`` (per block of 4³ cells a bit per occupied cell)
+               4³ sub-cell that holds a non-empty voxel cell), its ``cell_occupied``,
+               ``cell_blockmask`` (per block of 4³ cells a bit per occupied cell) and
+               ``cell_skip`` (per cell how many cells around it are empty)
 =============  ==========================================================
 
 Fields a method does not build are ``None`` (the grids) or empty arrays (``leaves``,
@@ -233,6 +234,7 @@ class Index:
         self.cell_occupied = None
         self.cell_submask = None
         self.cell_blockmask = None
+        self.cell_skip = None
         self._classifier = None
         self._row_to_leaf = np.zeros(0, dtype=np.int32)
         self._times = dict.fromkeys(("classify_ms", "svt_ms", "sweep_ms", "grid_ms", "range_tree_ms"), 0.0)
@@ -307,6 +309,7 @@ class Index:
             self.cell_submask = _core.cell_submask(bricks)
             self.cell_occupied = (self.cell_submask != 0).astype(np.uint8)
             self.cell_blockmask = cell_block_masks(self.cell_occupied)
+            self.cell_skip = _core.cell_skip(self.cell_occupied)
             times["grid_ms"] = _ms(t)
 
     def update_tf(self, tf: TransferFunction, force: bool = False) -> "Index":
@@ -364,7 +367,7 @@ class Index:
     @property
     def index_bytes(self) -> int:
         parts = (self.leaves, self.nodes, self.cell_minmax, self.range_tree, self.cell_occupied, self.cell_submask,
-                 self.cell_blockmask)
+                 self.cell_blockmask, self.cell_skip)
         return int(sum(p.nbytes for p in parts if p is not None and p.size))
 
     def _finish_stats(self) -> None:

@@ -15,9 +15,10 @@ inline constexpr const char *kMethodNames[N_METHODS] = {"naive", "grid", "kd-sha
 // (bit sz * 16 + sy * 4 + sx); a cell is occupied where its mask is not 0.
 // BLOCKMASK: per block of 4^3 cells, 64 bits, one per occupied cell (bit cz * 16 + cy * 4 + cx,
 // cells relative to the block), derived from SUBMASK.
-enum Buffer : int { LEAVES = 0, NODES = 1, SUBMASK = 2, MINMAX = 3, TREE = 4, BLOCKMASK = 5, N_BUFFERS = 6 };
+// SKIP: per 16^3 cell, uint8, the radius of the cube of empty cells around it (cell_skip.h).
+enum Buffer : int { LEAVES = 0, NODES = 1, SUBMASK = 2, MINMAX = 3, TREE = 4, BLOCKMASK = 5, SKIP = 6, N_BUFFERS = 7 };
 inline constexpr const char *kBufferNames[N_BUFFERS] = {"leaves", "nodes", "cell_submask", "cell_minmax",
-                                                         "range_tree", "cell_blockmask"};
+                                                         "range_tree", "cell_blockmask", "cell_skip"};
 constexpr unsigned buffer_bit(Buffer b) { return 1u << unsigned(b); }
 // The buffers each method reads, as bits of Buffer.
 inline constexpr unsigned kNeeds[N_METHODS] = {
@@ -26,7 +27,7 @@ inline constexpr unsigned kNeeds[N_METHODS] = {
     buffer_bit(LEAVES),                                            // kd-shallow
     buffer_bit(NODES),                                             // kd-deep
     buffer_bit(LEAVES) | buffer_bit(MINMAX) | buffer_bit(TREE),    // hybrid-mm
-    buffer_bit(LEAVES) | buffer_bit(SUBMASK) | buffer_bit(BLOCKMASK),  // hybrid-pc
+    buffer_bit(LEAVES) | buffer_bit(SUBMASK) | buffer_bit(BLOCKMASK) | buffer_bit(SKIP),  // hybrid-pc
 };
 
 constexpr int kCell = 16;                    // voxels per grid cell side

@@ -2,6 +2,7 @@
 // trilinear samples near a cell face read), Wald's iterative range tree over the TF alphas, and
 // the pre-classified occupancy bits derived from the partial SVTs.
 #include "bindings.h"
+#include "cell_skip.h"
 #include "ndarray_out.h"
 #include "pool.h"
 #include "progress.h"
@@ -225,6 +226,20 @@ void export_grid(nb::module_ &m) {
           nb::arg("bricks"),
           "uint64 (gz, gy, gx): per 16^3 cell, bit sz * 16 + sy * 4 + sx set where its 4^3 sub-cell "
           "holds a non-empty voxel cell (from the SVTs); a cell is occupied where its mask is not 0.");
+
+    m.def("cell_skip",
+          [](nb::ndarray<const uint8_t, nb::ndim<3>, nb::c_contig, nb::device::cpu> occupied) {
+              const int gz = int(occupied.shape(0)), gy = int(occupied.shape(1)), gx = int(occupied.shape(2));
+              std::vector<uint8_t> out;
+              {
+                  nb::gil_scoped_release release;
+                  out = cell_skip_radii(occupied.data(), gx, gy, gz);
+              }
+              return to_numpy(std::move(out), {size_t(gz), size_t(gy), size_t(gx)});
+          },
+          nb::arg("occupied"),
+          "uint8 (gz, gy, gx): per cell the largest R (at most 255) with every cell within Chebyshev "
+          "distance R empty; 0 for occupied cells and their neighbours.");
 }
 
 }  // namespace hyvol

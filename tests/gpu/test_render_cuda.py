@@ -127,17 +127,22 @@ def test_every_method_equals_naive_on_cuda(vols, case, filt):
             # The same index with and without its sub-cell walk, each with and without the walk
             # over blocks of 4^3 cells first: exact every way, the sub-cell walk never takes
             # more samples than whole cells, and the block walk takes the very same ones.
+            # The cell walk crossing the empty cubes around empty cells cell by cell (skip off)
+            # takes the very same samples as leaving each cube in one step, in fewer steps.
             got, imgs = {}, {}
             for sub in (False, True):
-                for blocks in (False, True):
+                for blocks, skip in ((False, True), (True, True), (False, False)):
                     r = hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt)
-                    r.sub_cells, r.cell_blocks = sub, blocks
-                    imgs[sub, blocks], _, got[sub, blocks] = r.render(cam, step=step, ert=ert, counters=True)
-                    assert np.abs(imgs[sub, blocks] - naive).max() <= 1e-5, f"sub_cells={sub} cell_blocks={blocks}"
-                    assert np.array_equal(got[sub, blocks]["nonempty"], nc["nonempty"]), f"sub={sub} blocks={blocks}"
-                assert np.array_equal(imgs[sub, True], imgs[sub, False]), f"sub_cells={sub}"
-                assert np.array_equal(got[sub, True]["samples"], got[sub, False]["samples"]), f"sub_cells={sub}"
-            assert np.all(got[True, False]["samples"] <= got[False, False]["samples"])
+                    r.sub_cells, r.cell_blocks, r.cell_skip = sub, blocks, skip
+                    k = sub, blocks, skip
+                    imgs[k], _, got[k] = r.render(cam, step=step, ert=ert, counters=True)
+                    assert np.abs(imgs[k] - naive).max() <= 1e-5, f"sub_cells={sub} cell_blocks={blocks} skip={skip}"
+                    assert np.array_equal(got[k]["nonempty"], nc["nonempty"]), f"sub={sub} blocks={blocks} skip={skip}"
+                for other in ((True, True), (False, False)):
+                    assert np.array_equal(imgs[sub, False, True], imgs[(sub, *other)]), (sub, other)
+                    assert np.array_equal(got[sub, False, True]["samples"], got[(sub, *other)]["samples"]), (sub, other)
+                assert got[sub, False, True]["steps"].sum() <= got[sub, False, False]["steps"].sum(), sub
+            assert np.all(got[True, False, True]["samples"] <= got[False, False, True]["samples"])
 
 
 # The texture unit's trilinear weights have 8 fractional bits, so a hw sample is off the sw

@@ -17,8 +17,8 @@ import time
 import numpy as np
 
 from ..errors import BudgetError, CameraError, DeviceError, MethodError
-from .frame import (FILTERS, METHOD_IDS, NEEDS, check_options, frame_params, sorted_leaf_boxes, walks_cell_blocks,
-                    walks_sub_cells)
+from .frame import (FILTERS, METHOD_IDS, NEEDS, SKIPS_EMPTY_CUBES, check_options, frame_params, sorted_leaf_boxes,
+                    walks_cell_blocks, walks_sub_cells)
 
 BACKENDS = ("auto", "cuda", "cpu")
 STATS_KEYS = ("method", "backend", "filter", "step", "ert", "width", "height", "build_ms", "render_ms",
@@ -104,6 +104,10 @@ class Renderer:
         #: the cells of the occupied ones only (True), or walks every cell (False). None: where
         #: it is measured to pay (``frame.walks_cell_blocks``). Same image either way.
         self.cell_blocks = None
+        #: hybrid-pc's cell walk leaves the cube of empty cells around an empty cell (the
+        #: index's ``cell_skip``) in one step (True) or crosses its cells one by one (False).
+        #: None: where it is measured to pay (``frame.SKIPS_EMPTY_CUBES``). Same image either way.
+        self.cell_skip = None
         self.build_ms = 0.0
         self._threads = threads
         self._asked = backend
@@ -215,6 +219,7 @@ class Renderer:
         fp = frame_params(camera, self.volume, step, ert)
         fp.sub_cells = self._sub_cells()
         fp.cell_blocks = self._cell_blocks()
+        fp.cell_skip = bool(self.cell_skip) if self.cell_skip is not None else SKIPS_EMPTY_CUBES[self.backend.name]
         from ..limits import check_frame
         check_frame(fp, counters)
         if NEEDS[self.method]:

@@ -12,8 +12,7 @@ from .frame import METHOD_IDS, NEEDS
 BUFFER_IDS = contract.BUFFER_IDS
 #: How each index structure goes up (the leaves come per frame, through set_leaves).
 _UPLOAD = {"nodes": (np.int32, (-1, 8)), "cell_submask": (np.uint64, None), "cell_blockmask": (np.uint64, None),
-           "cell_minmax": (np.float32, None),
-           "range_tree": (np.float32, None)}
+           "cell_minmax": (np.float32, None), "range_tree": (np.float32, None), "cell_skip": (np.uint8, None)}
 #: The hw atlas places its slots in aligned blocks of ATLAS_GROUP^3 bricks (native/src/pool_atlas.h).
 ATLAS_GROUP = 1
 #: A pool for the sw filter alone goes up as the atlas where that fits, else compact; "compact"
@@ -177,6 +176,7 @@ class CudaBackend:
             "ox": fp.plane["ox"], "oy": fp.plane["oy"], "ortho": int(fp.ortho), "x0": fp.window[0],
             "y0": fp.window[1], "width": w, "height": h, "dt": fp.dt, "step": fp.step, "ert": fp.ert,
             "eps": fp.eps, "sub": int(fp.sub_cells), "blocks": int(fp.cell_blocks),
+            "skip": int(fp.cell_skip),
         }
         need = w * h * (limits.IMAGE_BYTES_PER_PIXEL + (limits.COUNTER_BYTES_PER_PIXEL if counters else 0))
         self._check_device("frame", need, self._frame_bytes)

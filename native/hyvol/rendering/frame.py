@@ -39,6 +39,7 @@ class FrameParams:
     t_far: float           # farthest box corner from the eye
     sub_cells: bool = True  # hybrid-pc walks the 4³ sub-cells of an occupied cell
     cell_blocks: bool = False  # hybrid-pc walks blocks of 4³ cells first, entering occupied ones
+    cell_skip: bool = True  # hybrid-pc leaves the cube of empty cells around an empty cell in one step
 
     @property
     def shape(self):
@@ -75,6 +76,11 @@ def walks_cell_blocks(backend: str, block_fraction: float) -> bool:
     """Whether hybrid-pc walks blocks of cells by default on ``backend`` for an index with
     ``block_fraction`` of its blocks occupied."""
     return block_fraction < CELL_BLOCKS_BELOW.get(backend, 0.0)
+
+
+#: Whether hybrid-pc's cell walk leaves the cube of empty cells around an empty cell in one
+#: step by default, per backend (the same image either way).
+SKIPS_EMPTY_CUBES = {"cpu": True, "cuda": False}
 
 
 def check_options(method, filter, step, ert):

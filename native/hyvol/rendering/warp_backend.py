@@ -319,7 +319,7 @@ class WarpBackend:
         """Upload the structures the method reads (contract.NEEDS; only those that changed)."""
         wp = self.wp
         upload = {"nodes": (np.int32, wp.int32, (-1, 8)), "cell_submask": (np.uint64, wp.uint64, None),
-                  "cell_blockmask": (np.uint64, wp.uint64, None),
+                  "cell_blockmask": (np.uint64, wp.uint64, None), "cell_skip": (np.uint8, wp.uint8, None),
                   "cell_minmax": (np.float32, wp.vec2, None), "range_tree": (np.float32, wp.float32, None)}
         for name in NEEDS[method]:
             if name == "leaves":
@@ -343,6 +343,8 @@ class WarpBackend:
         reads = NEEDS[method]
         g.submask = self._arrays.get("cell_submask", empty3) if "cell_submask" in reads else empty3
         g.blockmask = self._arrays.get("cell_blockmask", empty3) if "cell_blockmask" in reads else empty3
+        no_skip = self._dummy("d_u8", np.zeros((1, 1, 1), np.uint8), wp.uint8)
+        g.skip = self._arrays.get("cell_skip", no_skip) if "cell_skip" in reads else no_skip
         g.bdims = wp.vec3i(*[-(-n // K.CELL_BLOCK) for n in gd])
         g.block = wp.vec3(*[K.CELL_BLOCK * K.CELL * s for s in volume.spacing])
         mm = self._arrays.get("cell_minmax") if "cell_minmax" in reads else None
@@ -372,6 +374,7 @@ class WarpBackend:
         f.counters = int(counters)
         f.sub = int(fp.sub_cells)
         f.blocks = int(fp.cell_blocks)
+        f.skip = int(fp.cell_skip)
         h, w = fp.shape
         image = wp.zeros((h, w, 4), dtype=wp.float32, device="cpu")
         if counters:

@@ -59,6 +59,7 @@ class Frame:
     counters: int
     sub: int          # hybrid-pc: walk the 4^3 sub-cells of an occupied cell (else march it whole)
     blocks: int       # hybrid-pc: walk the blocks of 4^3 cells first, entering only occupied ones
+    skip: int         # hybrid-pc: leave the cube of empty cells around an empty cell in one step
 
 
 @wp.struct
@@ -461,6 +462,7 @@ class Grid:
     minmax: wp.array3d(dtype=wp.vec2)      # grid / hybrid-mm: value range per cell
     tree: wp.array(dtype=float)            # range tree over the TF alphas
     tree_p: int
+    skip: wp.array3d(dtype=wp.uint8)       # hybrid-pc: per cell the radius of empty cells around it
 
 
 @wp.func
@@ -548,6 +550,46 @@ def dda_step(c: wp.vec3i, stp: wp.vec3i, tn: wp.vec3, r: Ray, size: wp.vec3):
         nc[0] = c[0] + stp[0]
         nt[0] = wall(nc[0], stp[0], size[0], r.o[0], r.inv[0])
     return nc, nt
+
+
+@wp.func
+def dda_jump(c: wp.vec3i, stp: wp.vec3i, n: int, r: Ray, size: wp.vec3):
+    """Out of the cube of cells [c - n, c + n] (all empty) in one step: the t where the ray leaves
+    it, the cell past that wall and the walls' t after it. The cube's far walls are the walls the
+    cell-by-cell walk would cross there (the same float expressions), so the walk goes on as if
+    it had stepped through every cell; the cell on the other axes is the point's, kept in the
+    cube's range (a point on an edge may round to either side: the walk then crosses the other
+    wall for no length, as it does at any edge)."""
+    big = float(3.0e38)
+    tx = big
+    ty = big
+    tz = big
+    if stp[0] != 0:
+        tx = wall(c[0] + stp[0] * n, stp[0], size[0], r.o[0], r.inv[0])
+    if stp[1] != 0:
+        ty = wall(c[1] + stp[1] * n, stp[1], size[1], r.o[1], r.inv[1])
+    if stp[2] != 0:
+        tz = wall(c[2] + stp[2] * n, stp[2], size[2], r.o[2], r.inv[2])
+    te = wp.min(wp.min(tx, ty), tz)
+    p = r.o + r.d * te
+    nc = wp.vec3i(wp.clamp(int(wp.floor(p[0] / size[0])), c[0] - n, c[0] + n),
+                  wp.clamp(int(wp.floor(p[1] / size[1])), c[1] - n, c[1] + n),
+                  wp.clamp(int(wp.floor(p[2] / size[2])), c[2] - n, c[2] + n))
+    # the exit axis as dda_step picks it (ties to the lower axis)
+    if tz < wp.min(tx, ty):
+        nc[2] = c[2] + stp[2] * (n + 1)
+    elif ty < tx:
+        nc[1] = c[1] + stp[1] * (n + 1)
+    else:
+        nc[0] = c[0] + stp[0] * (n + 1)
+    nt = wp.vec3(big, big, big)
+    if stp[0] != 0:
+        nt[0] = wall(nc[0], stp[0], size[0], r.o[0], r.inv[0])
+    if stp[1] != 0:
+        nt[1] = wall(nc[1], stp[1], size[1], r.o[1], r.inv[1])
+    if stp[2] != 0:
+        nt[2] = wall(nc[2], stp[2], size[2], r.o[2], r.inv[2])
+    return nc, nt, te
 
 
 @wp.func
@@ -660,6 +702,7 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
     while t < tb and out.done == 0:
         te = wp.min(dda_exit(tn), tb)
         out.steps += 1
+        jump = int(0)
         if method == HYBRID_PC:
             m = g.submask[c[2], c[1], c[0]]
             if m != wp.uint64(0):
@@ -667,10 +710,16 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
                     out = march_sub_cells(out, r, t, te, c, m, f, g, vol, tf, table)
                 else:
                     out = march_interval(out, r, t, te, f, vol, tf, table)
+            elif f.skip == 1:
+                jump = int(g.skip[c[2], c[1], c[0]])
         elif cell_full(tf, g, c[0], c[1], c[2]):
             out = march_interval(out, r, t, te, f, vol, tf, table)
-        t = te
-        c, tn = dda_step(c, stp, tn, r, g.cell)
+        if jump > 0:
+            c, tn, tj = dda_jump(c, stp, jump, r, g.cell)
+            t = wp.max(t, wp.min(tj, tb))
+        else:
+            t = te
+            c, tn = dda_step(c, stp, tn, r, g.cell)
         if not dda_inside(c, wp.vec3i(0, 0, 0), hi):
             break
     return out
