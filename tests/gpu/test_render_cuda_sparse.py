@@ -37,6 +37,9 @@ def pools(data_dir):
 def _pair(vol, sp, tf, method, filt):
     dense = hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt)
     sparse = hyvol.Renderer(sp, tf, method, backend="cuda", filter=filt)
+    # hybrid-pc leaves empty cubes of cells in one step here (whatever the card's default), so
+    # every pool sampler meets the jump's walls; the cell-by-cell walk is the code path before it
+    dense.cell_skip = sparse.cell_skip = True
     return dense, sparse
 
 
