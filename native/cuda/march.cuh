@@ -467,12 +467,21 @@ __device__ inline bool dda_advance(Dda &w, int ax, const Ray &r, Vec3 e) {
     return true;
 }
 
+// The walk's cell on one axis at t, within k cells of c (n cells on the axis): the point's,
+// then set by the walls' own t (the cell whose wall behind is at or before t and whose wall
+// ahead is after it), so the walk after a jump stands where the cell-by-cell walk would.
+__device__ inline int cell_at(int c, int s, int k, int n, float e, float o, float d, float rinv, float t) {
+    if (!s) return c;
+    int j = min(max(int(floorf((o + d * t) / e)), max(c - k, 0)), min(c + k, n - 1));
+    if (next_wall(j, s, e, o, rinv) <= t) j += s;
+    else if (next_wall(j - s, s, e, o, rinv) > t) j -= s;
+    return j;
+}
+
 // Out of the cube of cells [c - k, c + k] around the walk's cell (all empty) in one step: the
 // t where the ray leaves it, and the walk moved to the cell past that wall with the walls' t
 // after it. The cube's far walls are the walls a cell-by-cell walk would cross there (the same
-// float expressions), so the walk goes on as if it had stepped through every cell; on the other
-// axes the cell is the exit point's, kept in the cube's range (a point on an edge may round to
-// either side: the walk then crosses the other wall for no length, as at any edge). False once
+// float expressions), so the walk goes on as if it had stepped through every cell. False once
 // the ray has left the n cells. Only for a walk over the whole grid (b = 0).
 __device__ inline bool dda_jump(Dda &w, int k, const Ray &r, Vec3 e, float &t) {
     const float tx = w.kx ? next_wall(w.ix + w.kx * k, w.kx, e.x, r.o.x, r.inv.x) : 3.0e38f;
@@ -480,9 +489,9 @@ __device__ inline bool dda_jump(Dda &w, int k, const Ray &r, Vec3 e, float &t) {
     const float tz = w.kz ? next_wall(w.iz + w.kz * k, w.kz, e.z, r.o.z, r.inv.z) : 3.0e38f;
     const float te = fminf(fminf(tx, ty), tz);
     t = te;
-    int ix = min(max(int(floorf((r.o.x + r.d.x * te) / e.x)), w.ix - k), w.ix + k);
-    int iy = min(max(int(floorf((r.o.y + r.d.y * te) / e.y)), w.iy - k), w.iy + k);
-    int iz = min(max(int(floorf((r.o.z + r.d.z * te) / e.z)), w.iz - k), w.iz + k);
+    int ix = cell_at(w.ix, w.kx, k, w.nx, e.x, r.o.x, r.d.x, r.inv.x, te);
+    int iy = cell_at(w.iy, w.ky, k, w.ny, e.y, r.o.y, r.d.y, r.inv.y, te);
+    int iz = cell_at(w.iz, w.kz, k, w.nz, e.z, r.o.z, r.d.z, r.inv.z, te);
     // the exit axis as dda_exit picks it (ties to the lower axis)
     if (tz < fminf(tx, ty)) iz = w.iz + w.kz * (k + 1);
     else if (ty < tx) iy = w.iy + w.ky * (k + 1);

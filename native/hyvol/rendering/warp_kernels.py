@@ -553,13 +553,26 @@ def dda_step(c: wp.vec3i, stp: wp.vec3i, tn: wp.vec3, r: Ray, size: wp.vec3):
 
 
 @wp.func
-def dda_jump(c: wp.vec3i, stp: wp.vec3i, n: int, r: Ray, size: wp.vec3):
+def cell_at(c: int, s: int, n: int, last: int, e: float, o: float, d: float, iv: float, t: float):
+    """The walk's cell on one axis at ``t``, within ``n`` cells of ``c``: the point's, then set by
+    the walls' own t (the cell whose wall behind is at or before t and whose wall ahead is after
+    it), so the walk after a jump stands where the cell-by-cell walk would."""
+    if s == 0:
+        return c
+    j = wp.clamp(int(wp.floor((o + d * t) / e)), wp.max(c - n, 0), wp.min(c + n, last))
+    if wall(j, s, e, o, iv) <= t:
+        j += s
+    elif wall(j - s, s, e, o, iv) > t:
+        j -= s
+    return j
+
+
+@wp.func
+def dda_jump(c: wp.vec3i, stp: wp.vec3i, n: int, hi: wp.vec3i, r: Ray, size: wp.vec3):
     """Out of the cube of cells [c - n, c + n] (all empty) in one step: the t where the ray leaves
     it, the cell past that wall and the walls' t after it. The cube's far walls are the walls the
     cell-by-cell walk would cross there (the same float expressions), so the walk goes on as if
-    it had stepped through every cell; the cell on the other axes is the point's, kept in the
-    cube's range (a point on an edge may round to either side: the walk then crosses the other
-    wall for no length, as it does at any edge)."""
+    it had stepped through every cell (``hi``: the grid's last cell per axis)."""
     big = float(3.0e38)
     tx = big
     ty = big
@@ -571,10 +584,9 @@ def dda_jump(c: wp.vec3i, stp: wp.vec3i, n: int, r: Ray, size: wp.vec3):
     if stp[2] != 0:
         tz = wall(c[2] + stp[2] * n, stp[2], size[2], r.o[2], r.inv[2])
     te = wp.min(wp.min(tx, ty), tz)
-    p = r.o + r.d * te
-    nc = wp.vec3i(wp.clamp(int(wp.floor(p[0] / size[0])), c[0] - n, c[0] + n),
-                  wp.clamp(int(wp.floor(p[1] / size[1])), c[1] - n, c[1] + n),
-                  wp.clamp(int(wp.floor(p[2] / size[2])), c[2] - n, c[2] + n))
+    nc = wp.vec3i(cell_at(c[0], stp[0], n, hi[0], size[0], r.o[0], r.d[0], r.inv[0], te),
+                  cell_at(c[1], stp[1], n, hi[1], size[1], r.o[1], r.d[1], r.inv[1], te),
+                  cell_at(c[2], stp[2], n, hi[2], size[2], r.o[2], r.d[2], r.inv[2], te))
     # the exit axis as dda_step picks it (ties to the lower axis)
     if tz < wp.min(tx, ty):
         nc[2] = c[2] + stp[2] * (n + 1)
@@ -715,7 +727,7 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
         elif cell_full(tf, g, c[0], c[1], c[2]):
             out = march_interval(out, r, t, te, f, vol, tf, table)
         if jump > 0:
-            c, tn, tj = dda_jump(c, stp, jump, r, g.cell)
+            c, tn, tj = dda_jump(c, stp, jump, hi, r, g.cell)
             t = wp.max(t, wp.min(tj, tb))
         else:
             t = te
