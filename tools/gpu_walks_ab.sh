@@ -2,7 +2,7 @@
 # On a CUDA host, in one call: per variant (native/ with bench/variants patches, as in
 # tools/gpu_pool.sh; "base" is native/ as it is) its build for this card, then the walk probe
 # (bench/probes/sub_cells.py: hybrid-pc's walks, kd-deep and naive) run per variant in turn,
-# twice, so the spread between runs of one build shows beside the difference between builds.
+# twice (ROUNDS), so the spread between runs of one build shows beside the difference between builds.
 #   VARIANTS="base preskip" WALK_SCENES=bonsai,nbody-1024 bash tools/gpu_walks_ab.sh
 # Logs and each run's CSV go to $OUT/run, packed into $OUT/run.tgz; needs gpu-data/.
 . "$(dirname "$0")/gpu_run.sh"
@@ -21,7 +21,7 @@ build() {  # variant $1 into /tmp/hyvol-walks/$1/site
     || { echo "[$v] build failed:"; tail -5 $W/build_$v.log; return 1; }
 }
 for v in $variants; do build $v & done; wait; el build
-for round in 1 2; do
+for round in $(seq ${ROUNDS:-2}); do
   for v in $variants; do
     [[ -d /tmp/hyvol-walks/$v/site/hyvol ]] || continue
     mkdir -p $W/$v-$round

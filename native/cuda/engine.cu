@@ -27,14 +27,16 @@ void *device_alloc(size_t bytes, const char *what) {
     return p;
 }
 
-KernelFn kernel_for(int method, bool hw, bool count, int type, int pool, bool blocks) {
+KernelFn kernel_for(int method, bool hw, bool count, int type, int pool, bool blocks, bool skip) {
     switch (method) {
     case NAIVE: return kernel_naive(hw, count, type, pool);
     case GRID: return kernel_grid(hw, count, type, pool);
     case KD_SHALLOW: return kernel_kd_shallow(hw, count, type, pool);
     case KD_DEEP: return kernel_kd_deep(hw, count, type, pool);
     case HYBRID_MM: return kernel_hybrid_mm(hw, count, type, pool);
-    case HYBRID_PC: return blocks ? kernel_hybrid_pc_blocks(hw, count, type, pool) : kernel_hybrid_pc(hw, count, type, pool);
+    case HYBRID_PC:
+        if (blocks) return kernel_hybrid_pc_blocks(hw, count, type, pool);
+        return skip ? kernel_hybrid_pc_skip(hw, count, type, pool) : kernel_hybrid_pc(hw, count, type, pool);
     default: throw DeviceFailure("unknown method id " + std::to_string(method));
     }
 }
@@ -395,7 +397,7 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     A.nonempty = count ? A.steps + px : nullptr;
 
     const int held = !pool_ ? kPoolNone : atlas_pt_tex_ ? kPoolAtlas : kPoolCompact;
-    KernelFn k = kernel_for(method, hw, count, vol_.type, held, f.blocks != 0);
+    KernelFn k = kernel_for(method, hw, count, vol_.type, held, f.blocks != 0, f.skip != 0);
     size_t smem = (method == GRID || method == HYBRID_MM) ? (2 * size_t(grid_.tree_p) - 1) * sizeof(float) : 0;
     if (smem > 48 * 1024)
         check(cudaFuncSetAttribute(k, cudaFuncAttributeMaxDynamicSharedMemorySize, int(smem)),

@@ -17,6 +17,7 @@ KernelFn kernel_kd_deep(bool hw, bool count, int type, int pool);
 KernelFn kernel_hybrid_mm(bool hw, bool count, int type, int pool);
 KernelFn kernel_hybrid_pc(bool hw, bool count, int type, int pool);
 KernelFn kernel_hybrid_pc_blocks(bool hw, bool count, int type, int pool);
+KernelFn kernel_hybrid_pc_skip(bool hw, bool count, int type, int pool);
 
 template <int M, bool HW, typename T>
 KernelFn counted(bool count) {

@@ -15,6 +15,10 @@ namespace hyvol {
 // hybrid-pc walking blocks of 4^3 cells first: a kernel id of its own (not a method), so the
 // block walk is its own instances and the plain walk keeps its registers.
 constexpr int kHybridPcBlocks = N_METHODS;
+// hybrid-pc's cell walk leaving empty cubes of cells in one step (cell_skip): its own instances
+// too, since the jump's code in the plain walk's loop slowed its sub-cell walk by a fifth to a
+// half on an H100 (RESULTS), even where it never jumped.
+constexpr int kHybridPcSkip = N_METHODS + 1;
 
 struct LaunchArgs {
     FrameDesc f;
@@ -600,26 +604,28 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
         const float te = fminf(dda_exit(w, ax), tb);
         if (COUNT) acc.steps++;
         int jump = 0;
-        if constexpr (M == HYBRID_PC) {
+        if constexpr (M == HYBRID_PC || M == kHybridPcSkip) {
             const unsigned long long m = __ldg(A.submask + w.flat);
             if (m != 0ull) {
                 if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
                 else march_interval<HW, COUNT, T>(acc, r, t, te, A);
-            } else if (A.f.skip) {
+            } else if constexpr (M == kHybridPcSkip) {
                 jump = __ldg(A.skip + w.flat);
             }
         } else if (cell_full<M>(A, tree, w.flat)) {
             march_interval<HW, COUNT, T>(acc, r, t, te, A);
         }
-        if (jump > 0) {
-            float tj;
-            const bool in = dda_jump(w, jump, r, g.cell, tj);
-            t = fmaxf(t, fminf(tj, tb));
-            if (!in) break;
-        } else {
-            t = te;
-            if (!dda_advance(w, ax, r, g.cell)) break;
+        if constexpr (M == kHybridPcSkip) {
+            if (jump > 0) {
+                float tj;
+                const bool in = dda_jump(w, jump, r, g.cell, tj);
+                t = fmaxf(t, fminf(tj, tb));
+                if (!in) break;
+                continue;
+            }
         }
+        t = te;
+        if (!dda_advance(w, ax, r, g.cell)) break;
     }
 }
 

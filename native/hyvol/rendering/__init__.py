@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from ..errors import BudgetError, CameraError, DeviceError, MethodError
-from .frame import (FILTERS, METHOD_IDS, NEEDS, SKIPS_EMPTY_CUBES, check_options, frame_params, sorted_leaf_boxes,
+from .frame import (FILTERS, METHOD_IDS, NEEDS, check_options, frame_params, skips_empty_cubes, sorted_leaf_boxes,
                     walks_cell_blocks, walks_sub_cells)
 
 BACKENDS = ("auto", "cuda", "cpu")
@@ -106,7 +106,7 @@ class Renderer:
         self.cell_blocks = None
         #: hybrid-pc's cell walk leaves the cube of empty cells around an empty cell (the
         #: index's ``cell_skip``) in one step (True) or crosses its cells one by one (False).
-        #: None: where it is measured to pay (``frame.SKIPS_EMPTY_CUBES``). Same image either way.
+        #: None: where it is measured to pay (``frame.skips_empty_cubes``). Same image either way.
         self.cell_skip = None
         self.build_ms = 0.0
         self._threads = threads
@@ -219,7 +219,8 @@ class Renderer:
         fp = frame_params(camera, self.volume, step, ert)
         fp.sub_cells = self._sub_cells()
         fp.cell_blocks = self._cell_blocks()
-        fp.cell_skip = bool(self.cell_skip) if self.cell_skip is not None else SKIPS_EMPTY_CUBES[self.backend.name]
+        fp.cell_skip = (bool(self.cell_skip) if self.cell_skip is not None
+                        else skips_empty_cubes(self.backend.name, fp.sub_cells))
         from ..limits import check_frame
         check_frame(fp, counters)
         if NEEDS[self.method]:

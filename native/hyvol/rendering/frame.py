@@ -79,8 +79,15 @@ def walks_cell_blocks(backend: str, block_fraction: float) -> bool:
 
 
 #: Whether hybrid-pc's cell walk leaves the cube of empty cells around an empty cell in one
-#: step by default, per backend (the same image either way).
-SKIPS_EMPTY_CUBES = {"cpu": True, "cuda": False}
+#: step by default, per backend (the same image either way): always on the CPU; on CUDA where
+#: it walks whole cells (its jumping instances' sub-cell walk is slower; RESULTS, "Empty cubes").
+SKIPS_EMPTY_CUBES = {"cpu": "always", "cuda": "whole-cells"}
+
+
+def skips_empty_cubes(backend: str, sub_cells: bool) -> bool:
+    """Whether hybrid-pc's cell walk jumps empty cubes by default on ``backend``."""
+    rule = SKIPS_EMPTY_CUBES.get(backend, "never")
+    return rule == "always" or (rule == "whole-cells" and not sub_cells)
 
 
 def check_options(method, filter, step, ert):
