@@ -170,3 +170,21 @@ def test_the_cell_block_walk_defaults_follow_the_block_occupancy(bonsai64):
     assert np.array_equal(img, img2) and np.array_equal(c["samples"], c2["samples"])
     assert img[..., 3].max() > 0.01 and st["steps"] < st2["steps"]
     assert not hyvol.Renderer(dense, T.default_for(bonsai64), "hybrid-pc", backend="cpu")._cell_blocks()
+
+
+def test_the_empty_cube_jump_defaults_follow_the_walk():
+    # The CPU walk jumps empty cubes always; CUDA's only where it walks whole cells (its
+    # jumping instances' sub-cell walk is slower); an explicit choice wins either way.
+    from hyvol.rendering.frame import skips_empty_cubes
+    assert skips_empty_cubes("cpu", True) and skips_empty_cubes("cpu", False)
+    assert skips_empty_cubes("cuda", False) and not skips_empty_cubes("cuda", True)
+    vol = hyvol.load("gen:clusters-many:128:3")
+    tf = T.default_for(vol)
+    r = hyvol.Renderer(hyvol.build(vol, tf, "hybrid-pc"), tf, "hybrid-pc", backend="cpu")
+    r.cell_blocks = False
+    cam = hyvol.Camera.orbit(vol, width=40, height=40)
+    img, st, c = r.render(cam, counters=True)
+    r.cell_skip = False
+    img2, st2, c2 = r.render(cam, counters=True)
+    assert np.array_equal(img, img2) and np.array_equal(c["samples"], c2["samples"])
+    assert img[..., 3].max() > 0.01 and st["steps"] < st2["steps"]
