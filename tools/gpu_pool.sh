@@ -10,20 +10,8 @@
 # Logs go to $OUT/run, packed into $OUT/run.tgz; needs gpu-data/ (tools/stage_gpu_data.sh).
 . "$(dirname "$0")/gpu_run.sh"
 export HYVOL_DATA=$PWD/gpu-data
-arch=$(nvidia-smi --query-gpu=compute_cap --format=csv,noheader | head -1 | tr -d .)
 variants=${VARIANTS:-base}
-repo=$PWD
-build() {  # variant $1 into /tmp/hyvol-pool/$1/site
-  local v=$1 d=/tmp/hyvol-pool/$1
-  rm -rf "$d" && mkdir -p "$d" && cp -r native "$d/" && rm -rf "$d/native/build"
-  for p in ${v//+/ }; do
-    [[ $p == base ]] || (cd "$d" && patch -s -p1 < "$repo/bench/variants/$p.patch") || { echo "[$v] $p.patch does not apply"; return 1; }
-  done
-  CMAKE_ARGS="-DCMAKE_CUDA_ARCHITECTURES=${arch:-90}" CMAKE_BUILD_PARALLEL_LEVEL=8 \
-    python3 -m pip install -q --no-build-isolation --no-deps --target "$d/site" "$d/native" > $W/build_$v.log 2>&1 \
-    || { echo "[$v] build failed:"; tail -5 $W/build_$v.log; return 1; }
-}
-for v in $variants; do build $v & done; wait; el build
+for v in $variants; do build_variant /tmp/hyvol-pool $v & done; wait; el build
 for v in $variants; do
   [[ -d /tmp/hyvol-pool/$v/site/hyvol ]] || continue
   export PYTHONPATH=/tmp/hyvol-pool/$v/site
