@@ -127,21 +127,24 @@ def test_bad_workload_hints(nbody, kw, word):
         auto.choose(nbody, T.default_for(nbody), **kw)
 
 
-def test_the_sub_cell_walk_defaults_follow_the_grid_occupancy(bonsai64):
-    # Walking sub-cells is the CPU's default everywhere; CUDA's where a tenth of the cells or
-    # more are occupied, read from the index the renderer marches (and the model follows suit).
-    from hyvol.rendering.frame import CUDA_SUB_CELLS_MIN_OCCUPIED, walks_sub_cells
-    dense = hyvol.build(bonsai64, T.default_for(bonsai64), "hybrid-pc")
-    nbody = generate.nbody(512)    # about 3 % of its cells occupied; 128^3 has 29 %
-    sparse = hyvol.build(nbody, T.default_for(nbody), "hybrid-pc")
-    occupied = {k: 1.0 - i.stats["empty_cell_fraction"] for k, i in (("dense", dense), ("sparse", sparse))}
-    assert occupied["sparse"] < CUDA_SUB_CELLS_MIN_OCCUPIED <= occupied["dense"], occupied
-    assert walks_sub_cells("cuda", occupied["dense"]) and not walks_sub_cells("cuda", occupied["sparse"])
-    assert walks_sub_cells("cpu", occupied["sparse"])
-    r = hyvol.Renderer(sparse, T.default_for(nbody), "hybrid-pc", backend="cpu")
+def test_the_sub_cell_walk_is_the_cpu_default_and_whole_clipped_cells_cudas(bonsai64):
+    # The CPU walks sub-cells by default; CUDA marches whole cells clipped to the box of their
+    # occupied sub-cells. Either way the same image, and the clip never takes more samples than
+    # the whole cell, nor fewer than the sub-cell walk (the model's two fractions bound it).
+    from hyvol.rendering.frame import walks_sub_cells
+    assert walks_sub_cells("cpu") and not walks_sub_cells("cuda")
+    nbody = generate.nbody(512)
+    tf = T.default_for(nbody)
+    sparse = hyvol.build(nbody, tf, "hybrid-pc")
+    r = hyvol.Renderer(sparse, tf, "hybrid-pc", backend="cpu")
     assert r._sub_cells()
+    cam = hyvol.Camera.orbit(nbody, width=48, height=48)
+    img, _, sub = r.render(cam, counters=True)
     r.sub_cells = False
     assert not r._sub_cells()
+    img2, _, box = r.render(cam, counters=True)
+    assert np.abs(img - img2).max() <= 1e-5 and np.array_equal(sub["nonempty"], box["nonempty"])
+    assert np.all(sub["samples"] <= box["samples"]) and img[..., 3].max() > 0.01
     f = auto.features(sparse)
     walk, whole = auto.remaining_fraction("hybrid-pc", f, True), auto.remaining_fraction("hybrid-pc", f, False)
     assert walk < whole == min(f["cell_fraction"], f["leaf_fraction"])
@@ -172,12 +175,15 @@ def test_the_cell_block_walk_defaults_follow_the_block_occupancy(bonsai64):
     assert not hyvol.Renderer(dense, T.default_for(bonsai64), "hybrid-pc", backend="cpu")._cell_blocks()
 
 
-def test_the_empty_cube_jump_defaults_follow_the_walk():
+def test_the_empty_cube_jump_defaults_follow_the_walk_and_the_occupancy():
     # The CPU walk jumps empty cubes always; CUDA's only where it walks whole cells (its
-    # jumping instances' sub-cell walk is slower); an explicit choice wins either way.
-    from hyvol.rendering.frame import skips_empty_cubes
-    assert skips_empty_cubes("cpu", True) and skips_empty_cubes("cpu", False)
-    assert skips_empty_cubes("cuda", False) and not skips_empty_cubes("cuda", True)
+    # jumping instances' sub-cell walk is no faster) of a grid under 5 % occupied; an explicit
+    # choice wins either way.
+    from hyvol.rendering.frame import SKIP_BELOW, skips_empty_cubes
+    assert skips_empty_cubes("cpu", True, 0.5) and skips_empty_cubes("cpu", False, 1.0)
+    below, above = SKIP_BELOW["cuda"] / 2, SKIP_BELOW["cuda"]
+    assert skips_empty_cubes("cuda", False, below) and not skips_empty_cubes("cuda", False, above)
+    assert not skips_empty_cubes("cuda", True, below)
     vol = hyvol.load("gen:clusters-many:128:3")
     tf = T.default_for(vol)
     r = hyvol.Renderer(hyvol.build(vol, tf, "hybrid-pc"), tf, "hybrid-pc", backend="cpu")

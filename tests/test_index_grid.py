@@ -106,7 +106,7 @@ def check_grids(vol, tf):
     for z, y, x in zip(*np.nonzero(holds)):
         want_blocks[z // 4, y // 4, x // 4] |= np.uint64(1) << np.uint64(z % 4 * 16 + y % 4 * 4 + x % 4)
     assert pc.cell_blockmask.dtype == np.uint64 and np.array_equal(pc.cell_blockmask, want_blocks)
-    assert pc.cell_skip.dtype == np.uint8 and np.array_equal(pc.cell_skip, empty_radii_brute(holds))
+    assert pc.cell_skip.dtype == np.uint8 and np.array_equal(pc.cell_skip, occupied_distance_brute(holds))
     assert pc.stats["empty_block_fraction"] == pytest.approx((want_blocks == 0).mean())
     assert pc.stats["empty_cell_fraction"] == pytest.approx(1 - holds.mean())
     assert mm.stats["empty_cell_fraction"] == pytest.approx(empty.mean())
@@ -137,20 +137,20 @@ def test_grid_with_8192_entry_tf():
     assert mm.range_tree.shape == (2 * 8192 - 1,)
 
 
-def empty_radii_brute(occupied):
-    """Per cell the largest R <= 255 with every cell within Chebyshev distance R empty (0 for
-    occupied cells): the distance to the nearest occupied cell less one."""
+def occupied_distance_brute(occupied):
+    """Per cell the Chebyshev distance to the nearest occupied cell, at most 255 (0 for occupied
+    cells)."""
     occ = np.argwhere(occupied)
     out = np.full(occupied.shape, 255, np.int64)
     if len(occ):
         for idx in np.ndindex(occupied.shape):
-            out[idx] = np.abs(occ - np.array(idx)).max(axis=1).min() - 1
+            out[idx] = np.abs(occ - np.array(idx)).max(axis=1).min()
     return np.clip(out, 0, 255).astype(np.uint8)
 
 
 @pytest.mark.parametrize("shape, p", [((1, 1, 1), 0.0), ((1, 1, 1), 1.0), ((5, 7, 9), 0.0), ((6, 5, 4), 1.0),
                                       ((9, 11, 13), 0.01), ((12, 3, 17), 0.03), ((8, 8, 8), 0.2)])
-def test_the_empty_radius_per_cell_is_the_chebyshev_distance_to_the_nearest_occupied_cell(shape, p):
+def test_the_skip_distance_per_cell_is_the_chebyshev_distance_to_the_nearest_occupied_cell(shape, p):
     from hyvol import _core
     rng = np.random.default_rng(int(p * 1000) + sum(shape))
     occ = rng.random(shape) < p
@@ -158,9 +158,10 @@ def test_the_empty_radius_per_cell_is_the_chebyshev_distance_to_the_nearest_occu
         occ[tuple(s // 2 for s in shape)] = True
     got = _core.cell_skip(occ.astype(np.uint8))
     assert got.dtype == np.uint8 and got.shape == shape
-    assert np.array_equal(got, empty_radii_brute(occ))
-    # a lone occupied cell in a long row: radii grow by one per cell up to the cap
+    assert np.array_equal(got, occupied_distance_brute(occ))
+    assert np.array_equal(got == 0, occ)   # 0 is exactly "occupied": the walk needs no other load
+    # a lone occupied cell in a long row: distances grow by one per cell up to the cap
     row = np.zeros((1, 1, 300), np.uint8)
     row[0, 0, 0] = 1
-    assert list(_core.cell_skip(row)[0, 0, [0, 1, 2, 100, 256, 299]]) == [0, 0, 1, 99, 255, 255]
+    assert list(_core.cell_skip(row)[0, 0, [0, 1, 2, 100, 254, 255, 299]]) == [0, 1, 2, 100, 254, 255, 255]
 

@@ -40,7 +40,7 @@ struct LaunchArgs {
     int n_nodes;
     const unsigned long long *submask;  // gz x gy x gx pre-classified 4^3 sub-cells per cell (hybrid-pc)
     const unsigned long long *blockmask;  // bz x by x bx occupied cells per block of 4^3 (hybrid-pc)
-    const unsigned char *skip;      // gz x gy x gx radius of the empty cells around each cell (hybrid-pc)
+    const unsigned char *skip;      // gz x gy x gx distance to the nearest occupied cell, 0 if occupied (hybrid-pc)
     const float2 *minmax;           // gz x gy x gx value ranges (grid, hybrid-mm)
     const float *tree;              // range tree, 2P - 1 floats (copied to shared memory)
     float4 *image;                  // height x width premultiplied RGBA
@@ -547,15 +547,39 @@ __device__ inline void march_sub_cells(Acc &acc, const Ray &r, float ta, float t
                              m, A);
 }
 
+// Cell (cx, cy, cz) marched whole in [ta, tb), clipped to the box of its occupied 4^3 sub-cells
+// (bits of m): a non-empty sample lies in an occupied sub-cell, so the samples outside the box
+// are empty ones, and the clip costs one box test where the sub-cell walk costs a DDA.
+template <bool HW, bool COUNT, typename T>
+__device__ inline void march_cell_box(Acc &acc, const Ray &r, float ta, float tb, int cx, int cy, int cz,
+                                      unsigned long long m, const LaunchArgs &A) {
+    // Per axis the sub-cells that hold a set bit (bit z * 16 + y * 4 + x), as 4-bit masks.
+    const unsigned lo32 = unsigned(m), hi32 = unsigned(m >> 32);
+    const unsigned z0 = lo32 & 0xffffu, z1 = lo32 >> 16, z2 = hi32 & 0xffffu, z3 = hi32 >> 16;
+    const unsigned zb = unsigned(z0 != 0u) | unsigned(z1 != 0u) << 1 | unsigned(z2 != 0u) << 2 | unsigned(z3 != 0u) << 3;
+    const unsigned yx = z0 | z1 | z2 | z3;
+    const unsigned yb = unsigned((yx & 0xfu) != 0u) | unsigned((yx & 0xf0u) != 0u) << 1 |
+                        unsigned((yx & 0xf00u) != 0u) << 2 | unsigned((yx & 0xf000u) != 0u) << 3;
+    const unsigned xb = (yx | yx >> 4 | yx >> 8 | yx >> 12) & 0xfu;
+    const Vec3 e = A.grid.sub_cell;
+    const float lo[3] = {float(4 * cx + __ffs(xb) - 1) * e.x, float(4 * cy + __ffs(yb) - 1) * e.y,
+                         float(4 * cz + __ffs(zb) - 1) * e.z};
+    const float hi[3] = {float(4 * cx + 32 - __clz(xb)) * e.x, float(4 * cy + 32 - __clz(yb)) * e.y,
+                         float(4 * cz + 32 - __clz(zb)) * e.z};
+    const float2 h = box_hit(r, lo, hi);
+    const float a = fmaxf(ta, h.x), b = fminf(tb, h.y);
+    if (a <= b + A.f.eps) march_interval<HW, COUNT, T>(acc, r, a, b, A);
+}
+
 // The occupied ones (bits of mb) of block (bx, by, bz)'s (up to) 4^3 cells in [ta, tb): their
-// sub-cells, or with f.sub off the cells whole. The same cells and intervals as march_cells.
+// sub-cells, or with f.sub off the cells whole, each clipped to its box. The same cells and
+// intervals as march_cells.
 template <bool HW, bool COUNT, typename T>
 __device__ inline void march_block(Acc &acc, const Ray &r, float ta, float tb, int bx, int by, int bz,
                                    unsigned long long mb, const LaunchArgs &A) {
     const GridDesc &g = A.grid;
     const int3 b = make_int3(4 * bx, 4 * by, 4 * bz);
     const int3 n = make_int3(min(4, g.gx - b.x), min(4, g.gy - b.y), min(4, g.gz - b.z));
-    if (!A.f.sub) return march_runs<HW, COUNT, T>(acc, r, ta, tb, b, n, g.cell, mb, A);
     Dda w = dda_begin(r, ta, g.cell, b, n, make_int3(4, 4, 4));
     float t = ta;
     while (t < tb && !acc.done) {
@@ -564,8 +588,9 @@ __device__ inline void march_block(Acc &acc, const Ray &r, float ta, float tb, i
         if (COUNT) acc.steps++;
         if (mb >> w.flat & 1ull) {
             const int cx = b.x + w.ix, cy = b.y + w.iy, cz = b.z + w.iz;
-            march_sub_cells<HW, COUNT, T>(acc, r, t, te, cx, cy, cz,
-                                          __ldg(A.submask + (size_t(cz) * g.gy + cy) * g.gx + cx), A);
+            const unsigned long long m = __ldg(A.submask + (size_t(cz) * g.gy + cy) * g.gx + cx);
+            if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, cx, cy, cz, m, A);
+            else march_cell_box<HW, COUNT, T>(acc, r, t, te, cx, cy, cz, m, A);
         }
         t = te;
         if (!dda_advance(w, ax, r, g.cell)) break;
@@ -604,13 +629,21 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
         const float te = fminf(dda_exit(w, ax), tb);
         if (COUNT) acc.steps++;
         int jump = 0;
-        if constexpr (M == HYBRID_PC || M == kHybridPcSkip) {
+        if constexpr (M == kHybridPcSkip) {
+            // The distance to the nearest occupied cell is 0 exactly where this one is occupied:
+            // one byte per step decides both, and the mask is read only to walk the sub-cells.
+            const int d = __ldg(A.skip + w.flat);
+            if (d == 0) {
+                const unsigned long long m = __ldg(A.submask + w.flat);
+                if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
+                else march_cell_box<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
+            }
+            jump = d - 1;
+        } else if constexpr (M == HYBRID_PC) {
             const unsigned long long m = __ldg(A.submask + w.flat);
             if (m != 0ull) {
                 if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
-                else march_interval<HW, COUNT, T>(acc, r, t, te, A);
-            } else if constexpr (M == kHybridPcSkip) {
-                jump = __ldg(A.skip + w.flat);
+                else march_cell_box<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
             }
         } else if (cell_full<M>(A, tree, w.flat)) {
             march_interval<HW, COUNT, T>(acc, r, t, te, A);

@@ -123,7 +123,7 @@ def costs(f: dict, samples: float, edits_per_frame: float = 0.0, backend: str = 
     s0, s1 = p["ns_per_sample"]
     naive_ms = s0 * (f["voxels"] / 256 ** 3) ** s1 * samples * 1e-6
     u = p["update_ns_per_voxel_thread"]
-    walk = p.get("sub_cells", False) and walks_sub_cells(backend, f["cell_fraction"])
+    walk = p.get("sub_cells", False) and walks_sub_cells(backend)
     out = {}
     for m in ORDER:
         c, q = p["frame"][m]

@@ -1,8 +1,9 @@
-// Per grid cell, how far the empty cells around it reach: the largest R such that every cell
-// within Chebyshev distance R (the cube [c - R, c + R] per axis) is empty, 0 for an occupied
-// cell or one with an occupied neighbour. A walk that stands in an empty cell of radius R leaves
-// that cube in one step instead of one per cell (march.cuh, warp_kernels.py): every cell it
-// passes is one the cell-by-cell walk would have skipped, so the samples are the same.
+// Per grid cell, the Chebyshev distance D to the nearest occupied cell (capped at 255): 0 for
+// an occupied cell, 1 for an empty one with an occupied neighbour, and for D > 1 every cell of
+// the cube [c - (D - 1), c + (D - 1)] per axis is empty. A walk that stands in a cell of D > 1
+// leaves that cube in one step instead of one per cell (march.cuh, warp_kernels.py): every cell
+// it passes is one the cell-by-cell walk would have skipped, so the samples are the same. Since
+// D = 0 is exactly "occupied", the walk that reads it needs no other load to test a cell.
 //
 // The chessboard distance to the nearest occupied cell is exact from two raster passes with the
 // 26-neighbour unit mask (each pass relaxes the 13 neighbours already visited); cells past the
@@ -14,12 +15,12 @@
 
 namespace hyvol {
 
-inline constexpr int kSkipMax = 255;   // radii are stored as uint8
+inline constexpr int kSkipMax = 255;   // distances are stored as uint8
 
 // occupied: gz x gy x gx, x fastest, non-zero where the cell is occupied.
-inline std::vector<uint8_t> cell_skip_radii(const uint8_t *occupied, int gx, int gy, int gz) {
+inline std::vector<uint8_t> cell_skip_distances(const uint8_t *occupied, int gx, int gy, int gz) {
     // Distances on the grid padded by one cell of "far" per face, so no neighbour needs a bounds test.
-    const int far = kSkipMax + 1;             // no occupied cell within reach
+    const int far = kSkipMax;                 // no occupied cell within reach
     const long px = gx + 2, py = gy + 2, pz = gz + 2;
     std::vector<int> d(size_t(px * py * pz), far);
     for (int z = 0; z < gz; ++z)
@@ -50,7 +51,7 @@ inline std::vector<uint8_t> cell_skip_radii(const uint8_t *occupied, int gx, int
         for (int y = 0; y < gy; ++y)
             for (int x = 0; x < gx; ++x)
                 r[(size_t(z) * gy + y) * gx + x] =
-                    uint8_t(std::clamp(d[size_t(((z + 1) * py + y + 1) * px + x + 1)] - 1, 0, kSkipMax));
+                    uint8_t(std::min(d[size_t(((z + 1) * py + y + 1) * px + x + 1)], kSkipMax));
     return r;
 }
 

@@ -15,7 +15,8 @@ inline constexpr const char *kMethodNames[N_METHODS] = {"naive", "grid", "kd-sha
 // (bit sz * 16 + sy * 4 + sx); a cell is occupied where its mask is not 0.
 // BLOCKMASK: per block of 4^3 cells, 64 bits, one per occupied cell (bit cz * 16 + cy * 4 + cx,
 // cells relative to the block), derived from SUBMASK.
-// SKIP: per 16^3 cell, uint8, the radius of the cube of empty cells around it (cell_skip.h).
+// SKIP: per 16^3 cell, uint8, the Chebyshev distance to the nearest occupied cell, 0 where it is
+// occupied (cell_skip.h).
 enum Buffer : int { LEAVES = 0, NODES = 1, SUBMASK = 2, MINMAX = 3, TREE = 4, BLOCKMASK = 5, SKIP = 6, N_BUFFERS = 7 };
 inline constexpr const char *kBufferNames[N_BUFFERS] = {"leaves", "nodes", "cell_submask", "cell_minmax",
                                                          "range_tree", "cell_blockmask", "cell_skip"};

@@ -233,13 +233,13 @@ void export_grid(nb::module_ &m) {
               std::vector<uint8_t> out;
               {
                   nb::gil_scoped_release release;
-                  out = cell_skip_radii(occupied.data(), gx, gy, gz);
+                  out = cell_skip_distances(occupied.data(), gx, gy, gz);
               }
               return to_numpy(std::move(out), {size_t(gz), size_t(gy), size_t(gx)});
           },
           nb::arg("occupied"),
-          "uint8 (gz, gy, gx): per cell the largest R (at most 255) with every cell within Chebyshev "
-          "distance R empty; 0 for occupied cells and their neighbours.");
+          "uint8 (gz, gy, gx): per cell the Chebyshev distance to the nearest occupied cell, at most "
+          "255: 0 exactly where the cell is occupied; cells past the grid's faces count as empty.");
 }
 
 }  // namespace hyvol

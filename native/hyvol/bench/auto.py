@@ -104,7 +104,7 @@ def fit(rows: list[dict]) -> dict:
     by_scene = {(r["dataset"], r["tf"]): r["static_ms_min"] for r in naive}
     for m in _scenes.SKIPPING:
         sel = [r for r in rows if r["method"] == m]
-        lx = np.log(np.maximum([auto.remaining_fraction(m, r, walks_sub_cells(r["backend"], r["cell_fraction"]))
+        lx = np.log(np.maximum([auto.remaining_fraction(m, r, walks_sub_cells(r["backend"]))
                                 for r in sel], 1e-6))
         ly = np.log([r["static_ms_min"] / by_scene[(r["dataset"], r["tf"])] for r in sel])
         # ratio = c * x^p, least squares in log space (relative errors are what a pick hinges on).

@@ -97,8 +97,8 @@ class Renderer:
         self.filter = filter
         #: hybrid-pc walks the 4³ sub-cells of each occupied 16³ cell (the index's
         #: ``cell_submask``) and marches only the occupied ones (True), or marches whole cells
-        #: (False). None: where it is measured to pay (``frame.walks_sub_cells``): always on
-        #: the CPU, on CUDA where a tenth of the grid's cells or more are occupied.
+        #: (False), each clipped to the box of its occupied sub-cells. None: where it is measured
+        #: to pay (``frame.walks_sub_cells``): on the CPU, not on CUDA. Same image either way.
         self.sub_cells = None
         #: hybrid-pc first walks blocks of 4³ cells (the index's ``cell_blockmask``) and walks
         #: the cells of the occupied ones only (True), or walks every cell (False). None: where
@@ -200,8 +200,11 @@ class Renderer:
     def _sub_cells(self) -> bool:
         if self.sub_cells is not None:
             return bool(self.sub_cells)
+        return walks_sub_cells(self.backend.name)
+
+    def _cell_fraction(self) -> float:
         empty = self.index.stats.get("empty_cell_fraction") if self.index is not None else None
-        return walks_sub_cells(self.backend.name, 1.0 - empty if empty is not None else 1.0)
+        return 1.0 - empty if empty is not None else 1.0
 
     def _cell_blocks(self) -> bool:
         if self.cell_blocks is not None:
@@ -220,7 +223,7 @@ class Renderer:
         fp.sub_cells = self._sub_cells()
         fp.cell_blocks = self._cell_blocks()
         fp.cell_skip = (bool(self.cell_skip) if self.cell_skip is not None
-                        else skips_empty_cubes(self.backend.name, fp.sub_cells))
+                        else skips_empty_cubes(self.backend.name, fp.sub_cells, self._cell_fraction()))
         from ..limits import check_frame
         check_frame(fp, counters)
         if NEEDS[self.method]:

@@ -47,18 +47,18 @@ class FrameParams:
         return (y1 - y0, x1 - x0)
 
 
-#: The CUDA walk over 4³ sub-cells pays where at least this share of the grid's 16³ cells is
-#: occupied. On one H100 at 2160² (bench/results/h100-16c/sub_cells_h100-16c.csv) it cut
-#: hybrid-pc's `hw` frame by 1.1-1.25x on aneurism, bonsai and smoke (17-43 % of cells occupied)
-#: and lengthened it by 1.2x on nbody 1024³ and 2048³ (about 1 %), whose frames are DDA steps
-#: already. The CPU walk pays on every scene timed (bench/results/cpu-2c/sub_cells_cpu-2c.csv).
-CUDA_SUB_CELLS_MIN_OCCUPIED = 0.1
+#: Whether hybrid-pc walks the 4³ sub-cells of an occupied cell by default, per backend; where
+#: it does not, it marches the cell whole, clipped to the box of its occupied sub-cells (the
+#: same image either way). The CPU walk pays on every scene timed
+#: (bench/results/cpu-2c/sub_cells_cpu-2c.csv). On one H100 at 2160² the clipped whole cells
+#: beat the sub-cell walk on all five scenes, `hw` and `sw`: by 1.05x (bonsai, smoke) to 1.43x
+#: (nbody 2048³) (bench/results/h100-16c/cell_box_h100-16c.csv).
+SUB_CELLS = {"cpu": True, "cuda": False}
 
 
-def walks_sub_cells(backend: str, cell_fraction: float) -> bool:
-    """Whether hybrid-pc walks sub-cells by default on ``backend`` (``cpu`` or ``cuda``) for an
-    index whose grid has ``cell_fraction`` of its cells occupied."""
-    return backend == "cpu" or cell_fraction >= CUDA_SUB_CELLS_MIN_OCCUPIED
+def walks_sub_cells(backend: str) -> bool:
+    """Whether hybrid-pc walks sub-cells by default on ``backend`` (``cpu`` or ``cuda``)."""
+    return SUB_CELLS.get(backend, False)
 
 
 #: The walk over blocks of 4³ cells (``Index.cell_blockmask``) pays where fewer than this share
@@ -79,15 +79,20 @@ def walks_cell_blocks(backend: str, block_fraction: float) -> bool:
 
 
 #: Whether hybrid-pc's cell walk leaves the cube of empty cells around an empty cell in one
-#: step by default, per backend (the same image either way): always on the CPU; on CUDA where
-#: it walks whole cells (its jumping instances' sub-cell walk is slower; RESULTS, "Empty cubes").
-SKIPS_EMPTY_CUBES = {"cpu": "always", "cuda": "whole-cells"}
+#: step by default (the same image either way): always on the CPU; on CUDA where it walks whole
+#: cells and fewer than this share of them is occupied. On one H100 at 2160²
+#: (bench/results/h100-16c/cell_box_h100-16c.csv) the jump cut nbody 2048³'s `hw` frame by 16 %
+#: (0.6 % of cells occupied) and 1024³'s by 4 % (1.3 %), and lengthened aneurism's, smoke's and
+#: bonsai's (17-43 %) by 4-10 %, whose grids of 16³ cells leave it little to jump.
+SKIP_BELOW = {"cpu": 1.01, "cuda": 0.05}
 
 
-def skips_empty_cubes(backend: str, sub_cells: bool) -> bool:
-    """Whether hybrid-pc's cell walk jumps empty cubes by default on ``backend``."""
-    rule = SKIPS_EMPTY_CUBES.get(backend, "never")
-    return rule == "always" or (rule == "whole-cells" and not sub_cells)
+def skips_empty_cubes(backend: str, sub_cells: bool, cell_fraction: float) -> bool:
+    """Whether hybrid-pc's cell walk jumps empty cubes by default on ``backend`` for an index
+    whose grid has ``cell_fraction`` of its cells occupied."""
+    if backend == "cuda" and sub_cells:
+        return False   # the jumping instances' sub-cell walk is no faster (RESULTS, "Empty cubes")
+    return cell_fraction < SKIP_BELOW.get(backend, 0.0)
 
 
 def check_options(method, filter, step, ert):

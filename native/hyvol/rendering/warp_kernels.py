@@ -462,7 +462,7 @@ class Grid:
     minmax: wp.array3d(dtype=wp.vec2)      # grid / hybrid-mm: value range per cell
     tree: wp.array(dtype=float)            # range tree over the TF alphas
     tree_p: int
-    skip: wp.array3d(dtype=wp.uint8)       # hybrid-pc: per cell the radius of empty cells around it
+    skip: wp.array3d(dtype=wp.uint8)       # hybrid-pc: per cell the distance to the nearest occupied cell (0: occupied)
 
 
 @wp.func
@@ -652,15 +652,79 @@ def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.u
 
 
 @wp.func
+def bit_span(b: int):
+    """The lowest and highest set bit of a non-zero 4-bit mask."""
+    lo = int(3)
+    if (b & 1) != 0:
+        lo = 0
+    elif (b & 2) != 0:
+        lo = 1
+    elif (b & 4) != 0:
+        lo = 2
+    hi = int(0)
+    if (b & 8) != 0:
+        hi = 3
+    elif (b & 4) != 0:
+        hi = 2
+    elif (b & 2) != 0:
+        hi = 1
+    return lo, hi
+
+
+@wp.func
+def march_cell_box(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.uint64, f: Frame, g: Grid,
+                   vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
+    """Cell ``c`` marched whole in [ta, tb), clipped to the box of its occupied 4³ sub-cells (bits
+    of ``m``): a non-empty sample lies in an occupied sub-cell, so the samples outside the box are
+    empty ones, and the clip costs one box test where the sub-cell walk costs a DDA."""
+    # Per axis the sub-cells that hold a set bit (bit z * 16 + y * 4 + x), as 4-bit masks.
+    z0 = int(m & wp.uint64(0xFFFF))
+    z1 = int((m >> wp.uint64(16)) & wp.uint64(0xFFFF))
+    z2 = int((m >> wp.uint64(32)) & wp.uint64(0xFFFF))
+    z3 = int((m >> wp.uint64(48)) & wp.uint64(0xFFFF))
+    zb = int(0)
+    if z0 != 0:
+        zb = zb | 1
+    if z1 != 0:
+        zb = zb | 2
+    if z2 != 0:
+        zb = zb | 4
+    if z3 != 0:
+        zb = zb | 8
+    yx = z0 | z1 | z2 | z3
+    yb = int(0)
+    if (yx & 0xF) != 0:
+        yb = yb | 1
+    if (yx & 0xF0) != 0:
+        yb = yb | 2
+    if (yx & 0xF00) != 0:
+        yb = yb | 4
+    if (yx & 0xF000) != 0:
+        yb = yb | 8
+    xb = (yx | (yx >> 4) | (yx >> 8) | (yx >> 12)) & 0xF
+    xl, xh = bit_span(xb)
+    yl, yh = bit_span(yb)
+    zl, zh = bit_span(zb)
+    e = g.sub_cell
+    lo = wp.vec3(float(4 * c[0] + xl) * e[0], float(4 * c[1] + yl) * e[1], float(4 * c[2] + zl) * e[2])
+    hi = wp.vec3(float(4 * c[0] + xh + 1) * e[0], float(4 * c[1] + yh + 1) * e[1], float(4 * c[2] + zh + 1) * e[2])
+    h = box_hit(r, lo, hi)
+    a = wp.max(ta, h[0])
+    b = wp.min(tb, h[1])
+    out = acc
+    if a <= b + f.eps:
+        out = march_interval(out, r, a, b, f, vol, tf, table)
+    return out
+
+
+@wp.func
 def march_block(acc: Acc, r: Ray, ta: float, tb: float, b: wp.vec3i, mb: wp.uint64, f: Frame, g: Grid,
                 vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
     """The occupied ones (bits of ``mb``) of block ``b``'s (up to) 4^3 cells in [ta, tb): their
-    sub-cells, or with ``f.sub`` off the cells whole. The same cells and intervals as
-    ``march_cells``."""
+    sub-cells, or with ``f.sub`` off the cells whole, each clipped to its box. The same cells and
+    intervals as ``march_cells``."""
     lo = b * 4
     hi = wp.vec3i(wp.min(lo[0] + 3, g.dims[0] - 1), wp.min(lo[1] + 3, g.dims[1] - 1), wp.min(lo[2] + 3, g.dims[2] - 1))
-    if f.sub == 0:
-        return march_runs(acc, r, ta, tb, lo, hi, g.cell, mb, f, vol, tf, table)
     out = acc
     c, stp, tn = dda_start(r, ta, g.cell, lo, hi)
     t = ta
@@ -669,7 +733,10 @@ def march_block(acc: Acc, r: Ray, ta: float, tb: float, b: wp.vec3i, mb: wp.uint
         out.steps += 1
         bit = ((c[2] - lo[2]) * 4 + (c[1] - lo[1])) * 4 + (c[0] - lo[0])
         if ((mb >> wp.uint64(bit)) & wp.uint64(1)) != wp.uint64(0):
-            out = march_sub_cells(out, r, t, te, c, g.submask[c[2], c[1], c[0]], f, g, vol, tf, table)
+            if f.sub == 1:
+                out = march_sub_cells(out, r, t, te, c, g.submask[c[2], c[1], c[0]], f, g, vol, tf, table)
+            else:
+                out = march_cell_box(out, r, t, te, c, g.submask[c[2], c[1], c[0]], f, g, vol, tf, table)
         t = te
         c, tn = dda_step(c, stp, tn, r, g.cell)
         if not dda_inside(c, lo, hi):
@@ -716,14 +783,20 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
         out.steps += 1
         jump = int(0)
         if method == HYBRID_PC:
-            m = g.submask[c[2], c[1], c[0]]
-            if m != wp.uint64(0):
-                if f.sub == 1:
-                    out = march_sub_cells(out, r, t, te, c, m, f, g, vol, tf, table)
-                else:
-                    out = march_interval(out, r, t, te, f, vol, tf, table)
-            elif f.skip == 1:
-                jump = int(g.skip[c[2], c[1], c[0]])
+            # With the jump on, the distance to the nearest occupied cell (0 exactly where this
+            # one is occupied) decides both; the mask is read only where the cell is occupied.
+            occupied = True
+            if f.skip == 1:
+                d = int(g.skip[c[2], c[1], c[0]])
+                occupied = d == 0
+                jump = d - 1
+            if occupied:
+                m = g.submask[c[2], c[1], c[0]]
+                if m != wp.uint64(0):
+                    if f.sub == 1:
+                        out = march_sub_cells(out, r, t, te, c, m, f, g, vol, tf, table)
+                    else:
+                        out = march_cell_box(out, r, t, te, c, m, f, g, vol, tf, table)
         elif cell_full(tf, g, c[0], c[1], c[2]):
             out = march_interval(out, r, t, te, f, vol, tf, table)
         if jump > 0:
