@@ -62,6 +62,37 @@ def test_the_bounds_hold_every_pixel_whose_ray_meets_the_box(name):
     assert not outside.any(), f"{outside.sum()} hitting pixels outside {b}"
 
 
+def _hits_box(cam, lo, hi):
+    """Which pixels' float64 rays meet the box [lo, hi] ahead of the eye."""
+    o, d = cam.rays()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (lo - o) / d, (hi - o) / d
+    inside = (o >= lo) & (o <= hi)
+    ta = np.where(d == 0, np.where(inside, -np.inf, np.inf), ta)
+    tb = np.where(d == 0, np.inf, tb)   # outside a slab it is parallel to: both ends at +inf
+    t0 = np.maximum(0.0, np.minimum(ta, tb).max(axis=-1))
+    return t0 < np.maximum(ta, tb).min(axis=-1)
+
+
+@pytest.mark.parametrize("name", list(CAMS))
+def test_the_bounds_of_a_box_inside_the_volume_hold_every_pixel_whose_ray_meets_it(name):
+    # The CUDA engine marches the pixels of the leaves' common box (a corner of the volume here).
+    cam = CAMS[name]
+    fp = frame.frame_params(cam, VOL, 1.0, 0.99)
+    lo, hi = EXT * np.array([0.55, 0.05, 0.5]), EXT * np.array([0.95, 0.4, 0.9])
+    hits = _hits_box(cam, lo, hi)
+    b = frame.pixel_bounds(fp, (lo, hi))
+    if b is None:
+        assert not hits.any()
+        return
+    x0, y0, x1, y1 = b
+    outside = hits.copy()
+    outside[y0:y1, x0:x1] = False
+    assert not outside.any(), f"{outside.sum()} hitting pixels outside {b}"
+    whole = frame.pixel_bounds(fp)
+    assert whole[0] <= x0 and whole[1] <= y0 and x1 <= whole[2] and y1 <= whole[3]
+
+
 def test_the_bounds_cut_the_frame_where_the_box_is_small_and_keep_it_where_the_eye_is_inside():
     small = frame.pixel_bounds(frame.frame_params(CAMS["far"], VOL, 1.0, 0.99))
     x0, y0, x1, y1 = small

@@ -197,6 +197,13 @@ NB_MODULE(_cuda, m) {
             f.sub = fr.contains("sub") ? nb::cast<int>(fr["sub"]) : 1;
             f.blocks = fr.contains("blocks") ? nb::cast<int>(fr["blocks"]) : 0;
             f.skip = fr.contains("skip") ? nb::cast<int>(fr["skip"]) : 0;
+            // The pixels whose rays can meet the box; without them, every pixel is marched.
+            hyvol::PixelRect lit{0, 0, f.width, f.height};
+            if (fr.contains("lit")) {
+                nb::tuple b = nb::cast<nb::tuple>(fr["lit"]);
+                if (b.size() != 4) throw nb::value_error("lit must be (x0, y0, x1, y1)");
+                lit = {nb::cast<int>(b[0]), nb::cast<int>(b[1]), nb::cast<int>(b[2]), nb::cast<int>(b[3])};
+            }
             int *s = nullptr, *t = nullptr, *ne = nullptr;
             if (!samples.is_none()) {
                 IntOut sa = nb::cast<IntOut>(samples), ta = nb::cast<IntOut>(steps), na = nb::cast<IntOut>(nonempty);
@@ -223,7 +230,7 @@ NB_MODULE(_cuda, m) {
             float ms;
             {
                 nb::gil_scoped_release release;
-                ms = e.render(f, method, hw, held->data, s, t, ne);
+                ms = e.render(f, lit, method, hw, held->data, s, t, ne);
             }
             FloatOut image(held->data, {size_t(f.height), size_t(f.width), size_t(4)}, owner);
             return nb::make_tuple(ms, image);

@@ -346,8 +346,21 @@ size_t Engine::device_bytes() const {
     return s;
 }
 
-float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int *samples, int *steps,
-                     int *nonempty) {
+// Clears the pixels of dirty outside lit: those an earlier frame may have left non-zero
+// where no ray of this one can reach (counters null when off).
+static __global__ void clear_unlit(float4 *image, int *samples, int *steps, int *nonempty, int width, PixelRect dirty,
+                            PixelRect lit) {
+    int ix = dirty.x0 + int(blockIdx.x * blockDim.x + threadIdx.x);
+    int iy = dirty.y0 + int(blockIdx.y * blockDim.y + threadIdx.y);
+    if (ix >= dirty.x1 || iy >= dirty.y1) return;
+    if (ix >= lit.x0 && ix < lit.x1 && iy >= lit.y0 && iy < lit.y1) return;
+    size_t o = size_t(iy) * width + ix;
+    image[o] = make_float4(0.0f, 0.0f, 0.0f, 0.0f);
+    if (samples) samples[o] = steps[o] = nonempty[o] = 0;
+}
+
+float Engine::render(const FrameDesc &f, const PixelRect &rect, int method, bool hw, float *image, int *samples,
+                     int *steps, int *nonempty) {
     if (hw ? !vol_tex_ : !(voxels_ || atlas_pt_tex_)) throw DeviceFailure("the volume is not on the device for this filter");
     if (!tf_table_ || !tf_tex_) throw DeviceFailure("the transfer function is not on the device");
     if (method < 0 || method >= N_METHODS) throw DeviceFailure("unknown method id " + std::to_string(method));
@@ -365,9 +378,19 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
         out_bytes_ = 0;
         out_ = device_alloc(need, "cudaMalloc(image)");
         out_bytes_ = need;
+        dirty_size_[0] = dirty_size_[1] = -1;
     }
+    const dim3 block(16, 8);
+    // The lit pixels, their origin on the whole frame's lattice of blocks, so that each block
+    // marches the pixels it would in a launch over the whole frame (off it, nbody 2048^3's
+    // frame took 8 % longer, not 4 % less).
+    PixelRect lit{std::max(rect.x0, 0), std::max(rect.y0, 0), std::min(rect.x1, f.width), std::min(rect.y1, f.height)};
+    if (lit.x0 >= lit.x1 || lit.y0 >= lit.y1) lit = PixelRect{0, 0, 0, 0};  // no ray meets the box
+    lit.x0 -= lit.x0 % int(block.x);
+    lit.y0 -= lit.y0 % int(block.y);
     LaunchArgs A{};
     A.f = f;
+    A.lit = lit;
     A.vol = vol_;
     A.tf = tf_;
     A.grid = grid_;
@@ -402,19 +425,34 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     if (smem > 48 * 1024)
         check(cudaFuncSetAttribute(k, cudaFuncAttributeMaxDynamicSharedMemorySize, int(smem)),
               "cudaFuncSetAttribute(range tree in shared memory)");
-    // One launch for the whole frame, then one copy into the page-locked frame (HostFrames).
+    // One launch for the frame's lit pixels, then one copy into the page-locked frame (HostFrames).
     // Marching in four bands of rows, each band's copy overlapping the next band's march, saved
     // 0.12-0.34 ms of a call but made the march itself 14-37 % slower, measured side by side
     // (one H200; 2160^2 and 1920x1080; nbody 1024^3, bonsai, aneurism).
     auto march = static_cast<cudaStream_t>(march_stream_);
     std::string what = std::string("march_kernel<") + kMethodNames[method] + (hw ? ", hw" : ", sw") +
                        (held == kPoolAtlas ? ", atlas" : held == kPoolCompact ? ", compact pool" : "") + ">";
-    dim3 block(16, 8);
-    dim3 grid((f.width + block.x - 1) / block.x, (f.height + block.y - 1) / block.y);
+    dim3 grid((lit.x1 - lit.x0 + block.x - 1) / block.x, (lit.y1 - lit.y0 + block.y - 1) / block.y);
+    // Pixels no ray of this frame reaches are cleared only where an earlier frame may have left
+    // them non-zero (a counted frame clears its counters whole), so a frame of a still camera
+    // launches nothing for them: a thread per pixel, even one that only writes zeros, cost
+    // about 0.03 ms of a 2160^2 frame (bench/probes/lit_pixels.py).
+    const bool known = !count && dirty_size_[0] == f.width && dirty_size_[1] == f.height;
+    const PixelRect dirty = known ? dirty_ : PixelRect{0, 0, f.width, f.height};
+    const bool covered = dirty.x0 >= dirty.x1 || dirty.y0 >= dirty.y1 ||
+                         (lit.x0 <= dirty.x0 && dirty.x1 <= lit.x1 && lit.y0 <= dirty.y0 && dirty.y1 <= lit.y1);
+    dirty_size_[0] = dirty_size_[1] = -1;   // not known until the launches are through
     auto start = static_cast<cudaEvent_t>(start_), stop = static_cast<cudaEvent_t>(stop_);
     check(cudaEventRecord(start, march), "cudaEventRecord");
-    k<<<grid, block, smem, march>>>(A);
-    check(cudaGetLastError(), what.c_str());
+    if (!covered) {
+        dim3 cb(32, 8), cg((dirty.x1 - dirty.x0 + cb.x - 1) / cb.x, (dirty.y1 - dirty.y0 + cb.y - 1) / cb.y);
+        clear_unlit<<<cg, cb, 0, march>>>(A.image, A.samples, A.steps, A.nonempty, f.width, dirty, lit);
+        check(cudaGetLastError(), "clear_unlit");
+    }
+    if (grid.x > 0 && grid.y > 0) {
+        k<<<grid, block, smem, march>>>(A);
+        check(cudaGetLastError(), what.c_str());
+    }
     check(cudaEventRecord(stop, march), "cudaEventRecord");
     check(cudaMemcpyAsync(image, A.image, px * sizeof(float4), cudaMemcpyDeviceToHost, march),
           "cudaMemcpyAsync(image)");
@@ -422,6 +460,9 @@ float Engine::render(const FrameDesc &f, int method, bool hw, float *image, int 
     float ms = 0.0f;
     check(cudaEventElapsedTime(&ms, start, stop), "cudaEventElapsedTime");
     check(cudaStreamSynchronize(march), "cudaMemcpyAsync(image)");
+    dirty_ = lit;
+    dirty_size_[0] = f.width;
+    dirty_size_[1] = f.height;
     if (count) {
         check(cudaMemcpy(samples, A.samples, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(samples)");
         check(cudaMemcpy(steps, A.steps, px * sizeof(int), cudaMemcpyDeviceToHost), "cudaMemcpy(steps)");

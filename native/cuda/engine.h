@@ -92,9 +92,10 @@ public:
     void set_leaf_count(int n) { n_leaves_ = n; }
 
     // Renders the frame into host arrays (image: width*height*4 floats; counters may be
-    // null). Returns the kernel's time in milliseconds.
-    float render(const FrameDesc &f, int method, bool hw, float *image, int *samples, int *steps,
-                 int *nonempty);
+    // null), marching only the pixels in lit and clearing those of the rest an earlier frame
+    // may have left non-zero. Returns the time of the launches in milliseconds.
+    float render(const FrameDesc &f, const PixelRect &lit, int method, bool hw, float *image, int *samples,
+                 int *steps, int *nonempty);
 
     size_t bytes_uploaded() const { return bytes_uploaded_; }
     const std::shared_ptr<HostFrames> &frames() const { return frames_; }
@@ -128,6 +129,10 @@ private:
     size_t node_bytes_ = 0;                 // in use by the k-d tree
     void *out_ = nullptr;            // image + counters on the device
     size_t out_bytes_ = 0;
+    // The image pixels of out_ the last frame may have left non-zero (its lit ones), for frames
+    // of dirty_size_; outside them out_'s image is clear. dirty_size_ -1: not known.
+    PixelRect dirty_{0, 0, 0, 0};
+    int dirty_size_[2] = {-1, -1};
     size_t voxel_bytes_ = 0, array_bytes_ = 0;
     size_t bytes_uploaded_ = 0;
     void *start_ = nullptr, *stop_ = nullptr;  // cudaEvent_t

@@ -22,6 +22,7 @@ constexpr int kHybridPcSkip = N_METHODS + 1;
 
 struct LaunchArgs {
     FrameDesc f;
+    PixelRect lit;                  // the pixels the launch covers
     VolumeDesc vol;
     TfDesc tf;
     GridDesc grid;
@@ -511,9 +512,9 @@ __device__ inline bool dda_jump(Dda &w, int k, const Ray &r, Vec3 e, float &t) {
 }
 
 // The DDA over the n (at most 4 per axis) cells of size e from b on in [ta, tb), marching those
-// whose bit is set in m (bit z * 16 + y * 4 + x, relative to b): a cell's 4^3 sub-cells, or a
-// block's 4^3 cells. Walls are the lattice's global walls, so the last one meets the enclosing
-// one within a few ulps, inside eps.
+// whose bit is set in m (bit z * 16 + y * 4 + x, relative to b): a cell's 4^3 sub-cells. Walls
+// are the lattice's global walls, so the last one meets the enclosing cell's within a few ulps,
+// inside eps.
 template <bool HW, bool COUNT, typename T>
 __device__ inline void march_runs(Acc &acc, const Ray &r, float ta, float tb, int3 b, int3 n, Vec3 e,
                                   unsigned long long m, const LaunchArgs &A) {
@@ -662,8 +663,10 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
     }
 }
 
+// The hw instances keep six blocks of 128 threads on an SM (at most 80 registers): the pool's
+// jumping hybrid-pc instance took 83 once the launch covered only the lit pixels, five blocks.
 template <int M, bool HW, bool COUNT, typename T>
-__global__ void march_kernel(LaunchArgs A) {
+__global__ void __launch_bounds__(128, HW ? 6 : 1) march_kernel(LaunchArgs A) {
     extern __shared__ float s_tree[];
     const float *tree = A.tree;
     if constexpr (M == GRID || M == HYBRID_MM) {
@@ -674,9 +677,10 @@ __global__ void march_kernel(LaunchArgs A) {
         __syncthreads();
         tree = s_tree;
     }
-    int ix = blockIdx.x * blockDim.x + threadIdx.x;
-    int iy = blockIdx.y * blockDim.y + threadIdx.y;
-    if (ix >= A.f.width || iy >= A.f.height) return;
+    // The launch covers the lit pixels only; Engine::render clears the others where needed.
+    int ix = A.lit.x0 + int(blockIdx.x * blockDim.x + threadIdx.x);
+    int iy = A.lit.y0 + int(blockIdx.y * blockDim.y + threadIdx.y);
+    if (ix >= A.lit.x1 || iy >= A.lit.y1) return;
     Ray r = make_ray(A.f, A.vol, ix + A.f.x0, iy + A.f.y0);
     Acc acc = {0.0f, 0.0f, 0.0f, 0.0f, 0, 0, 0, 0, false};
     if (r.t0 < r.t1) {

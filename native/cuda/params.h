@@ -28,6 +28,12 @@ struct FrameDesc {
     int skip;               // hybrid-pc: leave the cube of empty cells around an empty cell in one step
 };
 
+// The pixels a frame marches, window-relative and half open: outside them no ray meets the
+// volume box (hyvol.rendering.frame.pixel_bounds), so they are cleared, not launched.
+struct PixelRect {
+    int x0, y0, x1, y1;
+};
+
 struct VolumeDesc {
     Vec3 extent;            // volume box [0, extent]
     Vec3 inv_spacing;

@@ -350,3 +350,65 @@ def test_each_frame_is_its_own_array(vols):
         del other
     assert np.array_equal(first, kept)
     assert first.flags.writeable and first.flags.c_contiguous
+
+
+def _ball(shape, centre, radius):
+    """A uint8 ball of values in a box of `shape`, centred at `centre` (fractions of the box)."""
+    z, y, x = np.meshgrid(*[np.linspace(0, 1, n) for n in shape], indexing="ij")
+    r = np.sqrt((x - centre[0]) ** 2 + (y - centre[1]) ** 2 + (z - centre[2]) ** 2)
+    return np.clip(255 * (1.0 - r / radius), 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("filt", ["sw", "hw"])
+def test_a_frame_marched_within_its_lit_pixels_is_the_frame_marched_whole(filt, monkeypatch):
+    # The engine marches only the pixels whose rays can meet the volume box (the leaves' common
+    # box for the leaf methods) and clears the rest: against the whole frame marched, the same
+    # image, samples and oracle; leaf tests only go where a ray can meet a leaf. A ball filling
+    # the box edge to edge, and one in a corner of it (its leaves far inside the box).
+    from test_pixel_bounds import CAMS, VOL
+    from hyvol.rendering import cuda_backend
+    tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
+    shape = VOL.data.shape
+    for centre, radius in (((0.5, 0.5, 0.5), 0.8), ((0.8, 0.2, 0.75), 0.25)):
+        vol = hyvol.Volume(_ball(shape, centre, radius), spacing=VOL.spacing, name="ball")
+        for name in ("far", "crop", "shifted", "ortho-1", "grazing", "behind", "inside", "orbit-35.0-25.0"):
+            cam = CAMS[name]
+            for method in ("naive", "kd-deep", "hybrid-pc", "kd-shallow"):
+                r = hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt)
+                lit, _, cl = r.render(cam, counters=True)
+                with monkeypatch.context() as m:
+                    m.setattr(cuda_backend.CudaBackend, "_lit", lambda self, fp, method: (0, 0, *fp.shape[::-1]))
+                    whole, _, cw = r.render(cam, counters=True)
+                what = (centre, name, method)
+                assert np.array_equal(lit, whole), what
+                for k in ("samples", "nonempty"):
+                    assert np.array_equal(cl[k], cw[k]), (k, *what)
+                assert np.all(cl["steps"] <= cw["steps"]), what
+                if method in ("naive", "kd-deep"):
+                    assert np.array_equal(cl["steps"], cw["steps"]), what
+                if name != "behind" and (name != "far" or radius > 0.5):   # the corner ball from afar is sub-pixel
+                    assert whole[..., 3].max() > 0.01, what
+
+
+@pytest.mark.parametrize("filt", ["sw", "hw"])
+def test_frames_after_frames_of_other_pixels_are_their_own(vols, filt):
+    # The frame buffer on the card is reused: a frame's pixels outside its lit ones must come
+    # out clear whatever the frames before it lit, counted or not, at this size or another.
+    vol = vols["nbody"]
+    tf = hyvol.tf.default_for(vol)
+    near = Camera.orbit(vol, width=160, height=120, distance=0.9)
+    far = Camera.orbit(vol, width=160, height=120, distance=6.0, azimuth_deg=70)
+    other = Camera.orbit(vol, width=90, height=200)
+    for method in ("hybrid-pc", "naive", "kd-deep"):
+        fresh = {k: hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt).render(c, counters=True)
+                 for k, c in (("near", near), ("far", far), ("other", other))}
+        r = hyvol.Renderer(vol, tf, method, backend="cuda", filter=filt)
+        for name, counted in (("near", False), ("far", False), ("near", True), ("far", True), ("other", False),
+                              ("far", False), ("near", False), ("far", True), ("far", False)):
+            cam = {"near": near, "far": far, "other": other}[name]
+            img, _, c = r.render(cam, counters=counted)
+            assert np.array_equal(img, fresh[name][0]), (method, name, counted)
+            if counted:
+                for k in ("samples", "steps", "nonempty"):
+                    assert np.array_equal(c[k], fresh[name][2][k]), (method, name, k)
+        assert fresh["far"][0][..., 3].max() > 0.01 and fresh["near"][0][..., 3].max() > 0.01

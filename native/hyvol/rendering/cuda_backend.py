@@ -7,7 +7,9 @@ import numpy as np
 
 from .. import contract, limits
 from ..errors import DeviceError
-from .frame import METHOD_IDS, NEEDS
+from .frame import METHOD_IDS, NEEDS, pixel_bounds
+
+LEAF_METHODS = ("kd-shallow", "hybrid-mm", "hybrid-pc")
 
 BUFFER_IDS = contract.BUFFER_IDS
 #: How each index structure goes up (the leaves come per frame, through set_leaves).
@@ -34,6 +36,7 @@ class CudaBackend:
         self._volume_bytes = 0   # what the volume holds on the card (linear copy + texture)
         self.pool_layout = None  # a pool's form on the card: "atlas" or "compact" (_set_pool)
         self._frame_bytes = 0    # the frame buffer the engine keeps (it only grows)
+        self._leaf_box = None    # (lo, hi) of this frame's leaves, None where there are none
         self.uploads = []   # names uploaded by the last set_* calls (tests read it)
 
     def _call(self, fn, *args):
@@ -160,8 +163,17 @@ class CudaBackend:
                 self._call(self.engine.set_grid, *self._gdims, self._tree_p)
 
     def set_leaves(self, boxes):
+        # Rays that miss every leaf composite nothing: a frame marches the pixels of the
+        # leaves' common box only.
+        self._leaf_box = (boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)) if len(boxes) else None
         self._buffer("leaves", BUFFER_IDS["leaves"], boxes)
         self.engine.set_leaf_count(int(boxes.shape[0]))
+
+    def _lit(self, fp, method):
+        if method in LEAF_METHODS:
+            box = self._leaf_box
+            return (pixel_bounds(fp, box) if box is not None else None) or (0, 0, 0, 0)
+        return pixel_bounds(fp) or (0, 0, 0, 0)
 
     def render(self, fp, method, volume, counters: bool, filter: str = "sw"):
         if filter not in self._filters:
@@ -176,7 +188,7 @@ class CudaBackend:
             "ox": fp.plane["ox"], "oy": fp.plane["oy"], "ortho": int(fp.ortho), "x0": fp.window[0],
             "y0": fp.window[1], "width": w, "height": h, "dt": fp.dt, "step": fp.step, "ert": fp.ert,
             "eps": fp.eps, "sub": int(fp.sub_cells), "blocks": int(fp.cell_blocks),
-            "skip": int(fp.cell_skip),
+            "skip": int(fp.cell_skip), "lit": self._lit(fp, method),
         }
         need = w * h * (limits.IMAGE_BYTES_PER_PIXEL + (limits.COUNTER_BYTES_PER_PIXEL if counters else 0))
         self._check_device("frame", need, self._frame_bytes)

@@ -51,8 +51,9 @@ class FrameParams:
 #: it does not, it marches the cell whole, clipped to the box of its occupied sub-cells (the
 #: same image either way). The CPU walk pays on every scene timed
 #: (bench/results/cpu-2c/sub_cells_cpu-2c.csv). On one H100 at 2160² the clipped whole cells
-#: beat the sub-cell walk on all five scenes, `hw` and `sw`: by 1.05x (bonsai, smoke) to 1.43x
-#: (nbody 2048³) (bench/results/h100-16c/cell_box_h100-16c.csv).
+#: beat the sub-cell walk (its faster instance, jumping or not) on all five scenes: by 1.04x
+#: (smoke) to 1.43x (nbody) with `hw`, 1.18x to 1.50x with `sw`
+#: (bench/results/h100-16c/cell_box_h100-16c.csv, rows ``box``, medians of the two calls).
 SUB_CELLS = {"cpu": True, "cuda": False}
 
 
@@ -83,8 +84,9 @@ def walks_cell_blocks(backend: str, block_fraction: float) -> bool:
 #: cells and fewer than this share of them is occupied. On one H100 at 2160²
 #: (bench/results/h100-16c/cell_box_h100-16c.csv) the jump cut nbody 2048³'s `hw` frame by 16 %
 #: (0.6 % of cells occupied) and 1024³'s by 4 % (1.3 %), and lengthened aneurism's, smoke's and
-#: bonsai's (17-43 %) by 4-10 %, whose grids of 16³ cells leave it little to jump.
-SKIP_BELOW = {"cpu": 1.01, "cuda": 0.05}
+#: bonsai's (17-43 %) by 4-9 %, whose grids of 16³ cells leave it little to jump. None: at any
+#: occupancy.
+SKIP_BELOW = {"cpu": None, "cuda": 0.05}
 
 
 def skips_empty_cubes(backend: str, sub_cells: bool, cell_fraction: float) -> bool:
@@ -92,7 +94,8 @@ def skips_empty_cubes(backend: str, sub_cells: bool, cell_fraction: float) -> bo
     whose grid has ``cell_fraction`` of its cells occupied."""
     if backend == "cuda" and sub_cells:
         return False   # the jumping instances' sub-cell walk is no faster (RESULTS, "Empty cubes")
-    return cell_fraction < SKIP_BELOW.get(backend, 0.0)
+    below = SKIP_BELOW.get(backend, 0.0)
+    return below is None or cell_fraction < below
 
 
 def check_options(method, filter, step, ert):
@@ -112,9 +115,11 @@ def check_options(method, filter, step, ert):
     return step, ert
 
 
-def box_corners(extent) -> np.ndarray:
-    """The 8 corners of the volume box [0, extent], (8, 3) float64."""
-    return np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * np.asarray(extent, np.float64)
+def box_corners(extent, lo=None) -> np.ndarray:
+    """The 8 corners of the box [lo, extent] (lo defaults to the origin), (8, 3) float64."""
+    lo = np.zeros(3) if lo is None else np.asarray(lo, np.float64)
+    hi = np.asarray(extent, np.float64)
+    return np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * (hi - lo) + lo
 
 
 def frame_params(camera, volume, step: float, ert: float) -> FrameParams:
@@ -137,17 +142,18 @@ def frame_params(camera, volume, step: float, ert: float) -> FrameParams:
 BOUNDS_MARGIN = 2
 
 
-def pixel_bounds(fp: FrameParams):
+def pixel_bounds(fp: FrameParams, box=None):
     """The window-relative pixel rectangle ``(x0, y0, x1, y1)`` outside which no ray meets the
-    volume box, or None where none does: a ray that misses the box composites nothing, so a
-    backend may leave those pixels (and their counters) zero without marching them.
+    volume box (or ``box``, a (lo, hi) pair inside it), or None where none does: a ray that
+    misses the box composites nothing, so a backend may leave those pixels (and their counters)
+    zero without marching them.
 
     The box projects to the convex hull of its corners' projections. Where a perspective eye's
     plane touches or cuts the box, that projection is unbounded and the whole window is
     returned."""
     wx0, wy0, wx1, wy1 = fp.window
     full = (0, 0, wx1 - wx0, wy1 - wy0)
-    d = box_corners(fp.extent) - fp.eye
+    d = (box_corners(fp.extent) if box is None else box_corners(box[1], box[0])) - fp.eye
     du, dv, dw = d @ fp.u, d @ fp.v, d @ fp.w
     if fp.ortho:
         a, b = du, dv

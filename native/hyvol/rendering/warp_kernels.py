@@ -614,8 +614,8 @@ def march_runs(acc: Acc, r: Ray, ta: float, tb: float, lo: wp.vec3i, hi: wp.vec3
                f: Frame, vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
     """The DDA over the cells ``lo``..``hi`` (at most 4 per axis) of ``size`` in [ta, tb),
     marching those whose bit is set in ``m`` (bit z * 16 + y * 4 + x, relative to ``lo``): a
-    cell's 4^3 sub-cells, or a block's 4^3 cells. Walls are the lattice's global walls, so the
-    last one meets the enclosing one within a few ulps, inside eps."""
+    cell's 4^3 sub-cells. Walls are the lattice's global walls, so the last one meets the
+    enclosing cell's within a few ulps, inside eps."""
     out = acc
     s, stp, tn = dda_start(r, ta, size, lo, hi)
     t = ta
@@ -652,6 +652,12 @@ def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.u
 
 
 @wp.func
+def nonzero_mask(a: int, b: int, c: int, d: int):
+    """Bit k set where the k-th of a, b, c, d is non-zero."""
+    return int(a != 0) | (int(b != 0) << 1) | (int(c != 0) << 2) | (int(d != 0) << 3)
+
+
+@wp.func
 def bit_span(b: int):
     """The lowest and highest set bit of a non-zero 4-bit mask."""
     lo = int(3)
@@ -682,25 +688,9 @@ def march_cell_box(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.ui
     z1 = int((m >> wp.uint64(16)) & wp.uint64(0xFFFF))
     z2 = int((m >> wp.uint64(32)) & wp.uint64(0xFFFF))
     z3 = int((m >> wp.uint64(48)) & wp.uint64(0xFFFF))
-    zb = int(0)
-    if z0 != 0:
-        zb = zb | 1
-    if z1 != 0:
-        zb = zb | 2
-    if z2 != 0:
-        zb = zb | 4
-    if z3 != 0:
-        zb = zb | 8
+    zb = nonzero_mask(z0, z1, z2, z3)
     yx = z0 | z1 | z2 | z3
-    yb = int(0)
-    if (yx & 0xF) != 0:
-        yb = yb | 1
-    if (yx & 0xF0) != 0:
-        yb = yb | 2
-    if (yx & 0xF00) != 0:
-        yb = yb | 4
-    if (yx & 0xF000) != 0:
-        yb = yb | 8
+    yb = nonzero_mask(yx & 0xF, yx & 0xF0, yx & 0xF00, yx & 0xF000)
     xb = (yx | (yx >> 4) | (yx >> 8) | (yx >> 12)) & 0xF
     xl, xh = bit_span(xb)
     yl, yh = bit_span(yb)
