@@ -1,6 +1,7 @@
-"""The pixel rectangle a CPU frame marches (frame.pixel_bounds): it holds every pixel whose ray
-meets the volume box, for perspective and orthographic cameras outside, inside and grazing the
-box, with crop windows and lens shift; the frame marched within it is the frame marched whole."""
+"""The pixel rectangle a frame marches (frame.pixel_bounds, frame.lit_pixels): it holds every
+pixel whose ray meets the volume box (or a box inside it, the leaves'), for perspective and
+orthographic cameras outside, inside and grazing the box, with crop windows and lens shift;
+the CPU frame marched within it is the frame marched whole."""
 import numpy as np
 import pytest
 
@@ -101,22 +102,35 @@ def test_the_bounds_cut_the_frame_where_the_box_is_small_and_keep_it_where_the_e
     assert frame.pixel_bounds(frame.frame_params(CAMS["behind"], VOL, 1.0, 0.99)) is None
 
 
-@pytest.mark.parametrize("name", ["far", "crop", "shifted", "ortho-1", "grazing", "behind"])
+def _ball(centre, radius):
+    """A uint8 ball of values in VOL's box, centred at ``centre`` (fractions of the box)."""
+    z, y, x = np.meshgrid(*[np.linspace(0, 1, n) for n in VOL.data.shape], indexing="ij")
+    r = np.sqrt((x - centre[0]) ** 2 + (y - centre[1]) ** 2 + (z - centre[2]) ** 2)
+    return hyvol.Volume(np.clip(255 * (1.0 - r / radius), 0, 255).astype(np.uint8), spacing=VOL.spacing, name="ball")
+
+
+@pytest.mark.parametrize("name", ["far", "crop", "shifted", "ortho-1", "grazing", "behind", "inside"])
 def test_a_cpu_frame_within_the_bounds_is_the_frame_marched_whole(name, monkeypatch):
-    # A ball of values filling VOL's box, edge to edge, so that rays near the box's outline
-    # composite something.
-    z, y, x = np.meshgrid(*[np.linspace(-1, 1, n) for n in VOL.data.shape], indexing="ij")
-    ball = np.clip(255 * (1.6 - np.sqrt(x * x + y * y + z * z)), 0, 255).astype(np.uint8)
-    vol = hyvol.Volume(ball, spacing=VOL.spacing, name="ball")
+    # A ball filling VOL's box edge to edge, so that rays near the box's outline composite
+    # something, and one in a corner of it, whose leaves lie far inside the box: the leaf
+    # methods march only the pixels of the leaves' common box, the others the volume box's.
     tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
     cam = CAMS[name]
-    r = hyvol.Renderer(vol, tf, "hybrid-pc", backend="cpu")
-    culled, _, cc = r.render(cam, counters=True)
-    monkeypatch.setattr(warp_backend, "pixel_bounds",
-                        lambda fp: (0, 0, fp.window[2] - fp.window[0], fp.window[3] - fp.window[1]))
-    whole, _, cw = r.render(cam, counters=True)
-    assert np.array_equal(culled, whole)
-    for k in ("samples", "steps", "nonempty"):
-        assert np.array_equal(cc[k], cw[k]), k
-    if name != "behind":
-        assert whole[..., 3].max() > 0.01
+    for centre, radius in (((0.5, 0.5, 0.5), 0.8), ((0.8, 0.2, 0.75), 0.25)):
+        vol = _ball(centre, radius)
+        for method in ("hybrid-pc", "kd-deep"):
+            r = hyvol.Renderer(vol, tf, method, backend="cpu")
+            culled, _, cc = r.render(cam, counters=True)
+            with monkeypatch.context() as m:
+                m.setattr(warp_backend.WarpBackend, "_lit", lambda self, fp, method: (0, 0, *fp.shape[::-1]))
+                whole, _, cw = r.render(cam, counters=True)
+            what = (centre, method)
+            assert np.array_equal(culled, whole), what
+            for k in ("samples", "nonempty"):
+                assert np.array_equal(cc[k], cw[k]), (k, *what)
+            # leaf tests only go where a ray can meet a leaf
+            assert np.all(cc["steps"] <= cw["steps"]), what
+            if method == "kd-deep":
+                assert np.array_equal(cc["steps"], cw["steps"]), what
+            if name != "behind" and (name != "far" or radius > 0.5):   # the corner ball from afar is sub-pixel
+                assert whole[..., 3].max() > 0.01, what

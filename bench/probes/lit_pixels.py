@@ -1,12 +1,13 @@
-"""Which pixels of a CUDA frame set up their rays: all of them, those whose rays can meet the volume box,
+"""Which pixels of a frame set up their rays: all of them, those whose rays can meet the volume box,
 or (the engine's default for the leaf methods) those whose rays can meet the leaves' common box;
 the rest are cleared. Frame about frame in turn on one renderer per scene and filter, each timed
 frame after an untimed one of the same camera and pixels (a still or a benchmark's), with the
 scene's TF and with an all-transparent one (the empty-frame floor): median kernel ms, the lit share of the frame, and the image against the whole frame's.
 Writes lit_pixels_<machine>.csv under RESULTS (default bench/results).
 
-Usage: python3 bench/probes/lit_pixels.py [SCENES] [RES] [REPEAT] [RESULTS]
-       (bonsai,aneurism,smoke,nbody-1024,nbody-2048 2160 9 bench/results)
+Usage: python3 bench/probes/lit_pixels.py [SCENES] [RES] [REPEAT] [RESULTS] [BACKEND]
+       (bonsai,aneurism,smoke,nbody-1024,nbody-2048 2160 9 bench/results cuda; on the CPU
+       the sw filter only)
 """
 import re
 import statistics
@@ -21,7 +22,9 @@ from hyvol.rendering.frame import frame_params, pixel_bounds
 scenes = names(sys.argv[1] if len(sys.argv) > 1 else "bonsai,aneurism,smoke,nbody-1024,nbody-2048")
 res = int(sys.argv[2]) if len(sys.argv) > 2 else 2160
 repeat = int(sys.argv[3]) if len(sys.argv) > 3 else 9
-results = sys.argv[4] if len(sys.argv) > 4 else None
+results = sys.argv[4] if len(sys.argv) > 4 and sys.argv[4] != "-" else None
+backend = sys.argv[5] if len(sys.argv) > 5 else "cuda"
+filters = ("hw", "sw") if backend == "cuda" else ("sw",)
 fields = machine_fields()
 MODES = {
     "all": lambda be, fp, method: (0, 0, fp.shape[1], fp.shape[0]),
@@ -48,10 +51,10 @@ for scene in scenes:
     for tf in (real, clear):
         pc = hyvol.build(vol, tf, "hybrid-pc")
         for method, index in (("hybrid-pc", pc), ("naive", vol)):
-            for filt in ("hw", "sw"):
-                if method == "naive" and (filt == "sw" or tf is clear):
+            for filt in filters:
+                if method == "naive" and ((filt == "sw" and backend == "cuda") or tf is clear):
                     continue
-                r = hyvol.Renderer(index, tf, method, backend="cuda", filter=filt)
+                r = hyvol.Renderer(index, tf, method, backend=backend, filter=filt)
                 runs = {}
                 for mode, lit in MODES.items():
                     use(r.backend, lit)
@@ -66,7 +69,7 @@ for scene in scenes:
                         ms.append(r.render(cam)[1]["render_ms"])
                 whole = runs["all"][2]
                 for mode, (lit, ms, img, c, share) in runs.items():
-                    row = {**fields, "scene": scene, "tf": tf.name, "renderer": f"hyvol-{method}", "filter": filt,
+                    row = {**fields, "scene": scene, "tf": tf.name, "renderer": f"hyvol-{method}", "backend": backend, "filter": filt,
                            "lit": mode, "lit_share": round(share, 4), "image": f"{res}x{res}",
                            "ms_median": round(statistics.median(ms), 4), "ms_min": round(min(ms), 4), "samples": c["samples"], "steps": c["steps"],
                            "oracle": c["nonempty"], "max_abs_diff_vs_all": float(np.abs(img - whole).max())}

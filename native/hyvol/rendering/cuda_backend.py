@@ -7,9 +7,7 @@ import numpy as np
 
 from .. import contract, limits
 from ..errors import DeviceError
-from .frame import METHOD_IDS, NEEDS, pixel_bounds
-
-LEAF_METHODS = ("kd-shallow", "hybrid-mm", "hybrid-pc")
+from .frame import METHOD_IDS, NEEDS, leaf_box, lit_pixels
 
 BUFFER_IDS = contract.BUFFER_IDS
 #: How each index structure goes up (the leaves come per frame, through set_leaves).
@@ -163,17 +161,12 @@ class CudaBackend:
                 self._call(self.engine.set_grid, *self._gdims, self._tree_p)
 
     def set_leaves(self, boxes):
-        # Rays that miss every leaf composite nothing: a frame marches the pixels of the
-        # leaves' common box only.
-        self._leaf_box = (boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)) if len(boxes) else None
+        self._leaf_box = leaf_box(boxes)
         self._buffer("leaves", BUFFER_IDS["leaves"], boxes)
         self.engine.set_leaf_count(int(boxes.shape[0]))
 
     def _lit(self, fp, method):
-        if method in LEAF_METHODS:
-            box = self._leaf_box
-            return (pixel_bounds(fp, box) if box is not None else None) or (0, 0, 0, 0)
-        return pixel_bounds(fp) or (0, 0, 0, 0)
+        return lit_pixels(fp, method, self._leaf_box)
 
     def render(self, fp, method, volume, counters: bool, filter: str = "sw"):
         if filter not in self._filters:

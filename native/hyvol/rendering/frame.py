@@ -178,6 +178,28 @@ def pixel_bounds(fp: FrameParams, box=None):
     return x0, y0, x1, y1
 
 
+#: The methods that march a frame's sorted leaves: a ray that misses every leaf composites
+#: nothing, so their frames need only the pixels of the leaves' common box.
+LEAF_METHODS = ("kd-shallow", "hybrid-mm", "hybrid-pc")
+
+
+def leaf_box(boxes):
+    """The common box ``(lo, hi)`` of leaf boxes (L, 6), or None where there are none."""
+    boxes = np.asarray(boxes)
+    return (boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)) if len(boxes) else None
+
+
+def lit_pixels(fp: FrameParams, method: str, leaves_box):
+    """The window-relative pixels ``(x0, y0, x1, y1)`` a backend marches for ``method``: those
+    whose rays can meet the leaves' common box ``leaves_box`` for the leaf methods, the volume
+    box's otherwise; (0, 0, 0, 0) where no ray can composite anything."""
+    if method in LEAF_METHODS:
+        b = pixel_bounds(fp, leaves_box) if leaves_box is not None else None
+    else:
+        b = pixel_bounds(fp)
+    return b or (0, 0, 0, 0)
+
+
 def sorted_leaf_boxes(index, camera, volume) -> np.ndarray:
     """The index's leaves front to back for this camera, as float32 volume-space boxes (L, 6).
 

@@ -21,7 +21,7 @@ from concurrent.futures import ThreadPoolExecutor, wait
 import numpy as np
 
 from .. import progress
-from .frame import METHOD_IDS, NEEDS, pixel_bounds
+from .frame import LEAF_METHODS, METHOD_IDS, NEEDS, leaf_box, lit_pixels
 
 _lock = threading.Lock()
 _wp = None
@@ -236,6 +236,7 @@ class WarpBackend:
         self.table = None
         self._tf = None
         self._arrays = {}
+        self._leaf_box = None    # (lo, hi) of this frame's leaves, None where there are none
         self._host = {}
         self._compiled = set()
         self.uploads = []   # names uploaded by the last set_* calls (tests read it)
@@ -329,6 +330,7 @@ class WarpBackend:
             self._put(name, host if shape is None else host.reshape(shape), wtype)
 
     def set_leaves(self, boxes):
+        self._leaf_box = leaf_box(boxes)
         self._put("leaves", boxes, self.wp.float32)
 
     def _grid(self, method, volume):
@@ -360,6 +362,9 @@ class WarpBackend:
         return self._arrays[name]
 
     # ----- frame ---------------------------------------------------------------------
+    def _lit(self, fp, method):
+        return lit_pixels(fp, method, self._leaf_box)
+
     def render(self, fp, method, volume, counters: bool, filter: str = "sw"):
         K, wp = self.K, self.wp
         f = K.Frame()
@@ -383,7 +388,7 @@ class WarpBackend:
             nonempty = wp.zeros((h, w), dtype=wp.int32, device="cpu")
         else:
             samples = steps = nonempty = self._dummy("d_cnt", np.zeros((1, 1), np.int32), wp.int32)
-        leaves = self._arrays.get("leaves") if method in ("kd-shallow", "hybrid-mm", "hybrid-pc") else None
+        leaves = self._arrays.get("leaves") if method in LEAF_METHODS else None
         if leaves is None:
             leaves = self._dummy("d_leaves", np.zeros((0, 6), np.float32), wp.float32)
         nodes = self._arrays.get("nodes") if method == "kd-deep" else None
@@ -392,9 +397,9 @@ class WarpBackend:
         g = self._grid(method, volume)
         mid = METHOD_IDS[method]
 
-        # Only the pixels whose rays can meet the volume box are marched; the rest stay zero.
-        bounds = pixel_bounds(fp)
-        bx0, by0, bx1, by1 = bounds if bounds is not None else (0, 0, 0, 0)
+        # Only the pixels whose rays can meet the volume box (the leaves' for the leaf methods)
+        # are marched; the rest stay zero.
+        bx0, by0, bx1, by1 = self._lit(fp, method)
         bw, bh = bx1 - bx0, by1 - by0
 
         def band(r0, r1):
