@@ -29,7 +29,8 @@ struct FrameDesc {
 };
 
 // The pixels a frame marches, window-relative and half open: outside them no ray meets the
-// volume box (hyvol.rendering.frame.pixel_bounds), so they are cleared, not launched.
+// volume box, or for the leaf methods the leaves' common box (hyvol.rendering.frame.lit_pixels),
+// so they are cleared, not launched.
 struct PixelRect {
     int x0, y0, x1, y1;
 };
