@@ -380,7 +380,7 @@ float Engine::render(const FrameDesc &f, const PixelRect &rect, int method, bool
         out_bytes_ = need;
         dirty_size_[0] = dirty_size_[1] = -1;
     }
-    const dim3 block(16, 8);
+    const dim3 block(kBlockX, kBlockY);
     // The lit pixels, their origin on the whole frame's lattice of blocks, so that each block
     // marches the pixels it would in a launch over the whole frame (off it, nbody 2048^3's
     // frame took 8 % longer, not 4 % less).

@@ -20,6 +20,9 @@ constexpr int kHybridPcBlocks = N_METHODS;
 // half on an H100 (RESULTS), even where it never jumped.
 constexpr int kHybridPcSkip = N_METHODS + 1;
 
+// The march kernels' thread block: 16 x 8 pixels (8 x 8 and 32 x 4 were slower, bench/variants).
+constexpr int kBlockX = 16, kBlockY = 8;
+
 struct LaunchArgs {
     FrameDesc f;
     PixelRect lit;                  // the pixels the launch covers
@@ -666,7 +669,7 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
 // The hw instances keep six blocks of 128 threads on an SM (at most 80 registers): the pool's
 // jumping hybrid-pc instance took 83 once the launch covered only the lit pixels, five blocks.
 template <int M, bool HW, bool COUNT, typename T>
-__global__ void __launch_bounds__(128, HW ? 6 : 1) march_kernel(LaunchArgs A) {
+__global__ void __launch_bounds__(kBlockX * kBlockY, HW ? 6 : 1) march_kernel(LaunchArgs A) {
     extern __shared__ float s_tree[];
     const float *tree = A.tree;
     if constexpr (M == GRID || M == HYBRID_MM) {

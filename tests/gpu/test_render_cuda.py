@@ -352,25 +352,17 @@ def test_each_frame_is_its_own_array(vols):
     assert first.flags.writeable and first.flags.c_contiguous
 
 
-def _ball(shape, centre, radius):
-    """A uint8 ball of values in a box of `shape`, centred at `centre` (fractions of the box)."""
-    z, y, x = np.meshgrid(*[np.linspace(0, 1, n) for n in shape], indexing="ij")
-    r = np.sqrt((x - centre[0]) ** 2 + (y - centre[1]) ** 2 + (z - centre[2]) ** 2)
-    return np.clip(255 * (1.0 - r / radius), 0, 255).astype(np.uint8)
-
-
 @pytest.mark.parametrize("filt", ["sw", "hw"])
 def test_a_frame_marched_within_its_lit_pixels_is_the_frame_marched_whole(filt, monkeypatch):
     # The engine marches only the pixels whose rays can meet the volume box (the leaves' common
     # box for the leaf methods) and clears the rest: against the whole frame marched, the same
     # image, samples and oracle; leaf tests only go where a ray can meet a leaf. A ball filling
     # the box edge to edge, and one in a corner of it (its leaves far inside the box).
-    from test_pixel_bounds import CAMS, VOL
+    from test_pixel_bounds import CAMS, _ball
     from hyvol.rendering import cuda_backend
     tf = hyvol.tf.preset("sparse-simulation", value_range=(0.0, 255.0))
-    shape = VOL.data.shape
     for centre, radius in (((0.5, 0.5, 0.5), 0.8), ((0.8, 0.2, 0.75), 0.25)):
-        vol = hyvol.Volume(_ball(shape, centre, radius), spacing=VOL.spacing, name="ball")
+        vol = _ball(centre, radius)
         for name in ("far", "crop", "shifted", "ortho-1", "grazing", "behind", "inside", "orbit-35.0-25.0"):
             cam = CAMS[name]
             for method in ("naive", "kd-deep", "hybrid-pc", "kd-shallow"):

@@ -115,10 +115,9 @@ def check_options(method, filter, step, ert):
     return step, ert
 
 
-def box_corners(extent, lo=None) -> np.ndarray:
-    """The 8 corners of the box [lo, extent] (lo defaults to the origin), (8, 3) float64."""
-    lo = np.zeros(3) if lo is None else np.asarray(lo, np.float64)
-    hi = np.asarray(extent, np.float64)
+def box_corners(hi, lo=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """The 8 corners of the box [lo, hi] (the volume box [0, extent] by default), (8, 3) float64."""
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
     return np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * (hi - lo) + lo
 
 
@@ -153,7 +152,8 @@ def pixel_bounds(fp: FrameParams, box=None):
     returned."""
     wx0, wy0, wx1, wy1 = fp.window
     full = (0, 0, wx1 - wx0, wy1 - wy0)
-    d = (box_corners(fp.extent) if box is None else box_corners(box[1], box[0])) - fp.eye
+    lo, hi = box if box is not None else ((0.0, 0.0, 0.0), fp.extent)
+    d = box_corners(hi, lo) - fp.eye
     du, dv, dw = d @ fp.u, d @ fp.v, d @ fp.w
     if fp.ortho:
         a, b = du, dv
