@@ -5,7 +5,7 @@ RAW = "cloud_48x48x48_uint8.raw"
 
 
 @pytest.fixture(scope="module")
-def paths(blender):
+def paths(blender, data_dir):   # the checks copy the shared volumes: none here, no run
     return blender.run("paths_checks.py", timeout=600)
 
 

@@ -4,7 +4,7 @@ import pytest
 
 
 @pytest.fixture(scope="module")
-def seq(blender):
+def seq(blender, data_dir):   # the checks read smoke.vdb: none here, no run
     res = blender.run("sequence_checks.py", timeout=900)
     if res["openvdb_error"] is not None:
         assert "\n" not in res["openvdb_error"]
