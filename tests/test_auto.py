@@ -128,9 +128,10 @@ def test_bad_workload_hints(nbody, kw, word):
 
 
 def test_the_sub_cell_walk_is_the_cpu_default_and_whole_clipped_cells_cudas(bonsai64):
-    # The CPU walks sub-cells by default; CUDA marches whole cells clipped to the box of their
-    # occupied sub-cells. Either way the same image, and the clip never takes more samples than
-    # the whole cell, nor fewer than the sub-cell walk (the model's two fractions bound it).
+    # The CPU walks sub-cells by default; CUDA marches whole cells clipped to the tight box of
+    # their non-empty voxel cells. Either way the same image and non-empty samples, and neither
+    # takes more samples than marching the shallow leaves whole (the model's whole-cell fraction
+    # bounds both).
     from hyvol.rendering.frame import walks_sub_cells
     assert walks_sub_cells("cpu") and not walks_sub_cells("cuda")
     nbody = generate.nbody(512)
@@ -144,7 +145,9 @@ def test_the_sub_cell_walk_is_the_cpu_default_and_whole_clipped_cells_cudas(bons
     assert not r._sub_cells()
     img2, _, box = r.render(cam, counters=True)
     assert np.abs(img - img2).max() <= 1e-5 and np.array_equal(sub["nonempty"], box["nonempty"])
-    assert np.all(sub["samples"] <= box["samples"]) and img[..., 3].max() > 0.01
+    shallow = hyvol.render(nbody, tf, cam, method="kd-shallow", backend="cpu", counters=True)[2]
+    assert np.all(sub["samples"] <= shallow["samples"]) and np.all(box["samples"] <= shallow["samples"])
+    assert img[..., 3].max() > 0.01
     f = auto.features(sparse)
     walk, whole = auto.remaining_fraction("hybrid-pc", f, True), auto.remaining_fraction("hybrid-pc", f, False)
     assert walk < whole == min(f["cell_fraction"], f["leaf_fraction"])

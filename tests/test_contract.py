@@ -14,11 +14,12 @@ def test_the_core_exports_the_table():
     assert c["methods"] == ("naive", "grid", "kd-shallow", "kd-deep", "hybrid-mm", "hybrid-pc")
     assert hyvol.METHODS == contract.METHODS + ("auto",)
     assert set(contract.BUFFERS) == {"leaves", "nodes", "cell_submask", "cell_minmax", "range_tree",
-                                   "cell_blockmask", "cell_skip"}
+                                   "cell_blockmask", "cell_skip", "cell_box"}
     assert set().union(*contract.NEEDS.values()) == set(contract.BUFFERS)   # every buffer is read by some method
     assert contract.NEEDS["naive"] == ()
     assert (contract.CELL, contract.SUB_CELL, contract.CELL_BLOCK, contract.POOL_BRICK, contract.ATLAS_SLOT) == (16, 4, 4, 8, 9)
     assert contract.BRICK % contract.CELL == 0    # SVT bricks hold whole cells
+    assert 2 ** contract.CELL_BOX_BITS > contract.CELL and 6 * contract.CELL_BOX_BITS <= 32  # a box's bounds fit a word
 
 
 def test_the_cuda_module_was_compiled_with_the_same_table():

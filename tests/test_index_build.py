@@ -14,12 +14,12 @@ from conftest import run_cli
 from test_index_classify import STEP_TF, load
 from test_index_oracle import blobs, brute_mask
 
-FIELDS = ("leaves", "nodes", "cell_minmax", "range_tree", "cell_occupied", "cell_submask", "cell_blockmask",
-          "cell_skip")
+FIELDS = ("leaves", "nodes", "cell_minmax", "range_tree", "cell_occupied", "cell_submask", "cell_box",
+          "cell_blockmask", "cell_skip")
 BUILT = {
     "naive": set(), "grid": {"cell_minmax", "range_tree"}, "kd-shallow": {"leaves", "nodes"},
     "kd-deep": {"leaves", "nodes"}, "hybrid-mm": {"leaves", "nodes", "cell_minmax", "range_tree"},
-    "hybrid-pc": {"leaves", "nodes", "cell_occupied", "cell_submask", "cell_blockmask", "cell_skip"},
+    "hybrid-pc": {"leaves", "nodes", "cell_occupied", "cell_submask", "cell_box", "cell_blockmask", "cell_skip"},
 }
 STATS = ("method", "build_ms", "leaves", "nodes", "height_tree", "index_bytes", "classify_ms", "svt_ms",
          "sweep_ms", "grid_ms", "range_tree_ms", "leaf_fraction", "empty_cell_fraction", "occupancy")

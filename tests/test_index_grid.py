@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import hyvol
-from hyvol import generate, index
+from hyvol import contract, generate, index
 from hyvol import tf as tfmod
 from hyvol.tf import TransferFunction, from_points
 from hyvol.volume import Volume
@@ -101,6 +101,19 @@ def check_grids(vol, tf):
     want = (per_cell.astype(np.uint64) << np.arange(64, dtype=np.uint64)).sum(axis=-1, dtype=np.uint64)
     assert pc.cell_submask.dtype == np.uint64 and np.array_equal(pc.cell_submask, want)
     assert np.array_equal(pc.cell_submask != 0, holds)
+    # a cell's box: the tight box of its non-empty voxel cells, relative to the cell, 5 bits a bound
+    assert pc.cell_box.dtype == np.uint32 and pc.cell_box.shape == g
+    assert np.array_equal(pc.cell_box != 0, holds)
+    C = contract.CELL
+    for z, y, x in zip(*np.nonzero(holds)):
+        sub = mask[z * C:(z + 1) * C, y * C:(y + 1) * C, x * C:(x + 1) * C]
+        bounds = []
+        for ax in (2, 1, 0):   # x, y, z of the (z, y, x) array
+            on = np.flatnonzero(sub.any(axis=tuple(a for a in range(3) if a != ax)))
+            bounds.append((on[0], on[-1] + 1))
+        lo, hi = zip(*bounds)
+        want_box = sum(int(v) << (contract.CELL_BOX_BITS * i) for i, v in enumerate(lo + hi))
+        assert int(pc.cell_box[z, y, x]) == want_box, (z, y, x)
     # bit cz * 16 + cy * 4 + cx of a block's mask: that cell of its 4^3 is occupied
     want_blocks = np.zeros([-(-n // 4) for n in g], np.uint64)
     for z, y, x in zip(*np.nonzero(holds)):

@@ -120,8 +120,10 @@ def test_every_method_equals_naive_cpu(volumes, scene):
         assert naive[..., 3].max() > 0.01, "the scene must show the volume"
     # The float64 lattice can end one sample apart from float32's at a ray's exit.
     slack = (nc["samples"] != lattice).astype(np.int64)
+    counts = {}
     for method in SKIPPING:
         img, st, c = hyvol.render(vol, tf, cam, method=method, backend="cpu", step=step, ert=ert, counters=True)
+        counts[method] = c
         assert img.shape == naive.shape and img.dtype == np.float32
         err = np.abs(img - naive).max()
         assert err <= 1e-5, f"{method}: max |{method} - naive| = {err:g}"
@@ -134,9 +136,10 @@ def test_every_method_equals_naive_cpu(volumes, scene):
         if tf_kind == "clear":
             assert not c["samples"].any() and not img.any()
         if method == "hybrid-pc":
-            # The same index marching whole 16^3 cells: exact too, and never fewer samples; and
+            # The same index marching whole 16^3 cells clipped to their boxes: exact too; and
             # either way with the walk over blocks of 4^3 cells first, or crossing the empty
-            # cubes around empty cells cell by cell: the very same samples.
+            # cubes around empty cells cell by cell: the very same samples. Neither walk takes
+            # more samples than the shallow leaves marched whole.
             walks = {}
             for sub in (True, False):
                 for blocks, skip in ((False, True), (True, True), (False, False)):
@@ -151,7 +154,10 @@ def test_every_method_equals_naive_cpu(volumes, scene):
                     b, cb = walks[(sub, *other)]
                     assert np.array_equal(a, b) and np.array_equal(ca["samples"], cb["samples"]), (sub, other)
                 assert ca["steps"].sum() <= walks[sub, False, False][1]["steps"].sum(), sub
-            assert np.all(walks[False, False, True][1]["samples"] >= c["samples"])
+            # The clipped whole cells lie in the shallow tree's leaves: never more samples than
+            # marching the leaves whole.
+            for sub in (True, False):
+                assert np.all(walks[sub, False, True][1]["samples"] <= counts["kd-shallow"]["samples"]), sub
 
 
 def far_cameras(vol, res, half_width):

@@ -412,6 +412,7 @@ float Engine::render(const FrameDesc &f, const PixelRect &rect, int method, bool
     A.submask = static_cast<const unsigned long long *>(buffers_[SUBMASK]);
     A.blockmask = static_cast<const unsigned long long *>(buffers_[BLOCKMASK]);
     A.skip = static_cast<const unsigned char *>(buffers_[SKIP]);
+    A.cellbox = static_cast<const unsigned *>(buffers_[CELLBOX]);
     A.minmax = static_cast<const float2 *>(buffers_[MINMAX]);
     A.tree = static_cast<const float *>(buffers_[TREE]);
     A.image = static_cast<float4 *>(out_);

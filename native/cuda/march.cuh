@@ -45,6 +45,7 @@ struct LaunchArgs {
     const unsigned long long *submask;  // gz x gy x gx pre-classified 4^3 sub-cells per cell (hybrid-pc)
     const unsigned long long *blockmask;  // bz x by x bx occupied cells per block of 4^3 (hybrid-pc)
     const unsigned char *skip;      // gz x gy x gx distance to the nearest occupied cell, 0 if occupied (hybrid-pc)
+    const unsigned *cellbox;        // gz x gy x gx tight box of the non-empty voxel cells, 0 if empty (hybrid-pc)
     const float2 *minmax;           // gz x gy x gx value ranges (grid, hybrid-mm)
     const float *tree;              // range tree, 2P - 1 floats (copied to shared memory)
     float4 *image;                  // height x width premultiplied RGBA
@@ -551,25 +552,23 @@ __device__ inline void march_sub_cells(Acc &acc, const Ray &r, float ta, float t
                              m, A);
 }
 
-// Cell (cx, cy, cz) marched whole in [ta, tb), clipped to the box of its occupied 4^3 sub-cells
-// (bits of m): a non-empty sample lies in an occupied sub-cell, so the samples outside the box
-// are empty ones, and the clip costs one box test where the sub-cell walk costs a DDA.
+// Cell (cx, cy, cz) marched whole in [ta, tb), clipped to the tight box of its non-empty voxel
+// cells (box, contract.h's CELLBOX): a non-empty sample lies in a non-empty voxel cell, so the
+// samples outside the box are empty ones, and the clip costs one box test where the sub-cell
+// walk costs a DDA.
 template <bool HW, bool COUNT, typename T>
 __device__ inline void march_cell_box(Acc &acc, const Ray &r, float ta, float tb, int cx, int cy, int cz,
-                                      unsigned long long m, const LaunchArgs &A) {
-    // Per axis the sub-cells that hold a set bit (bit z * 16 + y * 4 + x), as 4-bit masks.
-    const unsigned lo32 = unsigned(m), hi32 = unsigned(m >> 32);
-    const unsigned z0 = lo32 & 0xffffu, z1 = lo32 >> 16, z2 = hi32 & 0xffffu, z3 = hi32 >> 16;
-    const unsigned zb = unsigned(z0 != 0u) | unsigned(z1 != 0u) << 1 | unsigned(z2 != 0u) << 2 | unsigned(z3 != 0u) << 3;
-    const unsigned yx = z0 | z1 | z2 | z3;
-    const unsigned yb = unsigned((yx & 0xfu) != 0u) | unsigned((yx & 0xf0u) != 0u) << 1 |
-                        unsigned((yx & 0xf00u) != 0u) << 2 | unsigned((yx & 0xf000u) != 0u) << 3;
-    const unsigned xb = (yx | yx >> 4 | yx >> 8 | yx >> 12) & 0xfu;
+                                      unsigned box, const LaunchArgs &A) {
+    constexpr unsigned m = (1u << kCellBoxBits) - 1u;
+    // The voxel size, exactly (a sub-cell is 4 voxels): walls on the sub-cell lattice are the
+    // same floats as the sub-cell walk's.
     const Vec3 e = A.grid.sub_cell;
-    const float lo[3] = {float(4 * cx + __ffs(xb) - 1) * e.x, float(4 * cy + __ffs(yb) - 1) * e.y,
-                         float(4 * cz + __ffs(zb) - 1) * e.z};
-    const float hi[3] = {float(4 * cx + 32 - __clz(xb)) * e.x, float(4 * cy + 32 - __clz(yb)) * e.y,
-                         float(4 * cz + 32 - __clz(zb)) * e.z};
+    const float sx = e.x * (1.0f / kSubCell), sy = e.y * (1.0f / kSubCell), sz = e.z * (1.0f / kSubCell);
+    const float lo[3] = {float(kCell * cx + int(box & m)) * sx, float(kCell * cy + int(box >> kCellBoxBits & m)) * sy,
+                         float(kCell * cz + int(box >> 2 * kCellBoxBits & m)) * sz};
+    const float hi[3] = {float(kCell * cx + int(box >> 3 * kCellBoxBits & m)) * sx,
+                         float(kCell * cy + int(box >> 4 * kCellBoxBits & m)) * sy,
+                         float(kCell * cz + int(box >> 5 * kCellBoxBits)) * sz};
     const float2 h = box_hit(r, lo, hi);
     const float a = fmaxf(ta, h.x), b = fminf(tb, h.y);
     if (a <= b + A.f.eps) march_interval<HW, COUNT, T>(acc, r, a, b, A);
@@ -592,9 +591,9 @@ __device__ inline void march_block(Acc &acc, const Ray &r, float ta, float tb, i
         if (COUNT) acc.steps++;
         if (mb >> w.flat & 1ull) {
             const int cx = b.x + w.ix, cy = b.y + w.iy, cz = b.z + w.iz;
-            const unsigned long long m = __ldg(A.submask + (size_t(cz) * g.gy + cy) * g.gx + cx);
-            if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, cx, cy, cz, m, A);
-            else march_cell_box<HW, COUNT, T>(acc, r, t, te, cx, cy, cz, m, A);
+            const size_t c = (size_t(cz) * g.gy + cy) * g.gx + cx;
+            if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, cx, cy, cz, __ldg(A.submask + c), A);
+            else march_cell_box<HW, COUNT, T>(acc, r, t, te, cx, cy, cz, __ldg(A.cellbox + c), A);
         }
         t = te;
         if (!dda_advance(w, ax, r, g.cell)) break;
@@ -638,16 +637,17 @@ __device__ inline void march_cells(Acc &acc, const Ray &r, float ta, float tb, c
             // one byte per step decides both, and the mask is read only to walk the sub-cells.
             const int d = __ldg(A.skip + w.flat);
             if (d == 0) {
-                const unsigned long long m = __ldg(A.submask + w.flat);
-                if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
-                else march_cell_box<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
+                if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, __ldg(A.submask + w.flat), A);
+                else march_cell_box<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, __ldg(A.cellbox + w.flat), A);
             }
             jump = d - 1;
         } else if constexpr (M == HYBRID_PC) {
-            const unsigned long long m = __ldg(A.submask + w.flat);
-            if (m != 0ull) {
-                if (A.f.sub) march_sub_cells<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
-                else march_cell_box<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
+            if (A.f.sub) {
+                const unsigned long long m = __ldg(A.submask + w.flat);
+                if (m != 0ull) march_sub_cells<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, m, A);
+            } else {
+                const unsigned box = __ldg(A.cellbox + w.flat);
+                if (box != 0u) march_cell_box<HW, COUNT, T>(acc, r, t, te, w.ix, w.iy, w.iz, box, A);
             }
         } else if (cell_full<M>(A, tree, w.flat)) {
             march_interval<HW, COUNT, T>(acc, r, t, te, A);

@@ -6,7 +6,8 @@ module, the Warp kernels and the package's public names (``hyvol.METHODS``) agre
 
 ``METHODS`` (names in id order) and ``METHOD_IDS``; ``BUFFERS`` (index structures in id order,
 named as the Index attributes holding them) and ``BUFFER_IDS``; ``NEEDS`` (the structures each
-method reads); ``CELL`` (voxels per grid cell side), ``SUB_CELL`` (per sub-cell side), ``CELL_BLOCK`` (cells per block side), ``BRICK`` (voxel cells per SVT brick side),
+method reads); ``CELL`` (voxels per grid cell side), ``SUB_CELL`` (per sub-cell side), ``CELL_BLOCK`` (cells per block side), ``CELL_BOX_BITS``
+(bits per bound of a cell's tight box), ``BRICK`` (voxel cells per SVT brick side),
 ``POOL_BRICK`` and ``POOL_SUB`` (voxels per pool brick and kept sub-brick side), ``ATLAS_SLOT``
 (hw atlas slot side) and ``STACK`` (k-d tree stack entries of a ray; trees are at most this high).
 """
@@ -25,7 +26,8 @@ def _load() -> dict:
             "METHODS": methods, "METHOD_IDS": {m: i for i, m in enumerate(methods)},
             "BUFFERS": buffers, "BUFFER_IDS": {b: i for i, b in enumerate(buffers)},
             "NEEDS": {m: tuple(c["needs"][m]) for m in methods},
-            "CELL": c["cell"], "SUB_CELL": c["sub_cell"], "CELL_BLOCK": c["cell_block"], "BRICK": c["brick"], "POOL_BRICK": c["pool_brick"], "POOL_SUB": c["pool_sub"],
+            "CELL": c["cell"], "SUB_CELL": c["sub_cell"], "CELL_BLOCK": c["cell_block"],
+            "CELL_BOX_BITS": c["cell_box_bits"], "BRICK": c["brick"], "POOL_BRICK": c["pool_brick"], "POOL_SUB": c["pool_sub"],
             "ATLAS_SLOT": c["atlas_slot"], "STACK": c["stack"],
         }
     return _values

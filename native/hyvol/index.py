@@ -10,7 +10,8 @@ builds only what it renders with:
 ``kd-deep``    k-d tree (leaves >= 8^3 voxel cells)
 ``hybrid-mm``  shallow tree + ``cell_minmax`` + ``range_tree``
 ``hybrid-pc``  shallow tree + ``cell_submask`` (from the partial SVTs: per 16³ cell a bit per
-               4³ sub-cell that holds a non-empty voxel cell), its ``cell_occupied``,
+               4³ sub-cell that holds a non-empty voxel cell), ``cell_box`` (per cell the
+               tight box of its non-empty voxel cells, from the same SVTs), ``cell_occupied``,
                ``cell_blockmask`` (per block of 4³ cells a bit per occupied cell) and
                ``cell_skip`` (per cell how many cells around it are empty)
 =============  ==========================================================
@@ -233,6 +234,7 @@ class Index:
         self.range_tree = None
         self.cell_occupied = None
         self.cell_submask = None
+        self.cell_box = None
         self.cell_blockmask = None
         self.cell_skip = None
         self._classifier = None
@@ -307,6 +309,7 @@ class Index:
         if self.method == "hybrid-pc":
             t = time.perf_counter()
             self.cell_submask = _core.cell_submask(bricks)
+            self.cell_box = _core.cell_box(bricks)
             self.cell_occupied = (self.cell_submask != 0).astype(np.uint8)
             self.cell_blockmask = cell_block_masks(self.cell_occupied)
             self.cell_skip = _core.cell_skip(self.cell_occupied)
@@ -367,7 +370,7 @@ class Index:
     @property
     def index_bytes(self) -> int:
         parts = (self.leaves, self.nodes, self.cell_minmax, self.range_tree, self.cell_occupied, self.cell_submask,
-                 self.cell_blockmask, self.cell_skip)
+                 self.cell_box, self.cell_blockmask, self.cell_skip)
         return int(sum(p.nbytes for p in parts if p is not None and p.size))
 
     def _finish_stats(self) -> None:

@@ -17,9 +17,14 @@ inline constexpr const char *kMethodNames[N_METHODS] = {"naive", "grid", "kd-sha
 // cells relative to the block), derived from SUBMASK.
 // SKIP: per 16^3 cell, uint8, the Chebyshev distance to the nearest occupied cell, 0 where it is
 // occupied (cell_skip.h).
-enum Buffer : int { LEAVES = 0, NODES = 1, SUBMASK = 2, MINMAX = 3, TREE = 4, BLOCKMASK = 5, SKIP = 6, N_BUFFERS = 7 };
+// CELLBOX: per 16^3 cell, uint32, the tight box of its non-empty voxel cells relative to the
+// cell (lo x, y, z, hi x, y, z, kCellBoxBits each from bit 0), 0 where it is empty: the box
+// hybrid-pc clips a whole cell's interval to.
+enum Buffer : int {
+    LEAVES = 0, NODES = 1, SUBMASK = 2, MINMAX = 3, TREE = 4, BLOCKMASK = 5, SKIP = 6, CELLBOX = 7, N_BUFFERS = 8
+};
 inline constexpr const char *kBufferNames[N_BUFFERS] = {"leaves", "nodes", "cell_submask", "cell_minmax",
-                                                         "range_tree", "cell_blockmask", "cell_skip"};
+                                                         "range_tree", "cell_blockmask", "cell_skip", "cell_box"};
 constexpr unsigned buffer_bit(Buffer b) { return 1u << unsigned(b); }
 // The buffers each method reads, as bits of Buffer.
 inline constexpr unsigned kNeeds[N_METHODS] = {
@@ -28,12 +33,13 @@ inline constexpr unsigned kNeeds[N_METHODS] = {
     buffer_bit(LEAVES),                                            // kd-shallow
     buffer_bit(NODES),                                             // kd-deep
     buffer_bit(LEAVES) | buffer_bit(MINMAX) | buffer_bit(TREE),    // hybrid-mm
-    buffer_bit(LEAVES) | buffer_bit(SUBMASK) | buffer_bit(BLOCKMASK) | buffer_bit(SKIP),  // hybrid-pc
+    buffer_bit(LEAVES) | buffer_bit(SUBMASK) | buffer_bit(BLOCKMASK) | buffer_bit(SKIP) | buffer_bit(CELLBOX),  // hybrid-pc
 };
 
 constexpr int kCell = 16;                    // voxels per grid cell side
 constexpr int kSubCell = 4;                  // voxels per sub-cell side (4^3 sub-cells per cell)
 constexpr int kCellBlock = 4;                // cells per block side (4^3 cells per block)
+constexpr int kCellBoxBits = 5;              // bits per bound of a cell's tight box (0..kCell)
 constexpr int kBrick = 32;                   // voxel cells per SVT brick side
 constexpr int kPoolBrick = 8;                // voxels per pool brick side
 constexpr int kPoolSub = 4;                  // voxels per kept sub-brick side (8 per pool brick)

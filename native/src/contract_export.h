@@ -26,6 +26,7 @@ inline nanobind::dict contract_dict() {
     d["cell"] = kCell;
     d["sub_cell"] = kSubCell;
     d["cell_block"] = kCellBlock;
+    d["cell_box_bits"] = kCellBoxBits;
     d["brick"] = kBrick;
     d["pool_brick"] = kPoolBrick;
     d["pool_sub"] = kPoolSub;

@@ -227,6 +227,23 @@ void export_grid(nb::module_ &m) {
           "uint64 (gz, gy, gx): per 16^3 cell, bit sz * 16 + sy * 4 + sx set where its 4^3 sub-cell "
           "holds a non-empty voxel cell (from the SVTs); a cell is occupied where its mask is not 0.");
 
+    m.def("cell_box",
+          [](const BrickSet &bs) {
+              return per_cell<uint32_t>(bs, kCell, [&](const Box &b) {
+                  if (bs.count(b) == 0) return uint32_t(0);
+                  const Box t = bs.tight(b);
+                  uint32_t v = 0;
+                  for (int a = 0; a < 3; ++a)
+                      v |= uint32_t(t.lo[a] - b.lo[a]) << (kCellBoxBits * a) |
+                           uint32_t(t.hi[a] - b.lo[a]) << (kCellBoxBits * (a + 3));
+                  return v;
+              });
+          },
+          nb::arg("bricks"),
+          "uint32 (gz, gy, gx): per 16^3 cell the tight box of its non-empty voxel cells, relative to "
+          "the cell, lo x, y, z then hi x, y, z in 5 bits each from bit 0 (from the SVTs); 0 where "
+          "the cell is empty.");
+
     m.def("cell_skip",
           [](nb::ndarray<const uint8_t, nb::ndim<3>, nb::c_contig, nb::device::cpu> occupied) {
               const int gz = int(occupied.shape(0)), gy = int(occupied.shape(1)), gx = int(occupied.shape(2));

@@ -115,9 +115,11 @@ def test_every_method_equals_naive_on_cuda(vols, case, filt):
         _, lattice, _ = reference(vol, tf, cam, step=step, ert=ert) if name != "nbody" else (None, None, None)
         if lattice is not None:
             assert np.abs(nc["samples"] - lattice).max() <= 1
+    counts = {}
     for method in SKIPPING:
         img, st, c = hyvol.render(vol, tf, cam, method=method, backend="cuda", filter=filt, step=step, ert=ert,
                                   counters=True)
+        counts[method] = c
         err = np.abs(img - naive).max()
         assert err <= 1e-5, f"{method} {filt}: max |{method} - naive| = {err:g}"
         # exact: the same non-empty samples as naive, so never fewer samples than the oracle
@@ -125,8 +127,9 @@ def test_every_method_equals_naive_on_cuda(vols, case, filt):
         assert np.all(c["samples"] >= c["nonempty"]) and np.all(c["samples"] <= nc["samples"])
         if method == "hybrid-pc":
             # The same index with and without its sub-cell walk, each with and without the walk
-            # over blocks of 4^3 cells first: exact every way, the sub-cell walk never takes
-            # more samples than whole cells, and the block walk takes the very same ones.
+            # over blocks of 4^3 cells first: exact every way, neither walk takes more samples
+            # than the shallow leaves marched whole (the cells lie in them), and the block walk
+            # takes the very same ones.
             # The cell walk crossing the empty cubes around empty cells cell by cell (skip off)
             # takes the very same samples as leaving each cube in one step, in fewer steps.
             got, imgs = {}, {}
@@ -142,7 +145,8 @@ def test_every_method_equals_naive_on_cuda(vols, case, filt):
                     assert np.array_equal(imgs[sub, False, True], imgs[(sub, *other)]), (sub, other)
                     assert np.array_equal(got[sub, False, True]["samples"], got[(sub, *other)]["samples"]), (sub, other)
                 assert got[sub, False, True]["steps"].sum() <= got[sub, False, False]["steps"].sum(), sub
-            assert np.all(got[True, False, True]["samples"] <= got[False, False, True]["samples"])
+            for sub in (False, True):
+                assert np.all(got[sub, False, True]["samples"] <= counts["kd-shallow"]["samples"]), sub
 
 
 # The texture unit's trilinear weights have 8 fractional bits, so a hw sample is off the sw

@@ -97,7 +97,8 @@ class Renderer:
         self.filter = filter
         #: hybrid-pc walks the 4³ sub-cells of each occupied 16³ cell (the index's
         #: ``cell_submask``) and marches only the occupied ones (True), or marches whole cells
-        #: (False), each clipped to the box of its occupied sub-cells. None: where it is measured
+        #: (False), each clipped to its box (``cell_box``, the tight box of its non-empty voxel
+        #: cells). None: where it is measured
         #: to pay (``frame.walks_sub_cells``): on the CPU, not on CUDA. Same image either way.
         self.sub_cells = None
         #: hybrid-pc first walks blocks of 4³ cells (the index's ``cell_blockmask``) and walks

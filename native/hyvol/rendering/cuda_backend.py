@@ -12,7 +12,8 @@ from .frame import METHOD_IDS, NEEDS, leaf_box, lit_pixels
 BUFFER_IDS = contract.BUFFER_IDS
 #: How each index structure goes up (the leaves come per frame, through set_leaves).
 _UPLOAD = {"nodes": (np.int32, (-1, 8)), "cell_submask": (np.uint64, None), "cell_blockmask": (np.uint64, None),
-           "cell_minmax": (np.float32, None), "range_tree": (np.float32, None), "cell_skip": (np.uint8, None)}
+           "cell_minmax": (np.float32, None), "range_tree": (np.float32, None), "cell_skip": (np.uint8, None),
+           "cell_box": (np.uint32, None)}
 #: The hw atlas places its slots in aligned blocks of ATLAS_GROUP^3 bricks (native/src/pool_atlas.h).
 ATLAS_GROUP = 1
 #: A pool for the sw filter alone goes up as the atlas where that fits, else compact; "compact"

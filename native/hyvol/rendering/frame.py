@@ -48,8 +48,9 @@ class FrameParams:
 
 
 #: Whether hybrid-pc walks the 4³ sub-cells of an occupied cell by default, per backend; where
-#: it does not, it marches the cell whole, clipped to the box of its occupied sub-cells (the
-#: same image either way). The CPU walk pays on every scene timed
+#: it does not, it marches the cell whole, clipped to the tight box of its non-empty voxel
+#: cells (Index.cell_box; the same image either way; until 2026-12-25 the box of its occupied
+#: sub-cells, which the timings below used). The CPU walk pays on every scene timed
 #: (bench/results/cpu-2c/sub_cells_cpu-2c.csv). On one H100 at 2160² the clipped whole cells
 #: beat the sub-cell walk (its faster instance, jumping or not) on all five scenes: by 1.04x
 #: (smoke) to 1.43x (nbody) with `hw`, 1.18x to 1.50x with `sw`

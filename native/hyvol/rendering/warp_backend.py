@@ -321,6 +321,7 @@ class WarpBackend:
         wp = self.wp
         upload = {"nodes": (np.int32, wp.int32, (-1, 8)), "cell_submask": (np.uint64, wp.uint64, None),
                   "cell_blockmask": (np.uint64, wp.uint64, None), "cell_skip": (np.uint8, wp.uint8, None),
+                  "cell_box": (np.uint32, wp.uint32, None),
                   "cell_minmax": (np.float32, wp.vec2, None), "range_tree": (np.float32, wp.float32, None)}
         for name in NEEDS[method]:
             if name == "leaves":
@@ -345,6 +346,8 @@ class WarpBackend:
         reads = NEEDS[method]
         g.submask = self._arrays.get("cell_submask", empty3) if "cell_submask" in reads else empty3
         g.blockmask = self._arrays.get("cell_blockmask", empty3) if "cell_blockmask" in reads else empty3
+        no_box = self._dummy("d_u32", np.zeros((1, 1, 1), np.uint32), wp.uint32)
+        g.cellbox = self._arrays.get("cell_box", no_box) if "cell_box" in reads else no_box
         no_skip = self._dummy("d_u8", np.zeros((1, 1, 1), np.uint8), wp.uint8)
         g.skip = self._arrays.get("cell_skip", no_skip) if "cell_skip" in reads else no_skip
         g.bdims = wp.vec3i(*[-(-n // K.CELL_BLOCK) for n in gd])

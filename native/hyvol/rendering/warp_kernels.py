@@ -32,6 +32,7 @@ STACK = contract.STACK  # k-d tree stack entries of a ray (the builder keeps tre
 CELL = contract.CELL    # voxels per grid cell side
 SUB_CELL = contract.SUB_CELL    # voxels per sub-cell side (4^3 per cell)
 CELL_BLOCK = contract.CELL_BLOCK    # cells per block side (4^3 per block)
+CELL_BOX_BITS = contract.CELL_BOX_BITS    # bits per bound of a cell's tight box (Index.cell_box)
 
 stack_t = wp.types.vector(length=STACK, dtype=wp.int32)
 
@@ -456,6 +457,7 @@ class Grid:
     cell: wp.vec3         # cell size in volume space
     sub_cell: wp.vec3     # sub-cell size in volume space
     submask: wp.array3d(dtype=wp.uint64)   # hybrid-pc: pre-classified sub-cells per cell
+    cellbox: wp.array3d(dtype=wp.uint32)   # hybrid-pc: per cell the tight box of its non-empty voxel cells
     blockmask: wp.array3d(dtype=wp.uint64)  # hybrid-pc: occupied cells per block of 4^3 cells
     bdims: wp.vec3i       # blocks per axis
     block: wp.vec3        # block size in volume space
@@ -652,58 +654,29 @@ def march_sub_cells(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.u
 
 
 @wp.func
-def nonzero_mask(a: int, b: int, c: int, d: int):
-    """Bit k set where the k-th of a, b, c, d is non-zero."""
-    return int(a != 0) | (int(b != 0) << 1) | (int(c != 0) << 2) | (int(d != 0) << 3)
-
-
-@wp.func
-def bit_span(b: int):
-    """The lowest and highest set bit of a non-zero 4-bit mask."""
-    lo = int(3)
-    if (b & 1) != 0:
-        lo = 0
-    elif (b & 2) != 0:
-        lo = 1
-    elif (b & 4) != 0:
-        lo = 2
-    hi = int(0)
-    if (b & 8) != 0:
-        hi = 3
-    elif (b & 4) != 0:
-        hi = 2
-    elif (b & 2) != 0:
-        hi = 1
-    return lo, hi
-
-
-@wp.func
-def march_cell_box(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, m: wp.uint64, f: Frame, g: Grid,
+def march_cell_box(acc: Acc, r: Ray, ta: float, tb: float, c: wp.vec3i, box: wp.uint32, f: Frame, g: Grid,
                    vol: Any, tf: Tf, table: wp.array(dtype=wp.vec4)):
-    """Cell ``c`` marched whole in [ta, tb), clipped to the box of its occupied 4³ sub-cells (bits
-    of ``m``): a non-empty sample lies in an occupied sub-cell, so the samples outside the box are
-    empty ones, and the clip costs one box test where the sub-cell walk costs a DDA."""
-    # Per axis the sub-cells that hold a set bit (bit z * 16 + y * 4 + x), as 4-bit masks.
-    z0 = int(m & wp.uint64(0xFFFF))
-    z1 = int((m >> wp.uint64(16)) & wp.uint64(0xFFFF))
-    z2 = int((m >> wp.uint64(32)) & wp.uint64(0xFFFF))
-    z3 = int((m >> wp.uint64(48)) & wp.uint64(0xFFFF))
-    zb = nonzero_mask(z0, z1, z2, z3)
-    yx = z0 | z1 | z2 | z3
-    yb = nonzero_mask(yx & 0xF, yx & 0xF0, yx & 0xF00, yx & 0xF000)
-    xb = (yx | (yx >> 4) | (yx >> 8) | (yx >> 12)) & 0xF
-    xl, xh = bit_span(xb)
-    yl, yh = bit_span(yb)
-    zl, zh = bit_span(zb)
-    e = g.sub_cell
-    lo = wp.vec3(float(4 * c[0] + xl) * e[0], float(4 * c[1] + yl) * e[1], float(4 * c[2] + zl) * e[2])
-    hi = wp.vec3(float(4 * c[0] + xh + 1) * e[0], float(4 * c[1] + yh + 1) * e[1], float(4 * c[2] + zh + 1) * e[2])
+    """Cell ``c`` marched whole in [ta, tb), clipped to the tight box of its non-empty voxel cells
+    (``box``, Index.cell_box): a non-empty sample lies in a non-empty voxel cell, so the samples
+    outside the box are empty ones, and the clip costs one box test where the sub-cell walk
+    costs a DDA."""
+    b = int(box)
+    m = (1 << CELL_BOX_BITS) - 1
+    # The voxel size, exactly (sub_cell is SUB_CELL = 4 voxels, a power of two): walls on the
+    # sub-cell lattice are the same floats as the sub-cell walk's.
+    s = g.sub_cell * (1.0 / float(SUB_CELL))
+    o = wp.vec3i(c[0] * CELL, c[1] * CELL, c[2] * CELL)
+    lo = wp.vec3(float(o[0] + (b & m)) * s[0], float(o[1] + ((b >> CELL_BOX_BITS) & m)) * s[1],
+                 float(o[2] + ((b >> (2 * CELL_BOX_BITS)) & m)) * s[2])
+    hi = wp.vec3(float(o[0] + ((b >> (3 * CELL_BOX_BITS)) & m)) * s[0],
+                 float(o[1] + ((b >> (4 * CELL_BOX_BITS)) & m)) * s[1],
+                 float(o[2] + ((b >> (5 * CELL_BOX_BITS)) & m)) * s[2])
     h = box_hit(r, lo, hi)
     a = wp.max(ta, h[0])
-    b = wp.min(tb, h[1])
+    e = wp.min(tb, h[1])
     out = acc
-    if a <= b + f.eps:
-        out = march_interval(out, r, a, b, f, vol, tf, table)
+    if a <= e + f.eps:
+        out = march_interval(out, r, a, e, f, vol, tf, table)
     return out
 
 
@@ -726,7 +699,7 @@ def march_block(acc: Acc, r: Ray, ta: float, tb: float, b: wp.vec3i, mb: wp.uint
             if f.sub == 1:
                 out = march_sub_cells(out, r, t, te, c, g.submask[c[2], c[1], c[0]], f, g, vol, tf, table)
             else:
-                out = march_cell_box(out, r, t, te, c, g.submask[c[2], c[1], c[0]], f, g, vol, tf, table)
+                out = march_cell_box(out, r, t, te, c, g.cellbox[c[2], c[1], c[0]], f, g, vol, tf, table)
         t = te
         c, tn = dda_step(c, stp, tn, r, g.cell)
         if not dda_inside(c, lo, hi):
@@ -774,19 +747,21 @@ def march_cells(acc: Acc, r: Ray, ta: float, tb: float, method: int, f: Frame, g
         jump = int(0)
         if method == HYBRID_PC:
             # With the jump on, the distance to the nearest occupied cell (0 exactly where this
-            # one is occupied) decides both; the mask is read only where the cell is occupied.
+            # one is occupied) decides both; the mask or box is read only where the cell is occupied.
             occupied = True
             if f.skip == 1:
                 d = int(g.skip[c[2], c[1], c[0]])
                 occupied = d == 0
                 jump = d - 1
             if occupied:
-                m = g.submask[c[2], c[1], c[0]]
-                if m != wp.uint64(0):
-                    if f.sub == 1:
+                if f.sub == 1:
+                    m = g.submask[c[2], c[1], c[0]]
+                    if m != wp.uint64(0):
                         out = march_sub_cells(out, r, t, te, c, m, f, g, vol, tf, table)
-                    else:
-                        out = march_cell_box(out, r, t, te, c, m, f, g, vol, tf, table)
+                else:
+                    box = g.cellbox[c[2], c[1], c[0]]
+                    if box != wp.uint32(0):
+                        out = march_cell_box(out, r, t, te, c, box, f, g, vol, tf, table)
         elif cell_full(tf, g, c[0], c[1], c[2]):
             out = march_interval(out, r, t, te, f, vol, tf, table)
         if jump > 0:
