@@ -127,44 +127,48 @@ def test_bad_workload_hints(nbody, kw, word):
         auto.choose(nbody, T.default_for(nbody), **kw)
 
 
-def test_the_sub_cell_walk_is_the_cpu_default_and_whole_clipped_cells_cudas(bonsai64):
-    # The CPU walks sub-cells by default; CUDA marches whole cells clipped to the tight box of
-    # their non-empty voxel cells. Either way the same image and non-empty samples, and neither
-    # takes more samples than marching the shallow leaves whole (the model's whole-cell fraction
-    # bounds both).
+def test_whole_cells_clipped_to_their_boxes_are_the_default_walk_and_sub_cells_a_choice(bonsai64):
+    # Both backends march whole cells clipped to the tight box of their non-empty voxel cells
+    # by default; the sub-cell walk is a choice. Either way the same image and non-empty
+    # samples, and neither takes more samples than marching the shallow leaves whole (the
+    # model's whole-cell fraction bounds both; its box fraction is the boxes' volume).
+    from hyvol.index import cell_box_volumes
     from hyvol.rendering.frame import walks_sub_cells
-    assert walks_sub_cells("cpu") and not walks_sub_cells("cuda")
+    assert not walks_sub_cells("cpu") and not walks_sub_cells("cuda")
     nbody = generate.nbody(512)
     tf = T.default_for(nbody)
     sparse = hyvol.build(nbody, tf, "hybrid-pc")
     r = hyvol.Renderer(sparse, tf, "hybrid-pc", backend="cpu")
-    assert r._sub_cells()
-    cam = hyvol.Camera.orbit(nbody, width=48, height=48)
-    img, _, sub = r.render(cam, counters=True)
-    r.sub_cells = False
     assert not r._sub_cells()
+    cam = hyvol.Camera.orbit(nbody, width=48, height=48)
     img2, _, box = r.render(cam, counters=True)
+    r.sub_cells = True
+    assert r._sub_cells()
+    img, _, sub = r.render(cam, counters=True)
     assert np.abs(img - img2).max() <= 1e-5 and np.array_equal(sub["nonempty"], box["nonempty"])
     shallow = hyvol.render(nbody, tf, cam, method="kd-shallow", backend="cpu", counters=True)[2]
     assert np.all(sub["samples"] <= shallow["samples"]) and np.all(box["samples"] <= shallow["samples"])
     assert img[..., 3].max() > 0.01
     f = auto.features(sparse)
-    walk, whole = auto.remaining_fraction("hybrid-pc", f, True), auto.remaining_fraction("hybrid-pc", f, False)
-    assert walk < whole == min(f["cell_fraction"], f["leaf_fraction"])
+    walk, boxes, whole = (auto.remaining_fraction("hybrid-pc", f, w) for w in ("sub_cells", "boxes", "cells"))
+    assert walk < whole == min(f["cell_fraction"], f["leaf_fraction"]) and boxes < whole
+    assert f["box_fraction"] == cell_box_volumes(sparse.cell_box).sum() / (16 ** 3 * sparse.cell_box.size)
+    with pytest.raises(MethodError, match="walk"):
+        auto.remaining_fraction("hybrid-pc", f, "diagonal")
 
 
 def test_the_cell_block_walk_defaults_follow_the_block_occupancy(bonsai64):
-    # The walk over blocks of 4^3 cells is the CPU's default where under a fifth of the blocks
-    # hold an occupied cell, and CUDA's nowhere yet; where it runs it takes the very same
-    # samples in fewer steps than crossing every cell.
+    # The walk over blocks of 4^3 cells is the CPU's default at any share of occupied blocks,
+    # and CUDA's nowhere yet; where it runs it takes the very same samples in fewer steps than
+    # crossing every cell (on a sparse grid) and the same image on a dense one.
     from hyvol.rendering.frame import CELL_BLOCKS_BELOW, walks_cell_blocks
     dense = hyvol.build(bonsai64, T.default_for(bonsai64), "hybrid-pc")
     vol = hyvol.load("gen:clusters-many:512:4")     # 4 clusters: about 13 % of the blocks
     tf = T.default_for(vol)
     sparse = hyvol.build(vol, tf, "hybrid-pc")
     occupied = {k: 1.0 - i.stats["empty_block_fraction"] for k, i in (("dense", dense), ("sparse", sparse))}
-    assert occupied["sparse"] < CELL_BLOCKS_BELOW["cpu"] <= occupied["dense"], occupied
-    assert walks_cell_blocks("cpu", occupied["sparse"]) and not walks_cell_blocks("cpu", occupied["dense"])
+    assert CELL_BLOCKS_BELOW["cpu"] is None and occupied["sparse"] < 0.2 < occupied["dense"], occupied
+    assert walks_cell_blocks("cpu", occupied["sparse"]) and walks_cell_blocks("cpu", occupied["dense"])
     assert not walks_cell_blocks("cuda", occupied["sparse"])
     r = hyvol.Renderer(sparse, tf, "hybrid-pc", backend="cpu")
     assert r._cell_blocks()
@@ -175,13 +179,19 @@ def test_the_cell_block_walk_defaults_follow_the_block_occupancy(bonsai64):
     img2, st2, c2 = r.render(cam, counters=True)
     assert np.array_equal(img, img2) and np.array_equal(c["samples"], c2["samples"])
     assert img[..., 3].max() > 0.01 and st["steps"] < st2["steps"]
-    assert not hyvol.Renderer(dense, T.default_for(bonsai64), "hybrid-pc", backend="cpu")._cell_blocks()
+    rd = hyvol.Renderer(dense, T.default_for(bonsai64), "hybrid-pc", backend="cpu")
+    assert rd._cell_blocks()
+    cam = hyvol.Camera.orbit(bonsai64, width=48, height=48)
+    img, _, c = rd.render(cam, counters=True)
+    rd.cell_blocks = False
+    img2, _, c2 = rd.render(cam, counters=True)
+    assert np.array_equal(img, img2) and np.array_equal(c["samples"], c2["samples"]) and img[..., 3].max() > 0.01
 
 
 def test_the_empty_cube_jump_defaults_follow_the_walk_and_the_occupancy():
     # The CPU walk jumps empty cubes always; CUDA's only where it walks whole cells (its
-    # jumping instances' sub-cell walk is no faster) of a grid under 5 % occupied; an explicit
-    # choice wins either way.
+    # jumping instances' sub-cell walk is no faster) and under a tenth of the cells its leaves
+    # overlap are occupied; an explicit choice wins either way.
     from hyvol.rendering.frame import SKIP_BELOW, skips_empty_cubes
     assert skips_empty_cubes("cpu", True, 0.5) and skips_empty_cubes("cpu", False, 1.0)
     below, above = SKIP_BELOW["cuda"] / 2, SKIP_BELOW["cuda"]
@@ -189,7 +199,18 @@ def test_the_empty_cube_jump_defaults_follow_the_walk_and_the_occupancy():
     assert not skips_empty_cubes("cuda", True, below)
     vol = hyvol.load("gen:clusters-many:128:3")
     tf = T.default_for(vol)
-    r = hyvol.Renderer(hyvol.build(vol, tf, "hybrid-pc"), tf, "hybrid-pc", backend="cpu")
+    pc = hyvol.build(vol, tf, "hybrid-pc")
+    # the share the rule reads: occupied cells among those a leaf box overlaps (counted here cell
+    # by cell against every leaf)
+    g = pc.cell_occupied.shape
+    lo = np.stack(np.meshgrid(*[np.arange(n) * 16 for n in g[::-1]], indexing="ij"), -1)   # (gx, gy, gz, 3)
+    over = np.zeros(lo.shape[:3], bool)
+    for leaf in pc.leaves:
+        over |= np.all((lo < leaf[3:]) & (lo + 16 > leaf[:3]), axis=-1)
+    over = over.transpose(2, 1, 0)
+    assert 0 < over.sum() < over.size
+    assert pc.stats["leaf_cell_occupancy"] == pytest.approx(pc.cell_occupied[over].mean())
+    r = hyvol.Renderer(pc, tf, "hybrid-pc", backend="cpu")
     r.cell_blocks = False
     cam = hyvol.Camera.orbit(vol, width=40, height=40)
     img, st, c = r.render(cam, counters=True)

@@ -9,7 +9,9 @@ time of ``update_tf`` times the TF changes per frame::
   (pixels that see the volume times the mean chord in voxels / step) times a cost per
   sample that grows with the volume's size (caches): ``s0 * (voxels / 256^3) ** s1`` ns.
 - ``x_m`` is the fraction of naive's samples the structure leaves to take: the non-empty
-  16^3 cells for ``grid`` and ``hybrid-mm``, their non-empty 4^3 sub-cells for ``hybrid-pc``, the volume inside the shallow tree's leaves for
+  16^3 cells for ``grid`` and ``hybrid-mm``, for ``hybrid-pc`` the volume of its cells' boxes
+  (or their non-empty 4^3 sub-cells, or whole cells: the walk its constants were fitted on,
+  ``PARAMS[backend]["walk"]``), the volume inside the shallow tree's leaves for
   ``kd-shallow``, and for ``kd-deep`` the geometric mean of the occupancy and the non-empty
   cell fraction (bounded by the shallow leaves). ``c_m`` is the structure's cost when it can
   skip nothing (x = 1; at least naive's), ``p_m`` how its frame time follows x: below 1
@@ -38,30 +40,33 @@ ORDER = ("naive", "grid", "kd-shallow", "hybrid-pc", "hybrid-mm", "kd-deep")
 SIMPLER_WITHIN = 0.05
 
 PARAMS = {
-    # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (Intel Xeon 2.0 GHz, Warp
-    # backend, hybrid-pc walking its 4^3 sub-cells), 20 scenes (bench/results/cpu-2c/auto_fit_cpu-2c.json).
+    # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (AMD EPYC, Warp backend, hybrid-pc
+    # marching whole cells clipped to their boxes, block by block), 20 scenes
+    # (bench/results/cpu-2c/auto_fit_cpu-2c.json).
     "cpu": {
-        "ns_per_sample": (61.0803, 0.1412),
-        "frame": {"naive": (1.0, 0.0), "grid": (1.1082, 0.5865), "kd-shallow": (1.0, 0.6477),
-                  "kd-deep": (1.0, 0.4742), "hybrid-mm": (1.1303, 0.6464), "hybrid-pc": (1.3031, 0.4766)},
-        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.694, "kd-shallow": 13.631,
-                                       "kd-deep": 27.954, "hybrid-mm": 13.6,
-                                       "hybrid-pc": 15.234},
-        # the fit's frames walked sub-cells as the renderer does by default (walks_sub_cells)
-        "sub_cells": True,
+        "ns_per_sample": (26.1943, 0.2152),
+        "frame": {"naive": (1.0, 0.0), "grid": (1.1935, 0.6037), "kd-shallow": (1.0, 0.79),
+                  "kd-deep": (1.0, 0.5686), "hybrid-mm": (1.1898, 0.7474), "hybrid-pc": (1.0036, 0.5041)},
+        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.38, "kd-shallow": 5.632,
+                                       "kd-deep": 9.452, "hybrid-mm": 5.615,
+                                       "hybrid-pc": 7.397},
+        # the walk the fit's frames took (the renderer's default, frame.walks_sub_cells)
+        "walk": "boxes",
     },
 }
 # Fitted by `hyvol bench auto --fit` on one H100 with 16 host cores (CUDA backend, hw filter,
 # 2160^2), 20 scenes (bench/results/h100-16c/auto_fit_h100-16c.json): the frame costs.
 PARAMS["cuda"] = {
     "ns_per_sample": (0.0062, 0.0268),
-    # fitted before the sub-cell walk: its hybrid-pc constants price whole cells
-    "sub_cells": False,
+    # fitted before the sub-cell walk and the clip: its hybrid-pc constants price whole cells
+    "walk": "cells",
     "frame": {"naive": (1.0, 0.0), "grid": (1.0074, 0.6095), "kd-shallow": (1.0, 0.8222),
               "kd-deep": (1.0, 0.4942), "hybrid-mm": (1.0048, 0.6872), "hybrid-pc": (1.0, 0.7358)},
     # A TF update runs on the host for either backend (the GPU adds only the upload), so it
-    # keeps the CPU's fitted ratios: the GPU run's 128^3 scenes are too small to separate them.
-    "update_ns_per_voxel_thread": PARAMS["cpu"]["update_ns_per_voxel_thread"],
+    # keeps a CPU fit's ratios: the GPU run's 128^3 scenes are too small to separate them. These
+    # are the CPU fit's of 2026-12-22 (Intel Xeon), with which the CUDA picks were checked.
+    "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.694, "kd-shallow": 13.631, "kd-deep": 27.954,
+                                   "hybrid-mm": 13.6, "hybrid-pc": 15.234},
 }
 
 
@@ -72,12 +77,18 @@ def features(index) -> dict:
     return {"voxels": int(math.prod(index.volume.dims)), "threads": int(s["threads"]), "occupancy": occ,
             "leaf_fraction": float(s["leaf_fraction"] if s["leaf_fraction"] is not None else 1.0),
             "cell_fraction": 1.0 - float(s["empty_cell_fraction"] if s["empty_cell_fraction"] is not None else 0.0),
-            "sub_cell_fraction": float(s["sub_cell_fraction"] if s.get("sub_cell_fraction") is not None else 1.0)}
+            "sub_cell_fraction": float(s["sub_cell_fraction"] if s.get("sub_cell_fraction") is not None else 1.0),
+            "box_fraction": float(s["cell_box_fraction"] if s.get("cell_box_fraction") is not None else 1.0)}
 
 
-def remaining_fraction(method: str, f: dict, sub_cells: bool = True) -> float:
-    """The fraction of naive's samples ``method`` is predicted to take (``sub_cells``: whether
-    hybrid-pc walks its sub-cells)."""
+#: How hybrid-pc marches an occupied cell, as the model prices it: its occupied 4³ sub-cells,
+#: the cell whole clipped to its box (Index.cell_box), or the cell whole.
+WALKS = ("sub_cells", "boxes", "cells")
+
+
+def remaining_fraction(method: str, f: dict, walk: str = "boxes") -> float:
+    """The fraction of naive's samples ``method`` is predicted to take (``walk``: how hybrid-pc
+    marches an occupied cell, one of WALKS)."""
     if method == "naive":
         return 1.0
     if method == "kd-shallow":
@@ -86,8 +97,12 @@ def remaining_fraction(method: str, f: dict, sub_cells: bool = True) -> float:
         # Deep leaves hug the non-empty cells more tightly than 16^3 cells do: on the
         # benchmark scenes their volume is near the geometric mean of the two fractions.
         return min(math.sqrt(f["occupancy"] * f["cell_fraction"]), f["leaf_fraction"])
-    if method == "hybrid-pc" and sub_cells:   # it marches only the occupied 4³ sub-cells of its cells
+    if walk not in WALKS:
+        raise MethodError(f"unknown walk {walk!r} (choose from {', '.join(WALKS)})")
+    if method == "hybrid-pc" and walk == "sub_cells":   # only the occupied 4³ sub-cells of its cells
         return min(f.get("sub_cell_fraction", f["cell_fraction"]), f["cell_fraction"], f["leaf_fraction"])
+    if method == "hybrid-pc" and walk == "boxes":       # its cells' boxes
+        return min(f.get("box_fraction", f["cell_fraction"]), f["cell_fraction"], f["leaf_fraction"])
     return min(f["cell_fraction"], f["leaf_fraction"]) if method.startswith("hybrid") else f["cell_fraction"]
 
 
@@ -118,12 +133,11 @@ def costs(f: dict, samples: float, edits_per_frame: float = 0.0, backend: str = 
     given, each method's update is that time scaled by the fitted ratio of the method's update
     cost to ``hybrid-pc``'s, in place of the per-voxel model (which misses the volume's type:
     float volumes classify every voxel, 8-bit ones look up their bricks' value ranges)."""
-    from .rendering.frame import walks_sub_cells   # here: rendering loads the native core, the model needs none
     p = PARAMS[backend]
     s0, s1 = p["ns_per_sample"]
     naive_ms = s0 * (f["voxels"] / 256 ** 3) ** s1 * samples * 1e-6
     u = p["update_ns_per_voxel_thread"]
-    walk = p.get("sub_cells", False) and walks_sub_cells(backend)
+    walk = p["walk"]   # the walk the constants were fitted on
     out = {}
     for m in ORDER:
         c, q = p["frame"][m]

@@ -56,6 +56,28 @@ def cell_block_masks(occupied: np.ndarray) -> np.ndarray:
     weights = np.left_shift(np.uint64(1), np.arange(n ** 3, dtype=np.uint64))
     return np.ascontiguousarray(np.where(bits, weights, np.uint64(0)).sum(axis=-1, dtype=np.uint64))
 
+def leaf_cell_mask(leaves: np.ndarray, grid_shape) -> np.ndarray:
+    """bool ``grid_shape`` (gz, gy, gx): the 16³ cells a leaf box (voxel-cell indices) overlaps."""
+    c = contract.CELL
+    mask = np.zeros(grid_shape, dtype=bool)
+    for x0, y0, z0, x1, y1, z1 in np.asarray(leaves, dtype=np.int64):
+        mask[z0 // c:-(-z1 // c), y0 // c:-(-y1 // c), x0 // c:-(-x1 // c)] = True
+    return mask
+
+
+def cell_box_volumes(boxes: np.ndarray) -> np.ndarray:
+    """int64 voxel cells inside each cell's box of ``Index.cell_box`` (0 where the cell is empty)."""
+    b = np.asarray(boxes, dtype=np.uint32)
+    bits = contract.CELL_BOX_BITS
+    m = np.uint32((1 << bits) - 1)
+    out = np.ones(b.shape, dtype=np.int64)
+    for a in range(3):
+        lo = (b >> np.uint32(bits * a)) & m
+        hi = (b >> np.uint32(bits * (a + 3))) & m
+        out *= hi.astype(np.int64) - lo.astype(np.int64)
+    return out
+
+
 @dataclass(frozen=True)
 class KdOptions:
     """How the plane sweep looks for splits (docs/INDEX.md has the measurements behind the defaults)."""
@@ -394,6 +416,12 @@ class Index:
             "sub_cell_fraction": (float(_POPCOUNT8[self.cell_submask.view(np.uint8)].sum(dtype=np.int64))
                                   / (64 * self.cell_submask.size)
                                   if self.cell_submask is not None and self.cell_submask.size else None),
+            # hybrid-pc: the share of the cells the leaves overlap that are occupied
+            "leaf_cell_occupancy": (float(self.cell_occupied[leaf_cell_mask(self.leaves, self.cell_occupied.shape)].mean())
+                                    if self.cell_occupied is not None and len(self.leaves) else None),
+            # hybrid-pc: the share of the box's voxel cells inside the cells' boxes (cell_box)
+            "cell_box_fraction": (float(cell_box_volumes(self.cell_box).sum()) / (contract.CELL ** 3 * self.cell_box.size)
+                                  if self.cell_box is not None and self.cell_box.size else None),
             "occupancy": self._occupancy,
             "volume_bytes": int(self.volume.nbytes),
             "threads": int(_core.omp_max_threads()),

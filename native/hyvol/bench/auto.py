@@ -72,7 +72,7 @@ def evaluate(scene_rows: list[dict], backend: str) -> list[dict]:
     """Adds auto's pick and its time over the best's, per workload, to one scene's rows."""
     from .. import auto
     f = {k: scene_rows[0][k] for k in ("voxels", "threads", "occupancy", "leaf_fraction", "cell_fraction",
-                                       "sub_cell_fraction")}
+                                       "sub_cell_fraction", "box_fraction")}
     out = []
     # Minima of the repeats: this host's cores are shared, and the minimum is what a frame
     # costs when nothing else runs.
@@ -94,6 +94,9 @@ def fit(rows: list[dict]) -> dict:
     """Least-squares constants of hyvol/auto.py's model from measured rows."""
     from .. import auto
     from ..rendering.frame import walks_sub_cells   # here: the CLI reads this module before the core loads
+
+    def walk_of(backend):   # the renderer's default walk, which the measured frames took
+        return "sub_cells" if walks_sub_cells(backend) else "boxes"
     naive = [r for r in rows if r["method"] == "naive"]
     lv = np.log([r["voxels"] / 256 ** 3 for r in naive])
     lns = np.log([r["static_ms_min"] * 1e6 / r["samples_model"] for r in naive])
@@ -104,8 +107,7 @@ def fit(rows: list[dict]) -> dict:
     by_scene = {(r["dataset"], r["tf"]): r["static_ms_min"] for r in naive}
     for m in _scenes.SKIPPING:
         sel = [r for r in rows if r["method"] == m]
-        lx = np.log(np.maximum([auto.remaining_fraction(m, r, walks_sub_cells(r["backend"]))
-                                for r in sel], 1e-6))
+        lx = np.log(np.maximum([auto.remaining_fraction(m, r, walk_of(r["backend"])) for r in sel], 1e-6))
         ly = np.log([r["static_ms_min"] / by_scene[(r["dataset"], r["tf"])] for r in sel])
         # ratio = c * x^p, least squares in log space (relative errors are what a pick hinges on).
         (lc, q), *_ = np.linalg.lstsq(np.stack([np.ones_like(lx), lx], axis=1), ly, rcond=None)
@@ -120,7 +122,7 @@ def fit(rows: list[dict]) -> dict:
         upd = [r["update_ms"] * 1e6 * r["threads"] / (r["voxels"] * max(r["cell_fraction"], 1e-3)) for r in moved]
         update[m] = round(float(statistics.median(upd)), 3)
     return {"ns_per_sample": (round(float(np.exp(ls0)), 4), round(float(s1), 4)), "frame": frame,
-            "update_ns_per_voxel_thread": update, "sub_cells": True}
+            "update_ns_per_voxel_thread": update, "walk": walk_of(rows[0]["backend"])}
 
 
 def run(args) -> int:

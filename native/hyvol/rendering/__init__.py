@@ -203,9 +203,9 @@ class Renderer:
             return bool(self.sub_cells)
         return walks_sub_cells(self.backend.name)
 
-    def _cell_fraction(self) -> float:
-        empty = self.index.stats.get("empty_cell_fraction") if self.index is not None else None
-        return 1.0 - empty if empty is not None else 1.0
+    def _leaf_cell_occupancy(self) -> float:
+        occupied = self.index.stats.get("leaf_cell_occupancy") if self.index is not None else None
+        return occupied if occupied is not None else 1.0
 
     def _cell_blocks(self) -> bool:
         if self.cell_blocks is not None:
@@ -224,7 +224,7 @@ class Renderer:
         fp.sub_cells = self._sub_cells()
         fp.cell_blocks = self._cell_blocks()
         fp.cell_skip = (bool(self.cell_skip) if self.cell_skip is not None
-                        else skips_empty_cubes(self.backend.name, fp.sub_cells, self._cell_fraction()))
+                        else skips_empty_cubes(self.backend.name, fp.sub_cells, self._leaf_cell_occupancy()))
         from ..limits import check_frame
         check_frame(fp, counters)
         if NEEDS[self.method]:

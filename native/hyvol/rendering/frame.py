@@ -49,13 +49,15 @@ class FrameParams:
 
 #: Whether hybrid-pc walks the 4³ sub-cells of an occupied cell by default, per backend; where
 #: it does not, it marches the cell whole, clipped to the tight box of its non-empty voxel
-#: cells (Index.cell_box; the same image either way; until 2026-12-25 the box of its occupied
-#: sub-cells, which the timings below used). The CPU walk pays on every scene timed
-#: (bench/results/cpu-2c/sub_cells_cpu-2c.csv). On one H100 at 2160² the clipped whole cells
-#: beat the sub-cell walk (its faster instance, jumping or not) on all five scenes: by 1.04x
-#: (smoke) to 1.43x (nbody) with `hw`, 1.18x to 1.50x with `sw`
-#: (bench/results/h100-16c/cell_box_h100-16c.csv, rows ``box``, medians of the two calls).
-SUB_CELLS = {"cpu": True, "cuda": False}
+#: cells (Index.cell_box; the same image either way). On one H100 at 2160² whole cells clipped
+#: to the box of their occupied sub-cells already beat the sub-cell walk (its faster instance,
+#: jumping or not) on all five scenes: by 1.04x (smoke) to 1.43x (nbody) with `hw`, 1.18x to
+#: 1.50x with `sw` (bench/results/h100-16c/cell_box_h100-16c.csv, rows ``box``), and the tight
+#: boxes took 4-15 % more off (bench/results/h200-16c/cell_tight_h200-16c.csv). On the 2-core
+#: CPU at 512² the sub-cell walk paid against the sub-cell box (bench/results/cpu-2c/
+#: sub_cells_cpu-2c.csv); against the tight box it is 4-20 % slower on bonsai, aneurism, smoke
+#: and nbody 512³ in two runs (bench/results/cpu-2c/sub_cells_tight_cpu-2c.csv).
+SUB_CELLS = {"cpu": False, "cuda": False}
 
 
 def walks_sub_cells(backend: str) -> bool:
@@ -64,35 +66,41 @@ def walks_sub_cells(backend: str) -> bool:
 
 
 #: The walk over blocks of 4³ cells (``Index.cell_blockmask``) pays where fewer than this share
-#: of the blocks hold an occupied cell. On the 2-core CPU at 512², walking sub-cells
-#: (bench/results/cpu-2c/sub_cells_cpu-2c.csv, rows ``*-blocks``), it cut nbody 1024³'s frame
-#: by 10 % (8 % of its blocks occupied, 40 % fewer steps) and lengthened nbody 512³'s (28 %) by
-#: 7 %; on aneurism, bonsai and smoke (75-89 %) it only adds steps. On one H200 at 2160²
+#: of the blocks hold an occupied cell (None: at any share). On the 2-core CPU at 512², walking
+#: whole cells clipped to their tight boxes, it was the fastest hybrid-pc walk on bonsai,
+#: aneurism, smoke and nbody 512³ (75-89 % of the blocks occupied on the first three) in two
+#: runs: 0-15 % under the cell walk (bench/results/cpu-2c/sub_cells_tight_cpu-2c.csv, rows
+#: ``hybrid-pc-cells-blocks``). With the sub-cell walk (bench/results/cpu-2c/sub_cells_cpu-2c.csv)
+#: it had lengthened nbody 512³'s frame by 7 %. On one H200 at 2160²
 #: (bench/results/h200-16c/sub_cells_h200-16c.csv) it lengthened every scene's frame, with sub-
 #: cells or without, by 4-48 %, nbody 1024³ and 2048³ (8 % and 3 % of blocks occupied, 40-60 %
 #: fewer steps) included: on the card it stays off.
-CELL_BLOCKS_BELOW = {"cpu": 0.2, "cuda": 0.0}
+CELL_BLOCKS_BELOW = {"cpu": None, "cuda": 0.0}
 
 
 def walks_cell_blocks(backend: str, block_fraction: float) -> bool:
     """Whether hybrid-pc walks blocks of cells by default on ``backend`` for an index with
     ``block_fraction`` of its blocks occupied."""
-    return block_fraction < CELL_BLOCKS_BELOW.get(backend, 0.0)
+    below = CELL_BLOCKS_BELOW.get(backend, 0.0)
+    return below is None or block_fraction < below
 
 
 #: Whether hybrid-pc's cell walk leaves the cube of empty cells around an empty cell in one
 #: step by default (the same image either way): always on the CPU; on CUDA where it walks whole
-#: cells and fewer than this share of them is occupied. On one H100 at 2160²
+#: cells and fewer than this share of the cells its leaves overlap is occupied (the rays walk
+#: those cells only, Index.stats["leaf_cell_occupancy"]). On one H100 at 2160²
 #: (bench/results/h100-16c/cell_box_h100-16c.csv) the jump cut nbody 2048³'s `hw` frame by 16 %
-#: (0.6 % of cells occupied) and 1024³'s by 4 % (1.3 %), and lengthened aneurism's, smoke's and
-#: bonsai's (17-43 %) by 4-9 %, whose grids of 16³ cells leave it little to jump. None: at any
-#: occupancy.
-SKIP_BELOW = {"cpu": None, "cuda": 0.05}
+#: and 1024³'s by 4 %, and lengthened aneurism's, smoke's and bonsai's by 4-9 %, whose grids of
+#: 16³ cells leave it little to jump. On one H200 (bench/results/h200-16c/cell_skip_rule_h200-16c.csv)
+#: it paid on nbody and the Fig. 5 sweeps at 1.4-7 % of the leaves' cells occupied and lost up
+#: to 11 % at 16 % (clusters-grow 0.1) and 88 % (one cluster, whose leaves hug it). None: at
+#: any occupancy.
+SKIP_BELOW = {"cpu": None, "cuda": 0.10}
 
 
 def skips_empty_cubes(backend: str, sub_cells: bool, cell_fraction: float) -> bool:
     """Whether hybrid-pc's cell walk jumps empty cubes by default on ``backend`` for an index
-    whose grid has ``cell_fraction`` of its cells occupied."""
+    whose leaves overlap cells of which ``cell_fraction`` are occupied."""
     if backend == "cuda" and sub_cells:
         return False   # the jumping instances' sub-cell walk is no faster (RESULTS, "Empty cubes")
     below = SKIP_BELOW.get(backend, 0.0)
