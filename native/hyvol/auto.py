@@ -89,6 +89,8 @@ WALKS = ("sub_cells", "boxes", "cells")
 def remaining_fraction(method: str, f: dict, walk: str = "boxes") -> float:
     """The fraction of naive's samples ``method`` is predicted to take (``walk``: how hybrid-pc
     marches an occupied cell, one of WALKS)."""
+    if walk not in WALKS:
+        raise MethodError(f"unknown walk {walk!r} (choose from {', '.join(WALKS)})")
     if method == "naive":
         return 1.0
     if method == "kd-shallow":
@@ -97,8 +99,6 @@ def remaining_fraction(method: str, f: dict, walk: str = "boxes") -> float:
         # Deep leaves hug the non-empty cells more tightly than 16^3 cells do: on the
         # benchmark scenes their volume is near the geometric mean of the two fractions.
         return min(math.sqrt(f["occupancy"] * f["cell_fraction"]), f["leaf_fraction"])
-    if walk not in WALKS:
-        raise MethodError(f"unknown walk {walk!r} (choose from {', '.join(WALKS)})")
     if method == "hybrid-pc" and walk == "sub_cells":   # only the occupied 4³ sub-cells of its cells
         return min(f.get("sub_cell_fraction", f["cell_fraction"]), f["cell_fraction"], f["leaf_fraction"])
     if method == "hybrid-pc" and walk == "boxes":       # its cells' boxes

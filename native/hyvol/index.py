@@ -56,6 +56,7 @@ def cell_block_masks(occupied: np.ndarray) -> np.ndarray:
     weights = np.left_shift(np.uint64(1), np.arange(n ** 3, dtype=np.uint64))
     return np.ascontiguousarray(np.where(bits, weights, np.uint64(0)).sum(axis=-1, dtype=np.uint64))
 
+
 def leaf_cell_mask(leaves: np.ndarray, grid_shape) -> np.ndarray:
     """bool ``grid_shape`` (gz, gy, gx): the 16³ cells a leaf box (voxel-cell indices) overlaps."""
     c = contract.CELL

@@ -230,8 +230,8 @@ void export_grid(nb::module_ &m) {
     m.def("cell_box",
           [](const BrickSet &bs) {
               return per_cell<uint32_t>(bs, kCell, [&](const Box &b) {
-                  if (bs.count(b) == 0) return uint32_t(0);
                   const Box t = bs.tight(b);
+                  if (t.is_empty()) return uint32_t(0);
                   uint32_t v = 0;
                   for (int a = 0; a < 3; ++a)
                       v |= uint32_t(t.lo[a] - b.lo[a]) << (kCellBoxBits * a) |
