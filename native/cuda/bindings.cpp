@@ -25,7 +25,8 @@ int voxel_type(const HostArray &a) {
     if (t == nb::dtype<uint16_t>()) return hyvol::U16;
     if (t == nb::dtype<int16_t>()) return hyvol::I16;
     if (t == nb::dtype<float>()) return hyvol::F32;
-    throw nb::type_error("volume must be uint8, uint16, int16 or float32");
+    if (t == nb::dlpack::dtype{uint8_t(nb::dlpack::dtype_code::Float), 16, 1}) return hyvol::F16;
+    throw nb::type_error("volume must be uint8, uint16, int16, float16 or float32");
 }
 
 hyvol::Vec3 vec3(nb::handle h) {

@@ -201,6 +201,7 @@ void Engine::upload_texture(const void *data, int type, int nx, int ny, int nz) 
     cudaChannelFormatDesc ch = type == U8    ? cudaCreateChannelDesc<unsigned char>()
                                : type == U16 ? cudaCreateChannelDesc<unsigned short>()
                                : type == I16 ? cudaCreateChannelDesc<short>()
+                               : type == F16 ? cudaCreateChannelDescHalf()
                                              : cudaCreateChannelDesc<float>();
     cudaArray_t arr = nullptr;
     check(cudaMalloc3DArray(&arr, &ch, make_cudaExtent(nx, ny, nz)), "cudaMalloc3DArray(volume)");
@@ -215,7 +216,7 @@ void Engine::upload_texture(const void *data, int type, int nx, int ny, int nz) 
     check(cudaMemcpy3D(&cp), "cudaMemcpy3D(volume)");
     bytes_uploaded_ += bytes;
     vol_tex_ = array_texture(arr, cudaFilterModeLinear,
-                             type == F32 ? cudaReadModeElementType : cudaReadModeNormalizedFloat);
+                             type == F32 || type == F16 ? cudaReadModeElementType : cudaReadModeNormalizedFloat);
 }
 
 void Engine::upload_table(int which, const void *data, size_t bytes) {

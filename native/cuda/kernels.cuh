@@ -41,6 +41,7 @@ KernelFn pick_kernel(bool hw, bool count, int type, int pool) {
     case U8: return sw_kernel<M, unsigned char>(count, pool);
     case U16: return sw_kernel<M, unsigned short>(count, pool);
     case I16: return sw_kernel<M, short>(count, pool);
+    case F16: return sw_kernel<M, __half>(count, pool);
     default: return sw_kernel<M, float>(count, pool);
     }
 }

@@ -5,6 +5,7 @@
 // k >= cursor whose t_k lies in the interval widened by eps (the robustness rule of
 // docs/ARCHITECTURE.md), so no sample is dropped or taken twice.
 #pragma once
+#include <cuda_fp16.h>
 #include <cuda_runtime.h>
 
 #include "params.h"
@@ -258,6 +259,16 @@ __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Bricks<T>) {
     return trilinear(f, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
 }
 
+// A texel as stored, read through a point-sampled texture (halves come back as floats).
+template <typename T>
+__device__ inline float texel(cudaTextureObject_t t, float x, float y, float z) {
+    return float(tex3D<T>(t, x, y, z));
+}
+template <>
+__device__ inline float texel<__half>(cudaTextureObject_t t, float x, float y, float z) {
+    return tex3D<float>(t, x, y, z);
+}
+
 // sample_sw through the pool's atlas, texel by texel: the slot of the brick holding the lower
 // corner holds all eight (its +x/+y/+z apron), so one table entry per sample; the same footprint
 // and blend as the dense sampler, so the value is bitwise the dense one.
@@ -271,9 +282,9 @@ __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Atlas<T>) {
     const float az = float(int(u >> 22) * kAtlasSlot + (f.z0 & 7)) + 0.5f;
     const float bx = ax + float(f.x1 - f.x0), by = ay + float(f.y1 - f.y0), bz = az + float(f.z1 - f.z0);
     const cudaTextureObject_t t = A.atlas_pt_tex;
-    return trilinear(f, float(tex3D<T>(t, ax, ay, az)), float(tex3D<T>(t, bx, ay, az)), float(tex3D<T>(t, ax, by, az)),
-                     float(tex3D<T>(t, bx, by, az)), float(tex3D<T>(t, ax, ay, bz)), float(tex3D<T>(t, bx, ay, bz)),
-                     float(tex3D<T>(t, ax, by, bz)), float(tex3D<T>(t, bx, by, bz)));
+    return trilinear(f, texel<T>(t, ax, ay, az), texel<T>(t, bx, ay, az), texel<T>(t, ax, by, az),
+                     texel<T>(t, bx, by, az), texel<T>(t, ax, ay, bz), texel<T>(t, bx, ay, bz),
+                     texel<T>(t, ax, by, bz), texel<T>(t, bx, by, bz));
 }
 
 // The texture unit blends with 9-bit fixed-point weights (8 fractional bits, CUDA Programming

@@ -8,7 +8,9 @@
 
 namespace hyvol {
 
-enum VoxelType : int { U8 = 0, U16 = 1, I16 = 2, F32 = 3 };
+// F16: a float volume whose every value is a half goes up as halves (the card's copy only;
+// the host keeps its floats), half the bytes for the same values.
+enum VoxelType : int { U8 = 0, U16 = 1, I16 = 2, F32 = 3, F16 = 4 };
 
 struct Vec3 {
     float x, y, z;

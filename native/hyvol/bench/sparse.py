@@ -8,6 +8,11 @@ renders bricks, the frame time from each (``hybrid-pc``, default TF, orbit camer
 generated clouds (``generate.clusters_grow``: three balls) sweep occupancy at one box size.
 ``--large 4096`` adds clouds made brick by brick (the dense box is never built) at
 ``--large-occupancy``, with the whole pipeline's time and the process's peak memory.
+
+What the CUDA engine would hold for each pool is counted here on the host, from the arrays it
+uploads: ``card_atlas_bytes`` (the 9³-slot atlas and its table, which either filter reads) and
+``card_compact_bytes`` (the payload and its records, the ``sw`` filter's lean layout), with the
+voxels in ``card_voxel_dtype`` (float16 for a float volume of halves).
 """
 from __future__ import annotations
 
@@ -68,6 +73,41 @@ def _frame_ms(vol, tf, camera, backend, repeat):
     return statistics.median(times), r.backend.name
 
 
+def _card_bytes(pool):
+    """Bytes of each layout the CUDA engine can hold a pool in (rendering/cuda_backend.py), its
+    voxels as they go up: float64 as float32, a float pool of halves as float16."""
+    from .._native import core
+    from ..rendering import cuda_backend
+    _core = core()
+    rec = _core.pool_records(pool)
+    tables = sum(rec[k].nbytes for k in ("top", "sub", "mask", "base"))
+    payload = cuda_backend._on_card(np.asarray(pool.payload), cuda_backend.HALVES)
+    try:
+        atlas = _core.pool_atlas(pool, cuda_backend.ATLAS_GROUP)
+        atlas_bytes = (cuda_backend._on_card(atlas["voxels"], payload.dtype == np.float16).nbytes
+                       + atlas["top"].nbytes + atlas["sub"].nbytes)
+    except ValueError:   # more bricks than one 3-D texture holds
+        atlas_bytes = None
+    return {"card_voxel_dtype": str(payload.dtype), "card_atlas_bytes": atlas_bytes,
+            "card_compact_bytes": tables + payload.nbytes}
+
+
+def _over(row, key):
+    return None if row[key] is None else round(row[key] / max(1, row["active_bytes"]), 3)
+
+
+def _card_columns(row, pool):
+    row.update(_card_bytes(pool))
+    for k in ("atlas", "compact"):
+        row[f"card_{k}_over_active"] = _over(row, f"card_{k}_bytes")
+    return row
+
+
+def _card_note(row):
+    return (f"on the card ({row['card_voxel_dtype']}): atlas {row['card_atlas_over_active']}x, "
+            f"compact {row['card_compact_over_active']}x (sw)")
+
+
 def _large_rows(args, fields):
     """Clouds too large for a dense box: generated, indexed and rendered from their bricks."""
     import resource
@@ -108,10 +148,12 @@ def _large_rows(args, fields):
                    "frame_sparse_ms": None if frame_ms is None else round(frame_ms, 2),
                    "backend_bytes": held, "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
                    "alpha_max": lit}
+            _card_columns(row, pool)
             print(f"{row['volume']}: generated as {row['bricks']} bricks in {gen_ms / 1e3:.1f} s, "
                   f"{vol.nbytes / 2**30:.3f} GiB ({row['resident_over_active']}x its active voxels, "
                   f"{100 * row['resident_over_dense']:.2f} % of the box); index {build_ms / 1e3:.1f} s; "
-                  f"frame {row['frame_sparse_ms']} ms on {backend}; peak RSS {row['peak_rss_bytes'] / 2**30:.2f} GiB",
+                  f"frame {row['frame_sparse_ms']} ms on {backend}; peak RSS {row['peak_rss_bytes'] / 2**30:.2f} GiB; "
+                  f"{_card_note(row)}",
                   flush=True)
             yield row
 
@@ -146,12 +188,12 @@ def run(args) -> int:
                "build_sparse_ms": round(builds["sparse"], 1), "backend": backend, "image": f"{args.image}x{args.image}",
                "frame_dense_ms": None if dense_ms is None else round(dense_ms, 2),
                "frame_sparse_ms": None if sparse_ms is None else round(sparse_ms, 2)}
-        rows.append(row)
+        rows.append(_card_columns(row, sp.pool))
         frames = (f"frame {row['frame_dense_ms']} ms dense, {row['frame_sparse_ms']} ms sparse" if sparse_ms is not None
                   else f"frame {row['frame_dense_ms']} ms dense; sparse not rendered: {why}")
         print(f"{name} {row['dims']} occupancy {100 * row['occupancy']:.3f} %: dense {vol.nbytes / 2**20:.1f} MiB, "
               f"bricks {sp.nbytes / 2**20:.2f} MiB ({row['resident_over_active']}x its active voxels); "
-              f"index {row['build_dense_ms']} / {row['build_sparse_ms']} ms; {frames}", flush=True)
+              f"index {row['build_dense_ms']} / {row['build_sparse_ms']} ms; {frames}; {_card_note(row)}", flush=True)
     tag = args.tag or _tag(fields)
     out = write_csv(results_dir(args.results, tag) / f"sparse_{tag}.csv", rows)
     print(f"-> {out}")
@@ -176,6 +218,11 @@ def plot(rows, fields, path):
         a.plot(occ, [r["dense_bytes"] / 2**20 for r in group], marker, color="0.45", label="dense" if group is clouds else None)
         a.plot(occ, [r["active_bytes"] / 2**20 for r in group], marker, color="C0", mfc="none",
                label="active voxels" if group is clouds else None)
+        for key, color, label in (("card_atlas_bytes", "C1", "card: atlas"),
+                                  ("card_compact_bytes", "C2", "card: compact (sw)")):
+            held = [(100 * r["occupancy"], r[key] / 2**20) for r in group if r.get(key)]
+            if held:
+                a.plot(*zip(*held), marker, color=color, lw=0.8, ms=3, label=label if group is clouds else None)
         timed = [r for r in group if r["frame_sparse_ms"] is not None and r["frame_dense_ms"]]
         if timed:
             b.plot([100 * r["occupancy"] for r in timed], [r["frame_sparse_ms"] / r["frame_dense_ms"] for r in timed],

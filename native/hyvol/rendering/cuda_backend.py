@@ -21,6 +21,48 @@ ATLAS_GROUP = 1
 SW_LAYOUT = "auto"
 
 
+def as_halves(a: np.ndarray):
+    """``a`` (float32) as float16 where every value converts exactly, else None.
+
+    Such volumes are common: OpenVDB can write float grids as halves (simulation caches offer
+    it to save space), and a file read back holds only half values, as the repository's
+    smoke.vdb does. The card then holds them in half the bytes and gives the same images,
+    since each value read is the same float (the float32 march is unchanged). Checked and
+    converted in blocks: a volume that is not exact stops at its first such block, and no
+    block's float copy outlives it."""
+    if a.dtype != np.float32:
+        return None
+    flat = np.ascontiguousarray(a).reshape(-1)
+    out = np.empty(flat.shape, np.float16)
+    step = 1 << 22
+    for i in range(0, flat.size, step):
+        block = flat[i:i + step]
+        with np.errstate(over="ignore"):   # past 65504 a value becomes inf, and fails below
+            h = block.astype(np.float16)
+        # == treats -0.0 as 0.0, both exact; the half keeps the sign
+        if not np.array_equal(h.astype(np.float32), block):
+            return None
+        out[i:i + step] = h
+    return out.reshape(a.shape)
+
+
+def _on_card(a: np.ndarray, halves: bool):
+    """The array as it goes up: float64 as float32 (the card marches float32 either way), and
+    where ``halves``, float32 as float16 if that is exact."""
+    if a.dtype == np.float64:
+        a = a.astype(np.float32)
+    if halves:
+        h = as_halves(a)
+        if h is not None:
+            return h
+    return np.ascontiguousarray(a)
+
+
+#: Float volumes whose values are all halves go up as float16 (as_halves); False keeps float32
+#: (read when the volume goes up; the tests and probes set it).
+HALVES = True
+
+
 class CudaBackend:
     name = "cuda"
     filters = ("sw", "hw")
@@ -34,6 +76,7 @@ class CudaBackend:
         self._filters = set()
         self._volume_bytes = 0   # what the volume holds on the card (linear copy + texture)
         self.pool_layout = None  # a pool's form on the card: "atlas" or "compact" (_set_pool)
+        self.voxel_dtype = None  # the voxels' type on the card (float16 where as_halves holds)
         self._frame_bytes = 0    # the frame buffer the engine keeps (it only grows)
         self._leaf_box = None    # (lo, hi) of this frame's leaves, None where there are none
         self.uploads = []   # names uploaded by the last set_* calls (tests read it)
@@ -66,16 +109,14 @@ class CudaBackend:
         if volume.pool is not None:
             self._set_pool(volume, filters)
         else:
-            data = volume.data
-            if data.dtype == np.float64:
-                data = data.astype(np.float32)   # the card marches float32 either way
-            data = np.ascontiguousarray(data)
+            data = _on_card(volume.data, HALVES)
             need = data.nbytes * (("hw" in filters) + ("sw" in filters))
             self._check_device("volume", need, self._volume_bytes)
             self._volume_bytes = 0   # the engine frees the old volume first, even if the upload fails
             self._call(self.engine.set_volume, data, tuple(float(s) for s in volume.spacing),
                        "hw" in filters, "sw" in filters)
             self._volume_bytes = need
+            self.voxel_dtype = str(data.dtype)
         self._volume = volume
         self._filters = set(filters)
         nx, ny, nz = volume.dims
@@ -96,7 +137,9 @@ class CudaBackend:
         from ..errors import BudgetError
         _core = core()
         pool = volume.pool
-        f32 = pool.dtype == "float64"   # the card marches float32 either way
+        # halves where every value of the pool is one (the atlas and the records hold no others)
+        halves = HALVES and pool.dtype in ("float32", "float64") and all(as_halves(a) is not None for a in (
+            _on_card(np.asarray(pool.payload), False), np.float32([pool.background])))
         sw = hw = None
         atlas = None
         if "hw" in filters or SW_LAYOUT != "compact":
@@ -106,7 +149,7 @@ class CudaBackend:
                 if "hw" in filters:
                     raise DeviceError(f"the hw filter cannot hold this pool: {e} (use the sw filter)") from None
         if atlas is not None:
-            voxels = atlas["voxels"].astype(np.float32) if f32 else atlas["voxels"]
+            voxels = _on_card(atlas["voxels"], halves)
             hw = (atlas["top"], atlas["sub"], voxels)
             need = voxels.nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
             self.atlas_stats = {"slots": atlas["slots"], "stored": atlas["stored"], "halo": atlas["halo"],
@@ -117,7 +160,7 @@ class CudaBackend:
                 except (BudgetError, DeviceError):   # the compact layout may still fit
                     hw = None
         if hw is None:
-            payload = np.ascontiguousarray(pool.payload, np.float32) if f32 else pool.payload
+            payload = _on_card(np.asarray(pool.payload), halves)
             rec = _core.pool_records(pool)
             sw = (rec["top"], rec["sub"], payload, rec["mask"], rec["base"])
             need = sum(a.nbytes for a in sw)
@@ -129,6 +172,7 @@ class CudaBackend:
                    float(np.float32(pool.background)), int(pool.shift), tuple(int(r) for r in pool.regions), sw, hw)
         self._volume_bytes = need
         self.pool_layout = "atlas" if hw is not None else "compact"
+        self.voxel_dtype = str((hw or sw)[2].dtype)
 
     @property
     def resident_bytes(self):
