@@ -9,7 +9,7 @@
 #include <cstring>
 #include <cuda_runtime.h>
 
-constexpr int N = 8, S = 1 << 20, K = 16;
+constexpr int N = 8, S = 1 << 20, K = 15;
 __device__ bool MEASURED = false;
 
 __device__ float lerp_a(float a, float b, float w) { return __fadd_rn(a, __fmul_rn(w, __fsub_rn(b, a))); }
@@ -83,12 +83,11 @@ __global__ void probe(cudaTextureObject_t lin, const float *texel, const float *
                      tri(c, wx, wy, wz, lerp_d, false), tri(c, wx, wy, wz, lerp_e, false), tri(c, wx, wy, wz, lerp_a, true),
                      tri(c, wx, wy, wz, lerp_f, true), tri(c, wx, wy, wz, lerp_c, true), weighted(c, wx, wy, wz, false),
                      weighted(c, wx, wy, wz, true), qsum(c, wx, wy, wz, 0), qsum(c, wx, wy, wz, 1), qsum(c, wx, wy, wz, 2),
-                     tri(c, wx, wy, wz, lerp_h, false), 0.0f, 0.0f};
+                     tri(c, wx, wy, wz, lerp_h, false), 0.0f};
     {
         float ch[8];
         for (int k = 0; k < 8; ++k) ch[k] = h(c[k]);
         cand[13] = tri(ch, wx, wy, wz, lerp_a, false);
-        cand[14] = weighted(ch, wx, wy, wz, false);
     }
     if (i < 4) printf("hw %.9g exact %.9g wx %g wy %g wz %g c %g %g %g %g %g %g %g %g\n", hw, cand[0], wx, wy, wz, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
     for (int k = 0; k < K; ++k) {
@@ -105,6 +104,32 @@ __global__ void texels(cudaTextureObject_t pt, float *out) {
     out[i] = tex3D<float>(pt, float(i % N) + 0.5f, float(i / N % N) + 0.5f, float(i / (N * N)) + 0.5f);
 }
 
+// An (N, N, N) array of the host's texels and a texture over it (clamp, unnormalised).
+static cudaArray_t upload(const void *host, cudaChannelFormatDesc ch, size_t elem) {
+    cudaArray_t arr;
+    cudaMalloc3DArray(&arr, &ch, make_cudaExtent(N, N, N));
+    cudaMemcpy3DParms cp{};
+    cp.srcPtr = make_cudaPitchedPtr(const_cast<void *>(host), N * elem, N, N);
+    cp.dstArray = arr;
+    cp.extent = make_cudaExtent(N, N, N);
+    cp.kind = cudaMemcpyHostToDevice;
+    cudaMemcpy3D(&cp);
+    return arr;
+}
+
+static cudaTextureObject_t texture(cudaArray_t arr, cudaTextureFilterMode filter, cudaTextureReadMode mode) {
+    cudaResourceDesc rd{};
+    rd.resType = cudaResourceTypeArray;
+    rd.res.array.array = arr;
+    cudaTextureDesc td{};
+    for (int i = 0; i < 3; ++i) td.addressMode[i] = cudaAddressModeClamp;
+    td.filterMode = filter;
+    td.readMode = mode;
+    cudaTextureObject_t t;
+    cudaCreateTextureObject(&t, &rd, &td, nullptr);
+    return t;
+}
+
 template <typename T>
 void run(const char *name, cudaChannelFormatDesc ch, cudaTextureReadMode mode) {
     T host[N * N * N];
@@ -114,24 +139,8 @@ void run(const char *name, cudaChannelFormatDesc ch, cudaTextureReadMode mode) {
         if constexpr (sizeof(T) == 1) { host[i] = T(rand() & 255); texel[i] = float(host[i]) / 255.0f; }
         else { host[i] = T(float(rand()) / RAND_MAX * 10.0f - 2.0f); texel[i] = float(host[i]); }
     }
-    cudaArray_t arr;
-    cudaMalloc3DArray(&arr, &ch, make_cudaExtent(N, N, N));
-    cudaMemcpy3DParms cp{};
-    cp.srcPtr = make_cudaPitchedPtr(host, N * sizeof(T), N, N);
-    cp.dstArray = arr;
-    cp.extent = make_cudaExtent(N, N, N);
-    cp.kind = cudaMemcpyHostToDevice;
-    cudaMemcpy3D(&cp);
-    cudaResourceDesc rd{};
-    rd.resType = cudaResourceTypeArray;
-    rd.res.array.array = arr;
-    cudaTextureDesc td{};
-    for (int i = 0; i < 3; ++i) td.addressMode[i] = cudaAddressModeClamp;
-    td.filterMode = cudaFilterModeLinear;
-    td.readMode = mode;
-    cudaTextureObject_t tex;
-    cudaCreateTextureObject(&tex, &rd, &td, nullptr);
-    // the texel values as the unit reads them (point filter)
+    cudaArray_t arr = upload(host, ch, sizeof(T));
+    cudaTextureObject_t tex = texture(arr, cudaFilterModeLinear, mode);
     float *coords_h = new float[3 * S];
     for (int i = 0; i < 3 * S; ++i) coords_h[i] = 0.5f + float(rand() % (7 * 256)) / 256.0f;
     float *dt, *dc, *dm;
@@ -141,9 +150,7 @@ void run(const char *name, cudaChannelFormatDesc ch, cudaTextureReadMode mode) {
     cudaMalloc(&dm, K * sizeof(float));
     cudaMalloc(&dmatch, K * sizeof(unsigned));
     cudaMemcpy(dt, texel, sizeof(texel), cudaMemcpyHostToDevice);
-    td.filterMode = cudaFilterModePoint;
-    cudaTextureObject_t pt;
-    cudaCreateTextureObject(&pt, &rd, &td, nullptr);
+    cudaTextureObject_t pt = texture(arr, cudaFilterModePoint, mode);
     float conv[N * N * N];
     texels<<<(N * N * N + 255) / 256, 256>>>(pt, dt);
     cudaMemcpy(conv, dt, sizeof(conv), cudaMemcpyDeviceToHost);
@@ -161,33 +168,16 @@ void run(const char *name, cudaChannelFormatDesc ch, cudaTextureReadMode mode) {
     cudaMemcpy(maxd, dm, sizeof(maxd), cudaMemcpyDeviceToHost);
     const char *names[K] = {"xyz a+w(b-a)", "xyz fma(w,b-a,a)", "xyz (1-w)a+wb", "xyz fma(w,b,(1-w)a)", "xyz fma(1-w,a,wb)",
                             "zyx a+w(b-a)", "zyx fma", "zyx (1-w)a+wb", "sum w_i c_i", "sum fma w_i c_i",
-                            "sum floor256(w) c", "sum round256(w) c", "sum round256(xy)z", "xyz lerp to half", "half texels xyz", "half texels sum"};
+                            "sum floor256(w) c", "sum round256(w) c", "sum round256(xy)z", "xyz lerp to half", "half texels xyz"};
     for (int k = 0; k < K - 1; ++k) printf("%s %-22s match %.6f max |d| %.3g\n", name, names[k], double(match[k]) / S, maxd[k]);
     printf("%s: %s\n", name, cudaGetErrorString(cudaGetLastError()));
 }
 
 static cudaTextureObject_t ramp_texture(int axis) {
-    static float v[N * N * N];
-    for (int i = 0; i < N * N * N; ++i) v[i] = float(axis == 0 ? i % N : axis == 1 ? i / N % N : i / (N * N));
-    cudaChannelFormatDesc ch = cudaCreateChannelDesc<float>();
-    cudaArray_t arr;
-    cudaMalloc3DArray(&arr, &ch, make_cudaExtent(N, N, N));
-    cudaMemcpy3DParms cp{};
-    cp.srcPtr = make_cudaPitchedPtr(v, N * sizeof(float), N, N);
-    cp.dstArray = arr;
-    cp.extent = make_cudaExtent(N, N, N);
-    cp.kind = cudaMemcpyHostToDevice;
-    cudaMemcpy3D(&cp);
-    cudaResourceDesc rd{};
-    rd.resType = cudaResourceTypeArray;
-    rd.res.array.array = arr;
-    cudaTextureDesc td{};
-    for (int i = 0; i < 3; ++i) td.addressMode[i] = cudaAddressModeClamp;
-    td.filterMode = cudaFilterModeLinear;
-    td.readMode = cudaReadModeElementType;
-    cudaTextureObject_t t;
-    cudaCreateTextureObject(&t, &rd, &td, nullptr);
-    return t;
+    static float v[3][N * N * N];
+    for (int i = 0; i < N * N * N; ++i) v[axis][i] = float(axis == 0 ? i % N : axis == 1 ? i / N % N : i / (N * N));
+    return texture(upload(v[axis], cudaCreateChannelDesc<float>(), sizeof(float)), cudaFilterModeLinear,
+                   cudaReadModeElementType);
 }
 
 int main() {
