@@ -1,14 +1,27 @@
 """A float volume whose every value is a half (smoke.vdb) goes to the card as float16, dense or
-as a pool, and renders the images of its float32 copy: bit for bit with the software filter,
-within 1e-5 and with the same non-empty samples with the hardware one; every method stays
-equal to naive on it, with spike TFs and cameras outside and inside."""
+as a pool. The software filter reads the same floats, so its images and counters are the
+float32 copy's bit for bit; the texture unit filters half texels in its own way, so `hw`
+images move within the filter's 2/255. The pool gives the dense images (bit for bit with
+`sw`, within 1e-5 and the same non-empty samples with `hw`) and every method stays equal to
+naive, with spike TFs and cameras outside, inside and grazing."""
 import numpy as np
 import pytest
 
 import hyvol
 from hyvol import io
 from hyvol.rendering import cuda_backend
-from test_render_cuda import SKIPPING, _cams, _tf
+from test_render_exact import _cam, spike_tf
+from test_render_sparse import CAMERAS, METHODS
+
+SKIPPING = METHODS[1:]
+
+
+def _cams(vol, res):
+    return {kind: _cam(vol, kind, res) for kind in CAMERAS}
+
+
+def _tf(vol, kind):
+    return spike_tf(vol) if kind == "spike" else hyvol.tf.default_for(vol)
 
 
 @pytest.fixture(scope="module")
@@ -40,39 +53,42 @@ def _same(a, b, filt, where):
 
 
 @pytest.mark.parametrize("filt", ["sw", "hw"])
-@pytest.mark.parametrize("storage", ["dense", "sparse"])
-def test_halves_on_the_card_give_the_float_images_in_half_the_bytes(smoke, filt, storage, monkeypatch):
-    vol = smoke if storage == "dense" else io.sparse(smoke)
+def test_halves_on_the_card_take_half_the_bytes_and_keep_the_images(smoke, filt, monkeypatch):
+    from hyvol import _core
     tf = hyvol.tf.default_for(smoke)
     cams = list(_cams(smoke, 64).values())
-    half, _ = _frames(vol, tf, cams, filt, True, monkeypatch)
-    full, _ = _frames(vol, tf, cams, filt, False, monkeypatch)
-    sh, sf = half[0][1], full[0][1]
-    assert sh["voxel_dtype"] == "float16" and sf["voxel_dtype"] == "float32"
+    sp = io.sparse(smoke)
+    half, _ = _frames(smoke, tf, cams, filt, True, monkeypatch)
+    full, _ = _frames(smoke, tf, cams, filt, False, monkeypatch)
+    pool_half, _ = _frames(sp, tf, cams, filt, True, monkeypatch)
+    pool_full, _ = _frames(sp, tf, cams, filt, False, monkeypatch)
+    assert half[0][1]["voxel_dtype"] == pool_half[0][1]["voxel_dtype"] == "float16"
+    assert full[0][1]["voxel_dtype"] == pool_full[0][1]["voxel_dtype"] == "float32"
+    assert half[0][1]["resident_bytes"] == smoke.data.size * 2 and full[0][1]["resident_bytes"] == smoke.data.size * 4
+    atlas = _core.pool_atlas(sp.pool, cuda_backend.ATLAS_GROUP)
+    tables = atlas["top"].nbytes + atlas["sub"].nbytes
+    assert pool_half[0][1]["pool_layout"] == pool_full[0][1]["pool_layout"] == "atlas"
+    assert pool_full[0][1]["resident_bytes"] == atlas["voxels"].nbytes + tables
+    assert pool_half[0][1]["resident_bytes"] == atlas["voxels"].nbytes // 2 + tables
     assert half[0][0][..., 3].max() > 0.05
-    if storage == "dense":
-        assert sh["resident_bytes"] == smoke.data.size * 2 and sf["resident_bytes"] == smoke.data.size * 4
-    else:
-        from hyvol import _core
-        atlas = _core.pool_atlas(vol.pool, cuda_backend.ATLAS_GROUP)
-        tables = atlas["top"].nbytes + atlas["sub"].nbytes
-        assert sh["pool_layout"] == sf["pool_layout"] == "atlas"
-        assert sf["resident_bytes"] == atlas["voxels"].nbytes + tables
-        assert sh["resident_bytes"] == atlas["voxels"].nbytes // 2 + tables
-    for i, (a, b) in enumerate(zip(half, full)):
-        _same(a, b, filt, f"camera {i}")
+    for i in range(len(cams)):
+        if filt == "sw":
+            _same(half[i], full[i], filt, f"camera {i}: halves against floats")
+        else:
+            assert np.abs(half[i][0] - full[i][0]).max() <= 2 / 255, f"camera {i}: halves against floats"
+        _same(pool_half[i], half[i], filt, f"camera {i}: pool against dense, halves")
 
 
 @pytest.mark.parametrize("filt", ["sw", "hw"])
-def test_the_compact_pool_of_halves_gives_the_float_images(smoke, filt, monkeypatch):
+def test_the_compact_pool_of_halves_gives_the_dense_images(smoke, filt, monkeypatch):
     monkeypatch.setattr(cuda_backend, "SW_LAYOUT", "compact")
-    vol = io.sparse(smoke)
     tf = hyvol.tf.default_for(smoke)
     cams = list(_cams(smoke, 48).values())
-    half, _ = _frames(vol, tf, cams, filt, True, monkeypatch)
-    full, _ = _frames(vol, tf, cams, filt, False, monkeypatch)
-    assert half[0][1]["voxel_dtype"] == "float16"
-    for i, (a, b) in enumerate(zip(half, full)):
+    pool, _ = _frames(io.sparse(smoke), tf, cams, filt, True, monkeypatch)
+    dense, _ = _frames(smoke, tf, cams, filt, True, monkeypatch)
+    assert pool[0][1]["voxel_dtype"] == "float16"
+    assert pool[0][1]["pool_layout"] == ("compact" if filt == "sw" else "atlas")   # hw reads only the atlas
+    for i, (a, b) in enumerate(zip(pool, dense)):
         _same(a, b, filt, f"camera {i}")
 
 
@@ -102,3 +118,18 @@ def test_a_float_volume_that_is_not_halves_stays_float32(smoke, monkeypatch):
     cam = _cams(smoke, 32)["persp"]
     _, st, _ = hyvol.render(vol, hyvol.tf.default_for(vol), cam, backend="cuda", filter="hw")
     assert st["voxel_dtype"] == "float32" and st["resident_bytes"] == data.nbytes
+
+
+def test_hw_on_halves_stays_near_sw(smoke, monkeypatch):
+    # as test_render_cuda.test_hw_filter_stays_near_sw, without early termination
+    tf = hyvol.tf.default_for(smoke)
+    cam = hyvol.Camera.orbit(smoke, width=128, height=128)
+    err = {}
+    for halves in (False, True):
+        monkeypatch.setattr(cuda_backend, "HALVES", halves)
+        sw, _, _ = hyvol.render(smoke, tf, cam, method="hybrid-pc", backend="cuda", filter="sw", ert=1.0)
+        hw, st, _ = hyvol.render(smoke, tf, cam, method="hybrid-pc", backend="cuda", filter="hw", ert=1.0)
+        assert sw[..., 3].max() > 0.1 and st["voxel_dtype"] == ("float16" if halves else "float32")
+        err[halves] = float(np.abs(hw - sw).max())
+    print(f"smoke: max |hw - sw| = {255 * err[False]:.2f}/255 from floats, {255 * err[True]:.2f}/255 from halves")
+    assert err[True] <= 2 / 255
