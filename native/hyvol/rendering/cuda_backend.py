@@ -26,8 +26,9 @@ def as_halves(a: np.ndarray):
 
     Such volumes are common: OpenVDB can write float grids as halves (simulation caches offer
     it to save space), and a file read back holds only half values, as the repository's
-    smoke.vdb does. The card then holds them in half the bytes and gives the same images,
-    since each value read is the same float (the float32 march is unchanged). Checked and
+    smoke.vdb does. The card then holds them in half the bytes and reads the same floats: the
+    ``sw`` images are the float32 copy's bit for bit, and the texture unit, which filters half
+    texels in its own fixed-point way, keeps ``hw`` within that filter's tolerance. Checked and
     converted in blocks: a volume that is not exact stops at its first such block, and no
     block's float copy outlives it."""
     if a.dtype != np.float32:
