@@ -3,7 +3,7 @@ those whose every value a half holds exactly, so the card reads the same floats.
 import numpy as np
 import pytest
 
-from hyvol.rendering.cuda_backend import _on_card, as_halves
+from hyvol.rendering.cuda_backend import on_card, as_halves
 
 
 def test_values_that_are_halves_convert_and_keep_their_sign():
@@ -31,9 +31,9 @@ def test_a_mismatch_past_the_first_block_is_found():
 def test_only_float32_is_considered_and_float64_goes_up_as_float32():
     assert as_halves(np.zeros(4, np.uint8)) is None and as_halves(np.zeros(4, np.float64)) is None
     d = np.array([0.5, 0.1], np.float64)
-    assert _on_card(d, True).dtype == np.float32          # 0.1 is no half
-    assert _on_card(d[:1], True).dtype == np.float16      # 0.5 is
-    assert _on_card(d[:1], False).dtype == np.float32
+    assert on_card(d, True).dtype == np.float32          # 0.1 is no half
+    assert on_card(d[:1], True).dtype == np.float16      # 0.5 is
+    assert on_card(d[:1], False).dtype == np.float32
 
 
 def test_smoke_vdb_holds_halves_only(data_dir):

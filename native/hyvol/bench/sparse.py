@@ -81,10 +81,10 @@ def _card_bytes(pool):
     _core = core()
     rec = _core.pool_records(pool)
     tables = sum(rec[k].nbytes for k in ("top", "sub", "mask", "base"))
-    payload = cuda_backend._on_card(np.asarray(pool.payload), cuda_backend.HALVES)
+    payload = cuda_backend.on_card(np.asarray(pool.payload), cuda_backend.HALVES)
     try:
         atlas = _core.pool_atlas(pool, cuda_backend.ATLAS_GROUP)
-        atlas_bytes = (cuda_backend._on_card(atlas["voxels"], payload.dtype == np.float16).nbytes
+        atlas_bytes = (cuda_backend.on_card(atlas["voxels"], payload.dtype == np.float16).nbytes
                        + atlas["top"].nbytes + atlas["sub"].nbytes)
     except ValueError:   # more bricks than one 3-D texture holds
         atlas_bytes = None

@@ -47,7 +47,7 @@ def as_halves(a: np.ndarray):
     return out.reshape(a.shape)
 
 
-def _on_card(a: np.ndarray, halves: bool):
+def on_card(a: np.ndarray, halves: bool):
     """The array as it goes up: float64 as float32 (the card marches float32 either way), and
     where ``halves``, float32 as float16 if that is exact."""
     if a.dtype == np.float64:
@@ -110,7 +110,7 @@ class CudaBackend:
         if volume.pool is not None:
             self._set_pool(volume, filters)
         else:
-            data = _on_card(volume.data, HALVES)
+            data = on_card(volume.data, HALVES)
             need = data.nbytes * (("hw" in filters) + ("sw" in filters))
             self._check_device("volume", need, self._volume_bytes)
             self._volume_bytes = 0   # the engine frees the old volume first, even if the upload fails
@@ -140,7 +140,7 @@ class CudaBackend:
         pool = volume.pool
         # halves where every value of the pool is one (the atlas and the records hold no others)
         halves = HALVES and pool.dtype in ("float32", "float64") and all(as_halves(a) is not None for a in (
-            _on_card(np.asarray(pool.payload), False), np.float32([pool.background])))
+            on_card(np.asarray(pool.payload), False), np.float32([pool.background])))
         sw = hw = None
         atlas = None
         if "hw" in filters or SW_LAYOUT != "compact":
@@ -150,7 +150,7 @@ class CudaBackend:
                 if "hw" in filters:
                     raise DeviceError(f"the hw filter cannot hold this pool: {e} (use the sw filter)") from None
         if atlas is not None:
-            voxels = _on_card(atlas["voxels"], halves)
+            voxels = on_card(atlas["voxels"], halves)
             hw = (atlas["top"], atlas["sub"], voxels)
             need = voxels.nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
             self.atlas_stats = {"slots": atlas["slots"], "stored": atlas["stored"], "halo": atlas["halo"],
@@ -161,7 +161,7 @@ class CudaBackend:
                 except (BudgetError, DeviceError):   # the compact layout may still fit
                     hw = None
         if hw is None:
-            payload = _on_card(np.asarray(pool.payload), halves)
+            payload = on_card(np.asarray(pool.payload), halves)
             rec = _core.pool_records(pool)
             sw = (rec["top"], rec["sub"], payload, rec["mask"], rec["base"])
             need = sum(a.nbytes for a in sw)
