@@ -28,6 +28,42 @@ def test_a_mismatch_past_the_first_block_is_found():
     assert np.array_equal(as_halves(a).astype(np.float32), a)
 
 
+def test_every_half_converts_and_no_float_between_two_halves_does():
+    # All 63,490 finite halves, read as floats: each converts to its own bits; the floats one
+    # ulp either side of each (never a half: halves lie 2^13 float ulps apart or more) do not.
+    bits = np.arange(1 << 16, dtype=np.uint16)
+    halves = bits.view(np.float16)
+    finite = np.isfinite(halves)
+    floats = halves[finite].astype(np.float32)
+    got = as_halves(floats)
+    assert got is not None and np.array_equal(got.view(np.uint16), bits[finite])
+    nonzero = floats[floats != 0]
+    for step in (np.inf, -np.inf):
+        near = np.nextafter(nonzero, np.float32(step))
+        missed = [v for v in near[::97] if as_halves(np.array([v], np.float32)) is not None]
+        assert not missed, missed[:3]
+
+
+def test_the_bits_agree_with_a_round_trip_on_random_floats():
+    rng = np.random.default_rng(3)
+    raw = rng.integers(0, 1 << 32, 200_000, dtype=np.uint64).astype(np.uint32).view(np.float32)
+    raw = raw[np.isfinite(raw)]
+    # keep a share that are halves, or every array fails at once
+    some = raw.copy()
+    with np.errstate(over="ignore"):
+        some[::2] = raw[::2].astype(np.float16).astype(np.float32)
+    for i in range(0, len(some), 20_000):
+        block = some[i:i + 20_000:2]
+        with np.errstate(over="ignore"):
+            want = block[np.isfinite(block.astype(np.float16))]
+        got = as_halves(want)
+        assert got is not None and np.array_equal(got.astype(np.float32), want)
+        one = raw[i:i + 500]
+        with np.errstate(over="ignore"):
+            ref = np.array_equal(one.astype(np.float16).astype(np.float32), one)
+        assert (as_halves(one) is not None) == ref
+
+
 def test_only_float32_is_considered_and_float64_goes_up_as_float32():
     assert as_halves(np.zeros(4, np.uint8)) is None and as_halves(np.zeros(4, np.float64)) is None
     d = np.array([0.5, 0.1], np.float64)

@@ -8,6 +8,7 @@ void export_classify(nanobind::module_ &m);
 void export_pool(nanobind::module_ &m);
 void export_pool_atlas(nanobind::module_ &m);
 void export_pool_records(nanobind::module_ &m);
+void export_halves(nanobind::module_ &m);
 void export_svt(nanobind::module_ &m);
 void export_kdtree(nanobind::module_ &m);
 void export_grid(nanobind::module_ &m);

@@ -7,6 +7,7 @@ NB_MODULE(_core, m) {
     hyvol::export_pool(m);
     hyvol::export_pool_atlas(m);
     hyvol::export_pool_records(m);
+    hyvol::export_halves(m);
     hyvol::export_svt(m);
     hyvol::export_kdtree(m);
     hyvol::export_grid(m);

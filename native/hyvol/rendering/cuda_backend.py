@@ -29,22 +29,14 @@ def as_halves(a: np.ndarray):
     smoke.vdb does. The card then holds them in half the bytes and reads the same floats: the
     ``sw`` images are the float32 copy's bit for bit, and the texture unit, which filters half
     texels in its own fixed-point way, keeps ``hw`` within that filter's tolerance. Checked and
-    converted in blocks: a volume that is not exact stops at its first such block, and no
-    block's float copy outlives it."""
+    converted on the bits in one parallel pass (``_core.float_halves``), which stops at the
+    first value no half holds."""
     if a.dtype != np.float32:
         return None
-    flat = np.ascontiguousarray(a).reshape(-1)
-    out = np.empty(flat.shape, np.float16)
-    step = 1 << 22
-    for i in range(0, flat.size, step):
-        block = flat[i:i + step]
-        with np.errstate(over="ignore"):   # past 65504 a value becomes inf, and fails below
-            h = block.astype(np.float16)
-        # == treats -0.0 as 0.0, both exact; the half keeps the sign
-        if not np.array_equal(h.astype(np.float32), block):
-            return None
-        out[i:i + step] = h
-    return out.reshape(a.shape)
+    from .._native import core
+    src = np.ascontiguousarray(a)
+    out = np.empty(src.shape, np.float16)
+    return out if core().float_halves(src, out.view(np.uint16)) else None
 
 
 def on_card(a: np.ndarray, halves: bool):
