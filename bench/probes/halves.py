@@ -11,8 +11,7 @@ import sys
 
 import hyvol
 from hyvol import io
-from hyvol.bench import load_scene, machine_fields, results_dir, scene_tf, write_csv
-from hyvol.bench.io import _tag
+from hyvol.bench import load_scene, machine_fields, machine_tag, results_dir, scene_tf, write_csv
 from hyvol.rendering import cuda_backend
 
 scene = sys.argv[1] if len(sys.argv) > 1 else "smoke"
@@ -49,6 +48,6 @@ for storage, v in (("dense", vol), ("sparse", io.sparse(vol))):
                          "repeat": repeat, "ms_median": round(med, 4), "ms_min": round(min(ms), 4),
                          "vs_float32": round(med / base, 3), "resident_bytes": st["resident_bytes"],
                          "max_abs_diff_vs_float32": diff})
-tag = _tag(fields)
+tag = machine_tag(fields)
 out = write_csv(results_dir(results, tag) / f"halves_{tag}.csv", rows)
 print(f"-> {out}")

@@ -73,31 +73,15 @@ def _frame_ms(vol, tf, camera, backend, repeat):
     return statistics.median(times), r.backend.name
 
 
-def _card_bytes(pool):
-    """Bytes of each layout the CUDA engine can hold a pool in (rendering/cuda_backend.py), its
-    voxels as they go up: float64 as float32, a float pool of halves as float16."""
-    from .._native import core
-    from ..rendering import cuda_backend
-    _core = core()
-    rec = _core.pool_records(pool)
-    tables = sum(rec[k].nbytes for k in ("top", "sub", "mask", "base"))
-    payload = cuda_backend.on_card(np.asarray(pool.payload), cuda_backend.HALVES)
-    try:
-        atlas = _core.pool_atlas(pool, cuda_backend.ATLAS_GROUP)
-        atlas_bytes = (cuda_backend.on_card(atlas["voxels"], payload.dtype == np.float16).nbytes
-                       + atlas["top"].nbytes + atlas["sub"].nbytes)
-    except ValueError:   # more bricks than one 3-D texture holds
-        atlas_bytes = None
-    return {"card_voxel_dtype": str(payload.dtype), "card_atlas_bytes": atlas_bytes,
-            "card_compact_bytes": tables + payload.nbytes}
-
-
 def _over(row, key):
     return None if row[key] is None else round(row[key] / max(1, row["active_bytes"]), 3)
 
 
 def _card_columns(row, pool):
-    row.update(_card_bytes(pool))
+    from ..rendering.cuda_backend import layout_bytes
+    held = layout_bytes(pool)
+    row.update({"card_voxel_dtype": held["voxel_dtype"], "card_atlas_bytes": held["atlas"],
+                "card_compact_bytes": held["compact"]})
     for k in ("atlas", "compact"):
         row[f"card_{k}_over_active"] = _over(row, f"card_{k}_bytes")
     return row

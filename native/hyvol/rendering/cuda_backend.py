@@ -51,6 +51,24 @@ def on_card(a: np.ndarray, halves: bool):
     return np.ascontiguousarray(a)
 
 
+def layout_bytes(pool) -> dict:
+    """What the card would hold of ``pool`` in each layout (counted on the host, no card
+    needed): ``atlas`` (its texels and table, None where it is too large for one 3-D texture)
+    and ``compact`` (the payload and its records, the sw filter's), and ``voxel_dtype``, the
+    voxels' type as they go up."""
+    from .._native import core
+    _core = core()
+    rec = _core.pool_records(pool)
+    payload = on_card(np.asarray(pool.payload), HALVES)
+    try:
+        atlas = _core.pool_atlas(pool, ATLAS_GROUP)
+        held = on_card(atlas["voxels"], payload.dtype == np.float16).nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
+    except ValueError:
+        held = None
+    return {"voxel_dtype": str(payload.dtype), "atlas": held,
+            "compact": payload.nbytes + sum(rec[k].nbytes for k in ("top", "sub", "mask", "base"))}
+
+
 #: Float volumes whose values are all halves go up as float16 (as_halves); False keeps float32
 #: (read when the volume goes up; the tests and probes set it).
 HALVES = True
