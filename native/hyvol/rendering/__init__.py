@@ -262,7 +262,8 @@ class Renderer:
             # a pool's form where it is read: the card's atlas, or the compact payload (the CPU's)
             "pool_layout": (getattr(self.backend, "pool_layout", None) or "compact")
             if self.volume.storage == "sparse" else None,
-            # the voxels' type where they are read (the card holds a float volume of halves as float16)
+            # beyond DESIGN.md §7: the voxels' type where they are read (the card holds a float
+            # volume of halves as float16)
             "voxel_dtype": getattr(self.backend, "voxel_dtype", None) or str(self.volume.dtype),
         }
 
