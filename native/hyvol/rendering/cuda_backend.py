@@ -51,6 +51,13 @@ def on_card(a: np.ndarray, halves: bool):
     return np.ascontiguousarray(a)
 
 
+def halves_for(pool) -> bool:
+    """Whether a pool's arrays may go up as halves: where the background is one, each goes as
+    float16 if its own values all are (on_card), so the atlas, which holds the payload's values
+    and the background, and the payload are checked once each, as they are converted."""
+    return HALVES and as_halves(np.float32([pool.background])) is not None
+
+
 def layout_bytes(pool) -> dict:
     """What the card would hold of ``pool`` in each layout (counted on the host, no card
     needed): ``atlas`` (its texels and table, None where it is too large for one 3-D texture)
@@ -59,10 +66,11 @@ def layout_bytes(pool) -> dict:
     from .._native import core
     _core = core()
     rec = _core.pool_records(pool)
-    payload = on_card(np.asarray(pool.payload), HALVES)
+    halves = halves_for(pool)
+    payload = on_card(np.asarray(pool.payload), halves)
     try:
         atlas = _core.pool_atlas(pool, ATLAS_GROUP)
-        held = on_card(atlas["voxels"], payload.dtype == np.float16).nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
+        held = on_card(atlas["voxels"], halves).nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
     except ValueError:
         held = None
     return {"voxel_dtype": str(payload.dtype), "atlas": held,
@@ -148,9 +156,7 @@ class CudaBackend:
         from ..errors import BudgetError
         _core = core()
         pool = volume.pool
-        # halves where every value of the pool is one (the atlas and the records hold no others)
-        halves = HALVES and pool.dtype in ("float32", "float64") and all(as_halves(a) is not None for a in (
-            on_card(np.asarray(pool.payload), False), np.float32([pool.background])))
+        halves = halves_for(pool)
         sw = hw = None
         atlas = None
         if "hw" in filters or SW_LAYOUT != "compact":
