@@ -177,6 +177,24 @@ def voxel(vol: wp.array3d(dtype=Any), x: int, y: int, z: int):
 @wp.func
 def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3):
     """Trilinear reconstruction, clamp to edge, in float32 arithmetic (the `sw` filter)."""
+    # Inside the volume's interior (nearly every sample) the clamps change nothing: the
+    # footprint's corners are the floor and the floor plus one, which the compiler addresses as
+    # neighbours. The same corners, weights and lerps as lattice(), so the same bits; a CPU
+    # core takes about a quarter less time a sample (docs/RESULTS.md).
+    qx = p[0] * f.inv_spacing[0] - 0.5
+    qy = p[1] * f.inv_spacing[1] - 0.5
+    qz = p[2] * f.inv_spacing[2] - 0.5
+    fx0 = wp.floor(qx)
+    fy0 = wp.floor(qy)
+    fz0 = wp.floor(qz)
+    x = int(fx0)
+    y = int(fy0)
+    z = int(fz0)
+    if x >= 0 and y >= 0 and z >= 0 and x < f.dims[0] - 1 and y < f.dims[1] - 1 and z < f.dims[2] - 1:
+        return trilinear(float(vol[z, y, x]), float(vol[z, y, x + 1]), float(vol[z, y + 1, x]),
+                         float(vol[z, y + 1, x + 1]), float(vol[z + 1, y, x]), float(vol[z + 1, y, x + 1]),
+                         float(vol[z + 1, y + 1, x]), float(vol[z + 1, y + 1, x + 1]),
+                         wp.vec3(qx - fx0, qy - fy0, qz - fz0))
     lo, hi, w = lattice(f, p)
     x0, y0, z0 = lo[0], lo[1], lo[2]
     x1, y1, z1 = hi[0], hi[1], hi[2]
