@@ -41,15 +41,15 @@ SIMPLER_WITHIN = 0.05
 
 PARAMS = {
     # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (AMD EPYC, Warp backend, hybrid-pc
-    # marching whole cells clipped to their boxes, block by block), 20 scenes
+    # marching whole cells clipped to their boxes, block by block, interior samples unclamped), 20 scenes
     # (bench/results/cpu-2c/auto_fit_cpu-2c.json).
     "cpu": {
-        "ns_per_sample": (26.1943, 0.2152),
-        "frame": {"naive": (1.0, 0.0), "grid": (1.1935, 0.6037), "kd-shallow": (1.0, 0.79),
-                  "kd-deep": (1.0, 0.5686), "hybrid-mm": (1.1898, 0.7474), "hybrid-pc": (1.0036, 0.5041)},
-        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.38, "kd-shallow": 5.632,
-                                       "kd-deep": 9.452, "hybrid-mm": 5.615,
-                                       "hybrid-pc": 7.397},
+        "ns_per_sample": (21.5424, 0.1446),
+        "frame": {"naive": (1.0, 0.0), "grid": (1.2156, 0.589), "kd-shallow": (1.0, 0.7997),
+                  "kd-deep": (1.0, 0.5648), "hybrid-mm": (1.2565, 0.7404), "hybrid-pc": (1.062, 0.5012)},
+        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.355, "kd-shallow": 5.967,
+                                       "kd-deep": 10.039, "hybrid-mm": 5.558,
+                                       "hybrid-pc": 7.529},
         # the walk the fit's frames took (the renderer's default, frame.walks_sub_cells)
         "walk": "boxes",
     },
