@@ -286,6 +286,7 @@ void Engine::set_tf(const float *rgba, int n, float vmin, float vmax) {
     tf_.n = n;
     tf_.vmin = vmin;
     tf_.scale = tf_scale(n, vmin, vmax);
+    tf_.floor = tf_floor(rgba + 3, 4, n, vmin, tf_.scale);
     size_t bytes = size_t(n) * 4 * sizeof(float);
     tf_table_ = device_alloc(bytes, "cudaMalloc(tf)");
     check(cudaMemcpy(tf_table_, rgba, bytes, cudaMemcpyHostToDevice), "cudaMemcpy(tf)");

@@ -342,15 +342,25 @@ __device__ inline float4 classify_hw(const LaunchArgs &A, float v) {
 }
 
 template <bool HW, typename T>
-__device__ inline float4 sample_classify(const LaunchArgs &A, float3 p) {
+__device__ inline float sample_value(const LaunchArgs &A, float3 p) {
     if constexpr (IsPool<T>::value) {
-        if constexpr (HW) return classify_hw(A, sample_hw(A, p, T{}));
-        else return classify_sw(A, sample_sw(A, p, T{}));
+        if constexpr (HW) return sample_hw(A, p, T{});
+        else return sample_sw(A, p, T{});
     } else if constexpr (HW) {
-        return classify_hw(A, sample_hw(A, p));
+        return sample_hw(A, p);
     } else {
-        return classify_sw(A, sample_sw<T>(A, p));
+        return sample_sw<T>(A, p);
     }
+}
+
+// A value at or below the TF's empty floor is transparent whatever the filter (tf_floor): its
+// lookup, a texture fetch for hw, is skipped.
+template <bool HW, typename T>
+__device__ inline float4 sample_classify(const LaunchArgs &A, float3 p) {
+    const float v = sample_value<HW, T>(A, p);
+    if (v <= A.tf.floor) return make_float4(0.0f, 0.0f, 0.0f, 0.0f);
+    if constexpr (HW) return classify_hw(A, v);
+    else return classify_sw(A, v);
 }
 
 // Composite one sample; true when early ray termination ends the ray.

@@ -57,6 +57,7 @@ struct PoolDesc {
 struct TfDesc {
     int n;
     float vmin, scale;      // scale = N / (vmax - vmin)
+    float floor;            // samples whose value is at most this are transparent (range_tree.h, tf_floor)
 };
 
 struct GridDesc {

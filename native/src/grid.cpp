@@ -150,6 +150,13 @@ void export_grid(nb::module_ &m) {
           "float32 (gz, gy, gx, 2): per cell the min and max value its samples can interpolate "
           "(progress: one unit per row of cells).");
 
+    m.def("tf_floor",
+          [](nb::ndarray<const float, nb::shape<-1, 4>, nb::c_contig, nb::device::cpu> rgba, float vmin, float vmax) {
+              const int n = int(rgba.shape(0));
+              return tf_floor(rgba.data() + 3, 4, n, vmin, tf_scale(n, vmin, vmax));
+          },
+          nb::arg("rgba"), nb::arg("vmin"), nb::arg("vmax"),
+          "The largest value whose samples are transparent in both filters (range_tree.h)");
     m.def("range_tree",
           [](nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu> alpha) {
               const size_t n = alpha.shape(0);

@@ -17,6 +17,31 @@ __hostdev__ inline float tf_scale(int n, float vmin, float vmax) {
     return float(double(n) / (double(vmax) - double(vmin)));
 }
 
+// The TF's empty floor: the largest float F such that every sample value v <= F classifies to
+// alpha exactly 0, in both filters (-FLT_MAX where the first entry is not transparent). With j
+// the first entry whose alpha is > 0, a value whose x(v) = (v - vmin) scale - 0.5 lies at or
+// below j - 1 interpolates entries before j only; F keeps x(F) a 64th of an entry below that,
+// so the texture unit's coordinate (8 fractional bits) stays on the transparent side too. x is
+// monotone in v under rounding, so testing F itself in float arithmetic covers every v <= F.
+// The kernels skip the TF lookup (and the sw blend of corners all <= F) for such samples: the
+// same zero alpha, for less work.
+inline float tf_floor(const float *alpha, int stride, int n, float vmin, float scale) {
+    int j = 0;
+    while (j < n && !(alpha[size_t(j) * stride] > 0.0f)) ++j;
+    if (j == 0) return -3.402823466e38f;
+    if (j == n) return 3.402823466e38f;  // nothing is ever visible
+    const float target = float(j - 1) - 1.0f / 64.0f;
+    auto x = [&](float v) {
+        volatile float d = v - vmin;  // one rounding per operation, as the kernels round
+        volatile float e = d * scale;
+        return e - 0.5f;
+    };
+    float F = float(double(vmin) + (double(target) + 0.5) / double(scale));
+    while (x(F) > target && F > -3.402823466e38f) F = std::nextafter(F, -INFINITY);
+    while (x(std::nextafter(F, INFINITY)) <= target && F < 3.402823466e38f) F = std::nextafter(F, INFINITY);
+    return F;
+}
+
 // The TF entries a value in [lo, hi] can interpolate (ARCHITECTURE.md: entries
 // [clamp(floor(x(lo))), clamp(ceil(x(hi)))], x(v) = (v - vmin) scale - 0.5, scale = n / range).
 // Clamped in float first: near the type's extremes the product overflows to inf, and

@@ -21,6 +21,7 @@ from concurrent.futures import ThreadPoolExecutor, wait
 import numpy as np
 
 from .. import progress
+from .._native import core
 from .frame import LEAF_METHODS, METHOD_IDS, NEEDS, leaf_box, lit_pixels
 
 _lock = threading.Lock()
@@ -314,6 +315,7 @@ class WarpBackend:
         t.n = tf.n
         t.vmin = float(tf.range[0])
         t.scale = float(tf.n / (tf.range[1] - tf.range[0]))
+        t.floor = float(core().tf_floor(np.ascontiguousarray(tf.rgba, np.float32), float(tf.range[0]), float(tf.range[1])))
         self._tf = t
 
     def set_index(self, index, method):

@@ -175,8 +175,10 @@ def voxel(vol: wp.array3d(dtype=Any), x: int, y: int, z: int):
 
 
 @wp.func
-def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3):
-    """Trilinear reconstruction, clamp to edge, in float32 arithmetic (the `sw` filter)."""
+def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3, floor: float):
+    """Trilinear reconstruction, clamp to edge, in float32 arithmetic (the `sw` filter); where
+    all eight corners are at most ``floor`` (the TF's empty floor), their maximum instead: the
+    blend would be at most that too, and either classifies to alpha 0."""
     # Inside the volume's interior (nearly every sample) the clamps change nothing: the
     # footprint's corners are the floor and the floor plus one, which the compiler addresses as
     # neighbours. The same corners, weights and lerps as lattice(), so the same bits; a CPU
@@ -191,10 +193,18 @@ def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3):
     y = int(fy0)
     z = int(fz0)
     if x >= 0 and y >= 0 and z >= 0 and x < f.dims[0] - 1 and y < f.dims[1] - 1 and z < f.dims[2] - 1:
-        return trilinear(float(vol[z, y, x]), float(vol[z, y, x + 1]), float(vol[z, y + 1, x]),
-                         float(vol[z, y + 1, x + 1]), float(vol[z + 1, y, x]), float(vol[z + 1, y, x + 1]),
-                         float(vol[z + 1, y + 1, x]), float(vol[z + 1, y + 1, x + 1]),
-                         wp.vec3(qx - fx0, qy - fy0, qz - fz0))
+        c000 = float(vol[z, y, x])
+        c100 = float(vol[z, y, x + 1])
+        c010 = float(vol[z, y + 1, x])
+        c110 = float(vol[z, y + 1, x + 1])
+        c001 = float(vol[z + 1, y, x])
+        c101 = float(vol[z + 1, y, x + 1])
+        c011 = float(vol[z + 1, y + 1, x])
+        c111 = float(vol[z + 1, y + 1, x + 1])
+        top = wp.max(wp.max(wp.max(c000, c100), wp.max(c010, c110)), wp.max(wp.max(c001, c101), wp.max(c011, c111)))
+        if top <= floor:
+            return top
+        return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, wp.vec3(qx - fx0, qy - fy0, qz - fz0))
     lo, hi, w = lattice(f, p)
     x0, y0, z0 = lo[0], lo[1], lo[2]
     x1, y1, z1 = hi[0], hi[1], hi[2]
@@ -402,22 +412,22 @@ def sample_bricks(vol: Any, f: Frame, p: wp.vec3):
 
 # ``sample`` for a pool: one overload per struct, chosen by the type of ``vol``.
 @wp.func
-def sample(vol: BricksU8, f: Frame, p: wp.vec3):
+def sample(vol: BricksU8, f: Frame, p: wp.vec3, floor: float):
     return sample_bricks(vol, f, p)
 
 
 @wp.func
-def sample(vol: BricksU16, f: Frame, p: wp.vec3):
+def sample(vol: BricksU16, f: Frame, p: wp.vec3, floor: float):
     return sample_bricks(vol, f, p)
 
 
 @wp.func
-def sample(vol: BricksI16, f: Frame, p: wp.vec3):
+def sample(vol: BricksI16, f: Frame, p: wp.vec3, floor: float):
     return sample_bricks(vol, f, p)
 
 
 @wp.func
-def sample(vol: BricksF32, f: Frame, p: wp.vec3):
+def sample(vol: BricksF32, f: Frame, p: wp.vec3, floor: float):
     return sample_bricks(vol, f, p)
 
 
@@ -426,6 +436,7 @@ class Tf:
     n: int
     vmin: float
     scale: float      # N / (vmax - vmin)
+    floor: float      # values at most this are transparent (native/src/range_tree.h, tf_floor)
 
 
 @wp.func
@@ -451,9 +462,13 @@ def march_interval(acc: Acc, r: Ray, ta: float, tb: float, f: Frame,
         t = r.t0 + (float(k) + 0.5) * f.dt
         if t >= r.t1 or t >= tb + f.eps:
             break
-        c = classify(tf, table, sample(vol, f, r.o + r.d * t))
+        v = sample(vol, f, r.o + r.d * t, tf.floor)
         out.samples += 1
         k += 1
+        # At or below the TF's empty floor a value is transparent: its lookup is skipped.
+        c = wp.vec4(0.0, 0.0, 0.0, 0.0)
+        if v > tf.floor:
+            c = classify(tf, table, v)
         if c[3] > 0.0:
             out.nonempty += 1
             # alpha = 1 - (1 - a)^step, which is a itself at step 1
