@@ -4,6 +4,8 @@
 # built into its own folder and benchmarked (`hyvol bench render`, hw filter) in its own
 # process; a name listed twice is benchmarked twice, which shows the run-to-run spread.
 #   VARIANTS="base bits bits+lb12 base" DS=nbody-1024 bash tools/gpu_ab.sh
+# FILTERS (default hw) and METHODS (default every method) pick what `bench render` times;
+# GPU_TESTS (test paths) runs those tests on the build TESTED (default base) before the timings.
 # One log line per variant, method and dataset, prefixed [variant]; the CSVs packed as $OUT/ab.tgz
 # (a copy back carries few files).
 set -o pipefail
@@ -27,12 +29,17 @@ build() {  # build variant $1 into /tmp/hyvol-ab/$1/site
 t0=$(date +%s)
 for v in $unique; do build "$v" & done; wait
 echo "== built $(wc -w <<< "$unique") variants in $(( $(date +%s) - t0 )) s"
+if [[ -n $GPU_TESTS ]]; then   # before the timings: the tests of one build (TESTED, default base)
+  PYTHONPATH=/tmp/hyvol-ab/${TESTED:-base}/site timeout "${TESTS_S:-200}" python3 -m pytest -q $GPU_TESTS -p no:cacheprovider \
+    > "$OUT/ab/tests_${TESTED:-base}.log" 2>&1; tail -3 "$OUT/ab/tests_${TESTED:-base}.log" | sed "s/^/[${TESTED:-base} tests] /"
+  echo "== tests at $(( $(date +%s) - t0 )) s"
+fi
 i=0
 for v in $variants; do
   i=$((i + 1))
   [[ -d /tmp/hyvol-ab/$v/site/hyvol ]] || continue
   (cd /tmp && PYTHONPATH=/tmp/hyvol-ab/$v/site timeout "${EACH_S:-90}" python3 -m hyvol bench render --data "$HYVOL_DATA" \
-    --results "$OUT/ab/$i-$v" --repeat "${REPEAT:-5}" --filters hw --datasets "${DS:-nbody-1024,nbody-2048,aneurism}" --no-plot 2>&1 \
+    --results "$OUT/ab/$i-$v" --repeat "${REPEAT:-5}" --filters "${FILTERS:-hw}" ${METHODS:+--methods "$METHODS"} --datasets "${DS:-nbody-1024,nbody-2048,aneurism}" --no-plot 2>&1 \
     | grep -E " ms " | sed "s/^/[$v] /")
 done
 echo "== done at $(( $(date +%s) - t0 )) s"
