@@ -21,7 +21,9 @@ time of ``update_tf`` times the TF changes per frame::
   that are not empty; the range tree alone for ``grid``.
 
 Every feature comes from one probe build of ``hybrid-pc`` (classification, SVTs, shallow
-tree, occupancy bits), which is kept when it is the pick; for an edited workload the probe
+tree, occupancy bits), which is kept when it is the pick; where ``kd-deep`` is predicted within
+``DEEP_CONTENDER`` of the cheapest and the constants were fitted that way, its tree is built
+too and priced on its own leaves (kept when it is the pick); for an edited workload the probe
 also times one forced ``update_tf``, which replaces the per-voxel update model. The constants were fitted by
 ``hyvol bench auto --fit`` on this project's benchmark scenes (bench/results/auto_*.csv):
 ``cpu`` on the Warp backend, ``cuda`` on an H100 (its frame costs; updates keep the CPU's).
@@ -41,17 +43,20 @@ SIMPLER_WITHIN = 0.05
 
 PARAMS = {
     # Fitted by `hyvol bench auto --fit` on the 2-core CPU host (AMD EPYC, Warp backend, hybrid-pc
-    # marching whole cells clipped to their boxes, block by block, interior samples unclamped), 20 scenes
+    # marching whole cells clipped to their boxes, block by block, interior samples unclamped, the
+    # TF's empty floor; kd-deep on its own leaves), 20 scenes
     # (bench/results/cpu-2c/auto_fit_cpu-2c.json).
     "cpu": {
-        "ns_per_sample": (21.5424, 0.1446),
-        "frame": {"naive": (1.0, 0.0), "grid": (1.2156, 0.589), "kd-shallow": (1.0, 0.7997),
-                  "kd-deep": (1.0, 0.5648), "hybrid-mm": (1.2565, 0.7404), "hybrid-pc": (1.062, 0.5012)},
-        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.355, "kd-shallow": 5.967,
-                                       "kd-deep": 10.039, "hybrid-mm": 5.558,
-                                       "hybrid-pc": 7.529},
+        "ns_per_sample": (19.4524, 0.1753),
+        "frame": {"naive": (1.0, 0.0), "grid": (1.2768, 0.4936), "kd-shallow": (1.0, 0.6478),
+                  "kd-deep": (1.0, 0.3932), "hybrid-mm": (1.2366, 0.6234), "hybrid-pc": (1.0546, 0.4246)},
+        "update_ns_per_voxel_thread": {"naive": 0.0, "grid": 0.532, "kd-shallow": 5.625,
+                                       "kd-deep": 9.961, "hybrid-mm": 6.483,
+                                       "hybrid-pc": 7.289},
         # the walk the fit's frames took (the renderer's default, frame.walks_sub_cells)
         "walk": "boxes",
+        # kd-deep priced on its own tree's leaves where it contends (deep_contends)
+        "deep": "leaves",
     },
 }
 # Fitted by `hyvol bench auto --fit` on one H100 with 16 host cores (CUDA backend, hw filter,
@@ -88,7 +93,8 @@ WALKS = ("sub_cells", "boxes", "cells")
 
 def remaining_fraction(method: str, f: dict, walk: str = "boxes") -> float:
     """The fraction of naive's samples ``method`` is predicted to take (``walk``: how hybrid-pc
-    marches an occupied cell, one of WALKS)."""
+    marches an occupied cell, one of WALKS). For ``kd-deep``, the deep tree's own leaf volume
+    where ``f`` has it (``deep_leaf_fraction``), else an estimate from the probe."""
     if walk not in WALKS:
         raise MethodError(f"unknown walk {walk!r} (choose from {', '.join(WALKS)})")
     if method == "naive":
@@ -96,6 +102,9 @@ def remaining_fraction(method: str, f: dict, walk: str = "boxes") -> float:
     if method == "kd-shallow":
         return f["leaf_fraction"]
     if method == "kd-deep":
+        deep = f.get("deep_leaf_fraction")
+        if deep not in (None, ""):
+            return min(float(deep), f["leaf_fraction"])
         # Deep leaves hug the non-empty cells more tightly than 16^3 cells do: on the
         # benchmark scenes their volume is near the geometric mean of the two fractions.
         return min(math.sqrt(f["occupancy"] * f["cell_fraction"]), f["leaf_fraction"])
@@ -134,6 +143,8 @@ def costs(f: dict, samples: float, edits_per_frame: float = 0.0, backend: str = 
     cost to ``hybrid-pc``'s, in place of the per-voxel model (which misses the volume's type:
     float volumes classify every voxel, 8-bit ones look up their bricks' value ranges)."""
     p = PARAMS[backend]
+    if p.get("deep") != "leaves":   # constants fitted on the estimate price the estimate
+        f = {k: v for k, v in f.items() if k != "deep_leaf_fraction"}
     s0, s1 = p["ns_per_sample"]
     naive_ms = s0 * (f["voxels"] / 256 ** 3) ** s1 * samples * 1e-6
     u = p["update_ns_per_voxel_thread"]
@@ -183,17 +194,42 @@ def choose_with_probe(volume, tf, camera=None, edits_per_frame: float = 0.0, bac
 
     A box whose cells do not fit the budget (a few voxels far apart) has no probe: ``kd-deep``,
     whose leaves hug the voxels, is the one structure that indexes it (costs empty)."""
-    from .index import build, cells_fit
+    from .index import cells_fit
     e = _edits(edits_per_frame)
     backend = _backend(backend)
     if not cells_fit(volume):
         return "kd-deep", None, {}
+    method, probe, cost, _ = _choose(volume, tf, camera, e, backend, step)
+    return method, probe, cost
+
+
+#: ``kd-deep`` predicted within this factor of the cheapest: where the backend's constants were
+#: fitted on deep trees' own leaf volumes (PARAMS[backend]["deep"] == "leaves"), its tree is
+#: built and the choice made again on its leaves (the estimate misses the deep walk's cost on
+#: the densest scenes); a ``kd-deep`` pick then is that tree.
+DEEP_CONTENDER = 1.5
+
+
+def deep_contends(cost: dict, backend: str) -> bool:
+    """Whether ``kd-deep``'s tree is worth building to price it on its own leaves."""
+    return PARAMS[backend].get("deep") == "leaves" and cost["kd-deep"] <= DEEP_CONTENDER * min(cost.values())
+
+
+def _choose(volume, tf, camera, e, backend, step):
+    """``(method, probe, costs, deep)``: ``deep`` the ``kd-deep`` index built to decide, or None."""
+    from .index import build
     probe = build(volume, tf, "hybrid-pc")
     # With edits, time one on the probe itself (a few ms to a few hundred at 2048^3): the
     # update is what an edited workload pays on top of its frames.
     update_ms = probe_update_ms(probe) if e > 0 else None
-    cost = costs(features(probe), frame_samples(probe.volume, camera, step), e, backend, update_ms)
-    return pick(cost), probe, cost
+    f, samples = features(probe), frame_samples(probe.volume, camera, step)
+    cost = costs(f, samples, e, backend, update_ms)
+    deep = None
+    if deep_contends(cost, backend):
+        deep = build(probe.volume, tf, "kd-deep")
+        f["deep_leaf_fraction"] = float(deep.stats["leaf_fraction"])
+        cost = costs(f, samples, e, backend, update_ms)
+    return pick(cost), probe, cost, deep
 
 
 def probe_update_ms(probe) -> float:
@@ -213,8 +249,13 @@ def choose(volume, tf, camera=None, edits_per_frame: float = 0.0, backend=None, 
 def build_auto(volume, tf, kd=None, camera=None, edits_per_frame: float = 0.0, backend=None):
     """``hyvol.build(volume, tf, "auto")``: the chosen method's index (the probe, when it is
     ``hybrid-pc`` and no k-d options were given)."""
-    from .index import build
-    method, probe, _ = choose_with_probe(volume, tf, camera, edits_per_frame, backend)
-    if method == "hybrid-pc" and kd is None:
+    from .index import build, cells_fit
+    e, backend = _edits(edits_per_frame), _backend(backend)
+    if not cells_fit(volume):
+        return build(volume, tf, "kd-deep", kd=kd)
+    method, probe, _, deep = _choose(volume, tf, camera, e, backend, 1.0)
+    if kd is None and method == "hybrid-pc":
         return probe
-    return build(probe.volume if probe is not None else volume, tf, method, kd=kd)
+    if kd is None and method == "kd-deep" and deep is not None:
+        return deep
+    return build(probe.volume, tf, method, kd=kd)

@@ -73,12 +73,16 @@ def evaluate(scene_rows: list[dict], backend: str) -> list[dict]:
     from .. import auto
     f = {k: scene_rows[0][k] for k in ("voxels", "threads", "occupancy", "leaf_fraction", "cell_fraction",
                                        "sub_cell_fraction", "box_fraction")}
+    # the deep tree's own leaf volume, which auto reads where kd-deep contends (auto.deep_contends)
+    deep = next((r["deep_leaf_fraction"] for r in scene_rows if r["method"] == "kd-deep"), None)
     out = []
     # Minima of the repeats: this host's cores are shared, and the minimum is what a frame
     # costs when nothing else runs.
     for workload, key, edits in (("static", "static_ms_min", 0.0), ("edited", "edited_ms_min", 1.0)):
-        cost = auto.costs(f, scene_rows[0]["samples_model"], edits, backend,
-                          scene_rows[0].get("probe_update_ms") if edits > 0 else None)
+        args = (scene_rows[0]["samples_model"], edits, backend, scene_rows[0].get("probe_update_ms") if edits > 0 else None)
+        cost = auto.costs(f, *args)
+        if deep not in (None, "") and auto.deep_contends(cost, backend):
+            cost = auto.costs({**f, "deep_leaf_fraction": float(deep)}, *args)
         pick = auto.pick(cost)
         meas = {r["method"]: r[key] for r in scene_rows}
         best = min(meas, key=meas.get)
@@ -122,7 +126,7 @@ def fit(rows: list[dict]) -> dict:
         upd = [r["update_ms"] * 1e6 * r["threads"] / (r["voxels"] * max(r["cell_fraction"], 1e-3)) for r in moved]
         update[m] = round(float(statistics.median(upd)), 3)
     return {"ns_per_sample": (round(float(np.exp(ls0)), 4), round(float(s1), 4)), "frame": frame,
-            "update_ns_per_voxel_thread": update, "walk": walk_of(rows[0]["backend"])}
+            "update_ns_per_voxel_thread": update, "walk": walk_of(rows[0]["backend"]), "deep": "leaves"}
 
 
 def run(args) -> int:
