@@ -218,3 +218,38 @@ def test_the_empty_cube_jump_defaults_follow_the_walk_and_the_occupancy():
     img2, st2, c2 = r.render(cam, counters=True)
     assert np.array_equal(img, img2) and np.array_equal(c["samples"], c2["samples"])
     assert img[..., 3].max() > 0.01 and st["steps"] < st2["steps"]
+
+
+def test_kd_deep_is_priced_on_its_own_tree_where_it_contends(nbody):
+    tf = T.default_for(nbody)
+    method, probe, cost, deep = auto._choose(nbody, tf, None, 0.0, "cpu", 1.0)
+    est = auto.costs(auto.features(probe), auto.frame_samples(probe.volume), 0.0, "cpu")
+    assert auto.deep_contends(est, "cpu") == (deep is not None)
+    if deep is not None:
+        # the deep tree's own leaves, not the estimate, price kd-deep (and only kd-deep)
+        f = {**auto.features(probe), "deep_leaf_fraction": deep.stats["leaf_fraction"]}
+        assert cost == auto.costs(f, auto.frame_samples(probe.volume), 0.0, "cpu")
+        assert all(cost[m] == est[m] for m in auto.ORDER if m != "kd-deep")
+        assert auto.remaining_fraction("kd-deep", f) == min(deep.stats["leaf_fraction"], f["leaf_fraction"])
+    # constants fitted on the estimate (cuda's) never read a deep tree's leaves
+    f = {**auto.features(probe), "deep_leaf_fraction": 0.5}
+    assert auto.costs(f, 1e8, 0.0, "cuda") == auto.costs(auto.features(probe), 1e8, 0.0, "cuda")
+    assert not auto.deep_contends({m: 1.0 for m in auto.ORDER}, "cuda")
+
+
+def test_a_kd_deep_pick_is_the_tree_auto_built_to_price_it(nbody, monkeypatch):
+    tf = T.default_for(nbody)
+    # make kd-deep the pick wherever it is priced on its own leaves
+    real = auto.costs
+
+    def costs(f, *a, **k):
+        c = real(f, *a, **k)
+        if f.get("deep_leaf_fraction") is not None:
+            c["kd-deep"] = min(c.values()) * 0.5
+        return c
+    monkeypatch.setattr(auto, "costs", costs)
+    monkeypatch.setattr(auto, "DEEP_CONTENDER", 1e9)
+    ix = hyvol.build(nbody, tf, "auto")
+    assert ix.method == "kd-deep"
+    fresh = hyvol.build(nbody, tf, "kd-deep")
+    np.testing.assert_array_equal(ix.nodes, fresh.nodes)
