@@ -140,20 +140,26 @@ def box_hit(r: Ray, lo: wp.vec3, hi: wp.vec3):
 
 
 @wp.func
-def lattice(f: Frame, p: wp.vec3):
-    """The trilinear footprint of point ``p``: its low and high corner indices, clamped to the
-    edge, and the weights. Both samplers take it, so they read the same corners."""
+def lower_corner(f: Frame, p: wp.vec3):
+    """The unclamped index of the voxel below ``p`` on each axis and the trilinear weights."""
     qx = p[0] * f.inv_spacing[0] - 0.5
     qy = p[1] * f.inv_spacing[1] - 0.5
     qz = p[2] * f.inv_spacing[2] - 0.5
     fx0 = wp.floor(qx)
     fy0 = wp.floor(qy)
     fz0 = wp.floor(qz)
-    lo = wp.vec3i(wp.clamp(int(fx0), 0, f.dims[0] - 1), wp.clamp(int(fy0), 0, f.dims[1] - 1),
-                  wp.clamp(int(fz0), 0, f.dims[2] - 1))
-    hi = wp.vec3i(wp.clamp(int(fx0) + 1, 0, f.dims[0] - 1), wp.clamp(int(fy0) + 1, 0, f.dims[1] - 1),
-                  wp.clamp(int(fz0) + 1, 0, f.dims[2] - 1))
-    return lo, hi, wp.vec3(qx - fx0, qy - fy0, qz - fz0)
+    return wp.vec3i(int(fx0), int(fy0), int(fz0)), wp.vec3(qx - fx0, qy - fy0, qz - fz0)
+
+
+@wp.func
+def lattice(f: Frame, p: wp.vec3):
+    """The trilinear footprint of point ``p``: its low and high corner indices, clamped to the
+    edge, and the weights. Both samplers take it, so they read the same corners."""
+    c, w = lower_corner(f, p)
+    lo = wp.vec3i(wp.clamp(c[0], 0, f.dims[0] - 1), wp.clamp(c[1], 0, f.dims[1] - 1), wp.clamp(c[2], 0, f.dims[2] - 1))
+    hi = wp.vec3i(wp.clamp(c[0] + 1, 0, f.dims[0] - 1), wp.clamp(c[1] + 1, 0, f.dims[1] - 1),
+                  wp.clamp(c[2] + 1, 0, f.dims[2] - 1))
+    return lo, hi, w
 
 
 @wp.func
@@ -183,15 +189,10 @@ def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3, floor: float):
     # footprint's corners are the floor and the floor plus one, which the compiler addresses as
     # neighbours. The same corners, weights and lerps as lattice(), so the same bits; a CPU
     # core takes about a quarter less time a sample (docs/RESULTS.md).
-    qx = p[0] * f.inv_spacing[0] - 0.5
-    qy = p[1] * f.inv_spacing[1] - 0.5
-    qz = p[2] * f.inv_spacing[2] - 0.5
-    fx0 = wp.floor(qx)
-    fy0 = wp.floor(qy)
-    fz0 = wp.floor(qz)
-    x = int(fx0)
-    y = int(fy0)
-    z = int(fz0)
+    c, w = lower_corner(f, p)
+    x = c[0]
+    y = c[1]
+    z = c[2]
     if x >= 0 and y >= 0 and z >= 0 and x < f.dims[0] - 1 and y < f.dims[1] - 1 and z < f.dims[2] - 1:
         c000 = float(vol[z, y, x])
         c100 = float(vol[z, y, x + 1])
@@ -204,7 +205,7 @@ def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3, floor: float):
         top = wp.max(wp.max(wp.max(c000, c100), wp.max(c010, c110)), wp.max(wp.max(c001, c101), wp.max(c011, c111)))
         if top <= floor:
             return top
-        return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, wp.vec3(qx - fx0, qy - fy0, qz - fz0))
+        return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, w)
     lo, hi, w = lattice(f, p)
     x0, y0, z0 = lo[0], lo[1], lo[2]
     x1, y1, z1 = hi[0], hi[1], hi[2]
