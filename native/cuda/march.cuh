@@ -194,12 +194,20 @@ __device__ inline float trilinear(const Footprint &f, float c000, float c100, fl
 template <typename T>
 __device__ inline float sample_sw(const LaunchArgs &A, float3 p) {
     const VolumeDesc &vol = A.vol;
-    const T *v = static_cast<const T *>(A.voxels);
     Footprint f = footprint(vol, p);
-    return trilinear(f, voxel(v, vol, f.x0, f.y0, f.z0), voxel(v, vol, f.x1, f.y0, f.z0),
-                     voxel(v, vol, f.x0, f.y1, f.z0), voxel(v, vol, f.x1, f.y1, f.z0),
-                     voxel(v, vol, f.x0, f.y0, f.z1), voxel(v, vol, f.x1, f.y0, f.z1),
-                     voxel(v, vol, f.x0, f.y1, f.z1), voxel(v, vol, f.x1, f.y1, f.z1));
+    // One 64-bit index, the lower corner's; the other seven are steps of 0 or 1 along x, of 0
+    // or a row along y (below 2^31: an axis is), of 0 or a slice along z from it.
+    const size_t nx = size_t(vol.nx), slice = nx * size_t(vol.ny);
+    const T *c = static_cast<const T *>(A.voxels) + (size_t(f.z0) * size_t(vol.ny) + size_t(f.y0)) * nx + size_t(f.x0);
+    const int dx = f.x1 - f.x0, dy = (f.y1 - f.y0) * vol.nx;
+    const T *u = c + (f.z1 != f.z0 ? slice : size_t(0));
+    const float c000 = float(__ldg(c)), c100 = float(__ldg(c + dx)), c010 = float(__ldg(c + dy)),
+                c110 = float(__ldg(c + dy + dx)), c001 = float(__ldg(u)), c101 = float(__ldg(u + dx)),
+                c011 = float(__ldg(u + dy)), c111 = float(__ldg(u + dy + dx));
+    // All eight at or below the TF's empty floor: the blend would be too, and either is transparent.
+    const float top = fmaxf(fmaxf(fmaxf(c000, c100), fmaxf(c010, c110)), fmaxf(fmaxf(c001, c101), fmaxf(c011, c111)));
+    if (top <= A.tf.floor) return top;
+    return trilinear(f, c000, c100, c010, c110, c001, c101, c011, c111);
 }
 
 // The pool table's entry for brick (bx, by, bz); -1 where its region holds nothing.
