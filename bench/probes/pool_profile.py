@@ -1,6 +1,6 @@
 """Frames of one scene from the dense volume and from its brick pool, per filter, timed in
-turn (median kernel ms of REPEAT frames each): for hw the atlas placed in aligned blocks of
-1 and of 2^3 bricks (``cuda_backend.ATLAS_GROUP``), for sw the atlas and the compact payload
+turn (median kernel ms of REPEAT frames each): for hw the atlas in the tiles it picks and in
+tiles of 2^3 bricks (``cuda_backend.ATLAS_TILE``), for sw the atlas and the compact payload
 (``cuda_backend.SW_LAYOUT``). Under a kernel profiler
 (``ncu -k regex:march_kernel ...``) give REPEAT=1: the launches then go, per filter, in the
 order printed.
@@ -30,26 +30,27 @@ cam = hyvol.Camera.orbit(vol, width=res, height=res)
 index = {"dense": hyvol.build(vol, tf, method), "pool": hyvol.build(sp, tf, method)}
 for filt in ("hw", "sw"):
     runs = {}
-    last = ("pool-g2", 2, "auto") if filt == "hw" else ("pool-compact", 1, "compact")
-    for name, group, layout in (("dense", 1, "auto"), ("pool", 1, "auto"), last):
-        cuda_backend.ATLAS_GROUP = group      # both read when the pool goes up
+    last = ("pool-t2", 2, "auto") if filt == "hw" else ("pool-compact", 0, "compact")
+    for name, tile, layout in (("dense", 0, "auto"), ("pool", 0, "auto"), last):
+        cuda_backend.ATLAS_TILE = tile        # both read when the pool goes up
         cuda_backend.SW_LAYOUT = layout
         r = hyvol.Renderer(index[name.split("-")[0]], tf, method, backend="cuda", filter=filt)
         img, st, _ = r.render(cam)
-        runs[name] = (r, [], img, st["resident_bytes"], st["pool_layout"])
+        tile = r.backend.atlas_stats["tile"] if st["pool_layout"] == "atlas" else ""
+        runs[name] = (r, [], img, st["resident_bytes"], st["pool_layout"], tile)
     for _ in range(repeat):
         for name, (r, ms, *_) in runs.items():
             ms.append(r.render(cam)[1]["render_ms"])
     dense = statistics.median(runs["dense"][1])
     rows = []
-    for name, (r, ms, img, held, layout) in runs.items():
+    for name, (r, ms, img, held, layout, tile) in runs.items():
         med = statistics.median(ms)
         same = float(abs(img - runs["dense"][2]).max())
         print(f"{scene} {method} {filt} {name}: {med:.3f} ms (min {min(ms):.3f}), {med / dense:.2f}x dense, "
-              f"held {held / 2**20:.1f} MiB, |img - dense| {same:.3g}", flush=True)
+              f"held {held / 2**20:.1f} MiB{f', tiles of {tile}^3' if tile else ''}, |img - dense| {same:.3g}", flush=True)
         rows.append({**machine_fields(), "scene": scene, "method": method, "res": res, "filter": filt,
                      "storage": name.split("-")[0], "pool_layout": layout or "",
-                     "atlas_group": "" if layout != "atlas" else (2 if name.endswith("g2") else 1),
+                     "atlas_tile": tile,
                      "kernels": os.environ.get("POOL_KERNELS", "committed"), "repeat": repeat,
                      "ms_median": round(med, 4), "ms_min": round(min(ms), 4), "vs_dense": round(med / dense, 3),
                      "held_mib": round(held / 2**20, 2), "max_abs_diff_vs_dense": same})

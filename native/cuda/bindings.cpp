@@ -107,7 +107,7 @@ NB_MODULE(_cuda, m) {
         .def("set_pool", [](hyvol::Engine &e, std::array<int, 3> dims, nb::handle spacing, float background, int shift,
                             std::array<int, 3> regions, nb::object sw, nb::object hw) {
             // sw: the compact pool (top, sub, payload, mask, base: the table and records as
-            // pool_records gives them) or None; hw: the atlas (top, sub, atlas (z, y, x)), which both
+            // pool_records gives them) or None; hw: the atlas (top, sub, atlas (z, y, x), tile), which both
             // filters read, or None. Both parts share the voxel type; a part's arrays stay alive for
             // the duration of the call.
             hyvol::Engine::PoolUpload p{};
@@ -152,6 +152,8 @@ NB_MODULE(_cuda, m) {
             }
             if (part(hw, 1, "hw")) {
                 if (voxels[1].ndim() != 3) throw nb::value_error("the atlas must be 3-D (z, y, x)");
+                p.atlas_tile = nb::cast<int>(hw[3]);
+                if (p.atlas_tile < 1 || p.atlas_tile > hyvol::kAtlasMaxTile) throw nb::value_error("hw: the atlas tile must be 1 or 2");
                 p.hw_top = tables[2].data();
                 p.hw_sub = tables[3].data();
                 p.hw_sub_n = tables[3].size();

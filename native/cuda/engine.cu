@@ -252,7 +252,8 @@ void Engine::set_pool(const PoolUpload &p) {
         throw DeviceFailure("the pool's table has 2^32 entries or more");
     release_volume();
     set_geometry(p.type, p.dims[0], p.dims[1], p.dims[2], p.spacing);
-    pool_desc_ = {p.shift, p.regions[0], p.regions[1], p.background};
+    const int tile = p.atlas ? p.atlas_tile : 1;
+    pool_desc_ = {p.shift, p.regions[0], p.regions[1], p.background, kPoolBrick * tile + 1, kPoolBrick * tile - 1};
     const size_t top_n = size_t(p.regions[0]) * p.regions[1] * p.regions[2];
     try {
         if (p.payload) {

@@ -84,6 +84,7 @@ public:
         size_t hw_sub_n;
         const void *atlas;
         int atlas_dims[3];
+        int atlas_tile;                  // bricks per atlas tile edge (1 or 2)
     };
     void set_pool(const PoolUpload &p);
     void set_tf(const float *rgba, int n, float vmin, float vmax);

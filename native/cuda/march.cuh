@@ -277,7 +277,7 @@ __device__ inline float texel<__half>(cudaTextureObject_t t, float x, float y, f
     return tex3D<float>(t, x, y, z);
 }
 
-// sample_sw through the pool's atlas, texel by texel: the slot of the brick holding the lower
+// sample_sw through the pool's atlas, texel by texel: the slot of the tile holding the lower
 // corner holds all eight (its +x/+y/+z apron), so one table entry per sample; the same footprint
 // and blend as the dense sampler, so the value is bitwise the dense one.
 template <typename T>
@@ -285,9 +285,10 @@ __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Atlas<T>) {
     Footprint f = footprint(A.vol, p);
     const int e = pool_entry(A, f.x0 >> 3, f.y0 >> 3, f.z0 >> 3);
     const unsigned u = e < 0 ? 0u : unsigned(e);
-    const float ax = float(int(u & 2047u) * kAtlasSlot + (f.x0 & 7)) + 0.5f;
-    const float ay = float(int(u >> 11 & 2047u) * kAtlasSlot + (f.y0 & 7)) + 0.5f;
-    const float az = float(int(u >> 22) * kAtlasSlot + (f.z0 & 7)) + 0.5f;
+    const int S = A.pool.slot, m = A.pool.tile_mask;
+    const float ax = float(int(u & 2047u) * S + (f.x0 & m)) + 0.5f;
+    const float ay = float(int(u >> 11 & 2047u) * S + (f.y0 & m)) + 0.5f;
+    const float az = float(int(u >> 22) * S + (f.z0 & m)) + 0.5f;
     const float bx = ax + float(f.x1 - f.x0), by = ay + float(f.y1 - f.y0), bz = az + float(f.z1 - f.z0);
     const cudaTextureObject_t t = A.atlas_pt_tex;
     return trilinear(f, texel<T>(t, ax, ay, az), texel<T>(t, bx, ay, az), texel<T>(t, ax, by, az),
@@ -314,7 +315,7 @@ __device__ inline float sample_hw(const LaunchArgs &A, float3 p) {
     return v * vol.hw_scale;
 }
 
-// sample_hw through the pool's atlas: the slot of the brick holding the lower texel, then the
+// sample_hw through the pool's atlas: the slot of the tile holding the lower texel, then the
 // same texel pair and weight on each axis as the dense texture's. Coordinates are clamped to
 // [0.5, n - 0.5] (clamp addressing reads the edge texel there, as the clamped slot does).
 __device__ inline float sample_hw(const LaunchArgs &A, float3 p, Bricks<float>) {
@@ -322,15 +323,16 @@ __device__ inline float sample_hw(const LaunchArgs &A, float3 p, Bricks<float>) 
     float qx = fminf(fmaxf(hw_snap(p.x * vol.inv_spacing.x) - 0.5f, 0.0f), float(vol.nx - 1));
     float qy = fminf(fmaxf(hw_snap(p.y * vol.inv_spacing.y) - 0.5f, 0.0f), float(vol.ny - 1));
     float qz = fminf(fmaxf(hw_snap(p.z * vol.inv_spacing.z) - 0.5f, 0.0f), float(vol.nz - 1));
-    // q >= 0, so the brick is q's integer part over 8 (a truncating conversion, no floor).
-    const int bx = int(qx) >> 3, by = int(qy) >> 3, bz = int(qz) >> 3;
-    int e = pool_entry(A, bx, by, bz);
+    // q >= 0, so the voxel is q's integer part (a truncating conversion, no floor).
+    const int ix = int(qx), iy = int(qy), iz = int(qz);
+    int e = pool_entry(A, ix >> 3, iy >> 3, iz >> 3);
     unsigned u = e < 0 ? 0u : unsigned(e);
-    // q moved by the slot's offset from its brick, a whole number: exact below 2^15 texels with
+    // q moved by the slot's offset from its tile, a whole number: exact below 2^15 texels with
     // q's 8 fractional bits, and slots end below 2^15.
-    float ax = qx + (float(int(u & 2047u) * kAtlasSlot - (bx << 3)) + 0.5f);
-    float ay = qy + (float(int(u >> 11 & 2047u) * kAtlasSlot - (by << 3)) + 0.5f);
-    float az = qz + (float(int(u >> 22) * kAtlasSlot - (bz << 3)) + 0.5f);
+    const int S = A.pool.slot, t = ~A.pool.tile_mask;
+    float ax = qx + (float(int(u & 2047u) * S - (ix & t)) + 0.5f);
+    float ay = qy + (float(int(u >> 11 & 2047u) * S - (iy & t)) + 0.5f);
+    float az = qz + (float(int(u >> 22) * S - (iz & t)) + 0.5f);
     return tex3D<float>(A.vol_tex, ax, ay, az) * vol.hw_scale;
 }
 

@@ -52,6 +52,8 @@ struct PoolDesc {
     int shift;              // log2 of bricks per region edge
     int rx, ry;             // top grid regions along x and y
     float bg;               // the background as float(voxel) reads it
+    int slot;               // atlas: texels per slot edge, 8 t + 1 for tiles of t^3 bricks (native/src/pool_atlas.h)
+    int tile_mask;          // atlas: 8 t - 1, a voxel's place in its tile
 };
 
 struct TfDesc {

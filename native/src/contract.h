@@ -44,6 +44,7 @@ constexpr int kBrick = 32;                   // voxel cells per SVT brick side
 constexpr int kPoolBrick = 8;                // voxels per pool brick side
 constexpr int kPoolSub = 4;                  // voxels per kept sub-brick side (8 per pool brick)
 constexpr int kAtlasSlot = kPoolBrick + 1;   // atlas slot side: a pool brick and its +x/+y/+z apron
+constexpr int kAtlasMaxTile = 2;             // an atlas slot holds a tile of 1^3 or 2^3 bricks (pool_atlas.h)
 // Entries of a ray's k-d tree stack. The builder stops a tree at this height, so a traversal
 // never needs more (a node at depth d leaves at most d - 1 far children pending, then pushes 2).
 constexpr int kStack = 64;

@@ -52,11 +52,13 @@ def _same(a, b, filt, where):
         assert np.array_equal(ca["nonempty"], cb["nonempty"]), where
 
 
+@pytest.mark.parametrize("tile", [0, 2])
 @pytest.mark.parametrize("filt", ["sw", "hw"])
-def test_halves_on_the_card_take_half_the_bytes_and_keep_the_images(smoke, filt, monkeypatch):
+def test_halves_on_the_card_take_half_the_bytes_and_keep_the_images(smoke, filt, tile, monkeypatch):
     from hyvol import _core
     tf = hyvol.tf.default_for(smoke)
     cams = list(_cams(smoke, 64).values())
+    monkeypatch.setattr(cuda_backend, "ATLAS_TILE", tile)
     sp = io.sparse(smoke)
     half, _ = _frames(smoke, tf, cams, filt, True, monkeypatch)
     full, _ = _frames(smoke, tf, cams, filt, False, monkeypatch)
@@ -65,7 +67,7 @@ def test_halves_on_the_card_take_half_the_bytes_and_keep_the_images(smoke, filt,
     assert half[0][1]["voxel_dtype"] == pool_half[0][1]["voxel_dtype"] == "float16"
     assert full[0][1]["voxel_dtype"] == pool_full[0][1]["voxel_dtype"] == "float32"
     assert half[0][1]["resident_bytes"] == smoke.data.size * 2 and full[0][1]["resident_bytes"] == smoke.data.size * 4
-    atlas = _core.pool_atlas(sp.pool, cuda_backend.ATLAS_GROUP)
+    atlas = _core.pool_atlas(sp.pool, cuda_backend.ATLAS_TILE)
     tables = atlas["top"].nbytes + atlas["sub"].nbytes
     assert pool_half[0][1]["pool_layout"] == pool_full[0][1]["pool_layout"] == "atlas"
     assert pool_full[0][1]["resident_bytes"] == atlas["voxels"].nbytes + tables

@@ -43,11 +43,13 @@ def _pair(vol, sp, tf, method, filt):
     return dense, sparse
 
 
-@pytest.fixture(params=["atlas", "compact"])
+@pytest.fixture(params=["atlas", "atlas-tiles2", "compact"])
 def layout(request, monkeypatch):
-    """The sw filter's pool read from the atlas texel by texel, or from the compact payload."""
+    """The sw filter's pool read from the atlas texel by texel, or from the compact payload; the
+    atlas in the tiles it picks (mostly single bricks on these scenes) or in tiles of 2^3 bricks."""
     monkeypatch.setattr(cuda_backend, "SW_LAYOUT", "compact" if request.param == "compact" else "auto")
-    return request.param
+    monkeypatch.setattr(cuda_backend, "ATLAS_TILE", 2 if request.param == "atlas-tiles2" else 0)
+    return request.param.split("-")[0]
 
 
 @pytest.mark.parametrize("filt", ["sw", "hw"])
@@ -105,7 +107,7 @@ def test_the_card_holds_the_bricks_not_the_box(pools, filt, layout):
     assert sd["resident_bytes"] == vol.data.nbytes and sd["pool_layout"] is None
     # nbody 128^3 stores a small share of its bricks; the atlas adds aprons and halo slots
     assert ss["resident_bytes"] < 0.6 * sd["resident_bytes"] and ss["pool_layout"] == layout
-    atlas = _core.pool_atlas(sp.pool, cuda_backend.ATLAS_GROUP)
+    atlas = _core.pool_atlas(sp.pool, cuda_backend.ATLAS_TILE)
     rec = _core.pool_records(sp.pool)
     compact = sp.pool.payload.nbytes + sum(rec[k].nbytes for k in ("top", "sub", "mask", "base"))
     # the atlas: its texels and table; compact: the payload as stored, and per brick a sample
@@ -121,7 +123,7 @@ def test_a_budget_too_small_for_the_atlas_sends_the_pool_compact(pools):
     tf = hyvol.tf.default_for(vol)
     cam = _cam(vol, "persp", 32)
     a, _, _ = hyvol.render(vol, tf, cam, backend="cuda", filter="sw")
-    atlas = _core.pool_atlas(sp.pool, cuda_backend.ATLAS_GROUP)
+    atlas = _core.pool_atlas(sp.pool, cuda_backend.ATLAS_TILE)
     with limits.overridden(max_device_bytes=sum(atlas[k].nbytes for k in ("voxels", "top", "sub")) - 1):
         b, st, _ = hyvol.render(sp, tf, cam, backend="cuda", filter="sw")
     assert st["pool_layout"] == "compact" and st["backend"] == "cuda"

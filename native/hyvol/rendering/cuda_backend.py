@@ -14,8 +14,8 @@ BUFFER_IDS = contract.BUFFER_IDS
 _UPLOAD = {"nodes": (np.int32, (-1, 8)), "cell_submask": (np.uint64, None), "cell_blockmask": (np.uint64, None),
            "cell_minmax": (np.float32, None), "range_tree": (np.float32, None), "cell_skip": (np.uint8, None),
            "cell_box": (np.uint32, None)}
-#: The hw atlas places its slots in aligned blocks of ATLAS_GROUP^3 bricks (native/src/pool_atlas.h).
-ATLAS_GROUP = 1
+#: Bricks per edge of an atlas tile (native/src/pool_atlas.h): 1 or 2, or 0 for the smaller atlas.
+ATLAS_TILE = 0
 #: A pool for the sw filter alone goes up as the atlas where that fits, else compact; "compact"
 #: sends it compact whatever fits (read when the pool goes up; the tests and probes set it).
 SW_LAYOUT = "auto"
@@ -69,7 +69,7 @@ def layout_bytes(pool) -> dict:
     halves = halves_for(pool)
     payload = on_card(np.asarray(pool.payload), halves)
     try:
-        atlas = _core.pool_atlas(pool, ATLAS_GROUP)
+        atlas = _core.pool_atlas(pool, ATLAS_TILE)
         held = on_card(atlas["voxels"], halves).nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
     except ValueError:
         held = None
@@ -161,16 +161,16 @@ class CudaBackend:
         atlas = None
         if "hw" in filters or SW_LAYOUT != "compact":
             try:
-                atlas = _core.pool_atlas(pool, ATLAS_GROUP)
+                atlas = _core.pool_atlas(pool, ATLAS_TILE)
             except ValueError as e:   # more bricks than one 3-D texture holds
                 if "hw" in filters:
                     raise DeviceError(f"the hw filter cannot hold this pool: {e} (use the sw filter)") from None
         if atlas is not None:
             voxels = on_card(atlas["voxels"], halves)
-            hw = (atlas["top"], atlas["sub"], voxels)
+            hw = (atlas["top"], atlas["sub"], voxels, atlas["tile"])
             need = voxels.nbytes + atlas["top"].nbytes + atlas["sub"].nbytes
-            self.atlas_stats = {"slots": atlas["slots"], "stored": atlas["stored"], "halo": atlas["halo"],
-                                "bytes": need}
+            self.atlas_stats = {"tile": atlas["tile"], "slots": atlas["slots"], "stored": atlas["stored"],
+                                "halo": atlas["halo"], "bytes": need}
             if "hw" not in filters:
                 try:
                     self._check_device("volume", need, self._volume_bytes)
