@@ -191,16 +191,6 @@ __device__ inline float trilinear(const Footprint &f, float c000, float c100, fl
 }
 
 // Trilinear reconstruction, clamp to edge, in float32 arithmetic (the `sw` filter).
-// The software filters' blend, or where all eight corners are at or below the TF's empty floor
-// their maximum: the blend would be at most that (plus an ulp, far inside the floor's margin),
-// and either is transparent (tf_floor), so the image is the same.
-__device__ inline float blend_above_floor(const LaunchArgs &A, const Footprint &f, float c000, float c100, float c010,
-                                          float c110, float c001, float c101, float c011, float c111) {
-    const float top = fmaxf(fmaxf(fmaxf(c000, c100), fmaxf(c010, c110)), fmaxf(fmaxf(c001, c101), fmaxf(c011, c111)));
-    if (top <= A.tf.floor) return top;
-    return trilinear(f, c000, c100, c010, c110, c001, c101, c011, c111);
-}
-
 template <typename T>
 __device__ inline float sample_sw(const LaunchArgs &A, float3 p) {
     const VolumeDesc &vol = A.vol;
@@ -214,7 +204,10 @@ __device__ inline float sample_sw(const LaunchArgs &A, float3 p) {
     const float c000 = float(__ldg(c)), c100 = float(__ldg(c + dx)), c010 = float(__ldg(c + dy)),
                 c110 = float(__ldg(c + dy + dx)), c001 = float(__ldg(u)), c101 = float(__ldg(u + dx)),
                 c011 = float(__ldg(u + dy)), c111 = float(__ldg(u + dy + dx));
-    return blend_above_floor(A, f, c000, c100, c010, c110, c001, c101, c011, c111);
+    // All eight at or below the TF's empty floor: the blend would be too, and either is transparent.
+    const float top = fmaxf(fmaxf(fmaxf(c000, c100), fmaxf(c010, c110)), fmaxf(fmaxf(c001, c101), fmaxf(c011, c111)));
+    if (top <= A.tf.floor) return top;
+    return trilinear(f, c000, c100, c010, c110, c001, c101, c011, c111);
 }
 
 // The pool table's entry for brick (bx, by, bz); -1 where its region holds nothing.
@@ -271,7 +264,7 @@ __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Bricks<T>) {
         c[i] = brick_voxel(v, bg, m, pick(b0, b1, cx, cy, cz), (i & 1) ? f.x1 : f.x0, (i & 2) ? f.y1 : f.y0,
                            (i & 4) ? f.z1 : f.z0);
     }
-    return blend_above_floor(A, f, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
+    return trilinear(f, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
 }
 
 // A texel as stored, read through a point-sampled texture (halves come back as floats).
@@ -298,9 +291,9 @@ __device__ inline float sample_sw(const LaunchArgs &A, float3 p, Atlas<T>) {
     const float az = float(int(u >> 22) * S + (f.z0 & m)) + 0.5f;
     const float bx = ax + float(f.x1 - f.x0), by = ay + float(f.y1 - f.y0), bz = az + float(f.z1 - f.z0);
     const cudaTextureObject_t t = A.atlas_pt_tex;
-    return blend_above_floor(A, f, texel<T>(t, ax, ay, az), texel<T>(t, bx, ay, az), texel<T>(t, ax, by, az),
-                             texel<T>(t, bx, by, az), texel<T>(t, ax, ay, bz), texel<T>(t, bx, ay, bz),
-                             texel<T>(t, ax, by, bz), texel<T>(t, bx, by, bz));
+    return trilinear(f, texel<T>(t, ax, ay, az), texel<T>(t, bx, ay, az), texel<T>(t, ax, by, az),
+                     texel<T>(t, bx, by, az), texel<T>(t, ax, ay, bz), texel<T>(t, bx, ay, bz),
+                     texel<T>(t, ax, by, bz), texel<T>(t, bx, by, bz));
 }
 
 // The texture unit blends with 9-bit fixed-point weights (8 fractional bits, CUDA Programming
