@@ -176,6 +176,18 @@ def trilinear(c000: float, c100: float, c010: float, c110: float, c001: float, c
 
 
 @wp.func
+def blend_above_floor(c000: float, c100: float, c010: float, c110: float, c001: float, c101: float,
+                      c011: float, c111: float, w: wp.vec3, floor: float):
+    """The blend, or where all eight corners are at most ``floor`` (the TF's empty floor) their
+    maximum: the blend would be at most that too, and either classifies to alpha 0. Every
+    sampler ends here, so dense and pool values stay bitwise equal."""
+    top = wp.max(wp.max(wp.max(c000, c100), wp.max(c010, c110)), wp.max(wp.max(c001, c101), wp.max(c011, c111)))
+    if top <= floor:
+        return top
+    return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, w)
+
+
+@wp.func
 def voxel(vol: wp.array3d(dtype=Any), x: int, y: int, z: int):
     return float(vol[z, y, x])
 
@@ -202,10 +214,7 @@ def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3, floor: float):
         c101 = float(vol[z + 1, y, x + 1])
         c011 = float(vol[z + 1, y + 1, x])
         c111 = float(vol[z + 1, y + 1, x + 1])
-        top = wp.max(wp.max(wp.max(c000, c100), wp.max(c010, c110)), wp.max(wp.max(c001, c101), wp.max(c011, c111)))
-        if top <= floor:
-            return top
-        return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, w)
+        return blend_above_floor(c000, c100, c010, c110, c001, c101, c011, c111, w, floor)
     lo, hi, w = lattice(f, p)
     x0, y0, z0 = lo[0], lo[1], lo[2]
     x1, y1, z1 = hi[0], hi[1], hi[2]
@@ -217,7 +226,7 @@ def sample(vol: wp.array3d(dtype=Any), f: Frame, p: wp.vec3, floor: float):
     c101 = voxel(vol, x1, y0, z1)
     c011 = voxel(vol, x0, y1, z1)
     c111 = voxel(vol, x1, y1, z1)
-    return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, w)
+    return blend_above_floor(c000, c100, c010, c110, c001, c101, c011, c111, w, floor)
 
 
 # A brick pool (native/src/pool.h): 8³ bricks without apron, of which the non-background 4³
@@ -312,7 +321,7 @@ def sub_voxel(vol: Any, m: int, k: int, x: int, y: int, z: int):
 
 
 @wp.func
-def sample_bricks(vol: Any, f: Frame, p: wp.vec3):
+def sample_bricks(vol: Any, f: Frame, p: wp.vec3, floor: float):
     """``sample`` reading the 8 corners through the pool: the same corner indices, weights and
     lerp order, operation by operation, so the value is bitwise the dense one."""
     lo, hi, w = lattice(f, p)
@@ -408,28 +417,28 @@ def sample_bricks(vol: Any, f: Frame, p: wp.vec3):
         c101 = sub_voxel(vol, m101, k101, x1, y0, z1)
         c011 = sub_voxel(vol, m011, k011, x0, y1, z1)
         c111 = sub_voxel(vol, m111, k111, x1, y1, z1)
-    return trilinear(c000, c100, c010, c110, c001, c101, c011, c111, w)
+    return blend_above_floor(c000, c100, c010, c110, c001, c101, c011, c111, w, floor)
 
 
 # ``sample`` for a pool: one overload per struct, chosen by the type of ``vol``.
 @wp.func
 def sample(vol: BricksU8, f: Frame, p: wp.vec3, floor: float):
-    return sample_bricks(vol, f, p)
+    return sample_bricks(vol, f, p, floor)
 
 
 @wp.func
 def sample(vol: BricksU16, f: Frame, p: wp.vec3, floor: float):
-    return sample_bricks(vol, f, p)
+    return sample_bricks(vol, f, p, floor)
 
 
 @wp.func
 def sample(vol: BricksI16, f: Frame, p: wp.vec3, floor: float):
-    return sample_bricks(vol, f, p)
+    return sample_bricks(vol, f, p, floor)
 
 
 @wp.func
 def sample(vol: BricksF32, f: Frame, p: wp.vec3, floor: float):
-    return sample_bricks(vol, f, p)
+    return sample_bricks(vol, f, p, floor)
 
 
 @wp.struct
