@@ -222,7 +222,7 @@ def test_the_empty_cube_jump_defaults_follow_the_walk_and_the_occupancy():
 
 def test_kd_deep_is_priced_on_its_own_tree_where_it_contends(nbody):
     tf = T.default_for(nbody)
-    method, probe, cost, deep = auto._choose(nbody, tf, None, 0.0, "cpu", 1.0)
+    method, probe, cost, deep = auto._decide(nbody, tf, None, 0.0, "cpu", 1.0)
     est = auto.costs(auto.features(probe), auto.frame_samples(probe.volume), 0.0, "cpu")
     assert auto.deep_contends(est, "cpu") == (deep is not None)
     if deep is not None:

@@ -194,13 +194,7 @@ def choose_with_probe(volume, tf, camera=None, edits_per_frame: float = 0.0, bac
 
     A box whose cells do not fit the budget (a few voxels far apart) has no probe: ``kd-deep``,
     whose leaves hug the voxels, is the one structure that indexes it (costs empty)."""
-    from .index import cells_fit
-    e = _edits(edits_per_frame)
-    backend = _backend(backend)
-    if not cells_fit(volume):
-        return "kd-deep", None, {}
-    method, probe, cost, _ = _choose(volume, tf, camera, e, backend, step)
-    return method, probe, cost
+    return _decide(volume, tf, camera, edits_per_frame, backend, step)[:3]
 
 
 #: ``kd-deep`` predicted within this factor of the cheapest: where the backend's constants were
@@ -215,9 +209,13 @@ def deep_contends(cost: dict, backend: str) -> bool:
     return PARAMS[backend].get("deep") == "leaves" and cost["kd-deep"] <= DEEP_CONTENDER * min(cost.values())
 
 
-def _choose(volume, tf, camera, e, backend, step):
-    """``(method, probe, costs, deep)``: ``deep`` the ``kd-deep`` index built to decide, or None."""
-    from .index import build
+def _decide(volume, tf, camera, edits_per_frame, backend, step):
+    """``(method, probe, costs, deep)``: ``deep`` the ``kd-deep`` index built to decide, or None;
+    no probe (and no costs) where the box's cells do not fit."""
+    from .index import build, cells_fit
+    e, backend = _edits(edits_per_frame), _backend(backend)
+    if not cells_fit(volume):
+        return "kd-deep", None, {}, None
     probe = build(volume, tf, "hybrid-pc")
     # With edits, time one on the probe itself (a few ms to a few hundred at 2048^3): the
     # update is what an edited workload pays on top of its frames.
@@ -249,13 +247,10 @@ def choose(volume, tf, camera=None, edits_per_frame: float = 0.0, backend=None, 
 def build_auto(volume, tf, kd=None, camera=None, edits_per_frame: float = 0.0, backend=None):
     """``hyvol.build(volume, tf, "auto")``: the chosen method's index (the probe, when it is
     ``hybrid-pc`` and no k-d options were given)."""
-    from .index import build, cells_fit
-    e, backend = _edits(edits_per_frame), _backend(backend)
-    if not cells_fit(volume):
-        return build(volume, tf, "kd-deep", kd=kd)
-    method, probe, _, deep = _choose(volume, tf, camera, e, backend, 1.0)
+    from .index import build
+    method, probe, _, deep = _decide(volume, tf, camera, edits_per_frame, backend, 1.0)
     if kd is None and method == "hybrid-pc":
         return probe
     if kd is None and method == "kd-deep" and deep is not None:
         return deep
-    return build(probe.volume, tf, method, kd=kd)
+    return build(probe.volume if probe is not None else volume, tf, method, kd=kd)
